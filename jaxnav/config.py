@@ -1,0 +1,344 @@
+"""Typed, frozen configuration: YAML files plus dotted ``key=value`` overrides.
+
+Every section is a frozen dataclass. :func:`load_config` reads a YAML file (a path, or
+the bare name of a config shipped with the package), applies overrides such as
+``env.num_agents=4``, and converts the result field by field, so an unknown key, a
+wrong type or an impossible value fails with a :class:`ConfigError` naming the dotted
+key. Validation of a value's range lives in each section's ``__post_init__``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Union
+
+CONFIG_DIR = Path(__file__).parent / "configs"
+
+
+class ConfigError(ValueError):
+    """A bad configuration value. ``key`` is the dotted path of the offending field."""
+
+    def __init__(self, key: str, message: str):
+        self.key = key
+        self.message = message
+        super().__init__(f"{key}: {message}" if key else message)
+
+    def prefixed(self, prefix: str) -> ConfigError:
+        key = f"{prefix}.{self.key}" if prefix and self.key else (prefix or self.key)
+        return ConfigError(key, self.message)
+
+
+def _require(cond: bool, key: str, message: str) -> None:
+    if not cond:
+        raise ConfigError(key, message)
+
+
+def _range_ok(r: tuple[float, float]) -> bool:
+    return r[0] <= r[1]
+
+
+# ---------------------------------------------------------------------------------------
+# Environment sections
+# ---------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class LidarConfig:
+    """A planar lidar. Beams are spread evenly over ``fov``, centred on the heading."""
+
+    num_beams: int = 24
+    fov: float = 2 * math.pi  # radians
+    max_range: float = 3.5  # m (LDS-01)
+    min_range: float = 0.12  # m
+
+    def __post_init__(self) -> None:
+        _require(self.num_beams >= 1, "num_beams", f"must be >= 1, got {self.num_beams}")
+        _require(0 < self.fov <= 2 * math.pi + 1e-6, "fov", "must be in (0, 2*pi] radians")
+        _require(self.max_range > 0, "max_range", "must be > 0 m")
+        _require(
+            0 <= self.min_range < self.max_range, "min_range", "must be in [0, max_range) m"
+        )
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """Overrides of the dynamics preset. ``None`` keeps the preset's value.
+
+    Ranges are ``[lo, hi]`` drawn uniformly per agent at reset (a number means lo = hi).
+    """
+
+    radius: tuple[float, float] | None = None  # m
+    max_v: tuple[float, float] | None = None  # m/s (preferred / top speed)
+    min_v: float | None = None  # m/s (negative: reversing allowed)
+    max_w: float | None = None  # rad/s
+    max_acc_v: float | None = None  # m/s^2
+    max_acc_w: float | None = None  # rad/s^2
+
+    def __post_init__(self) -> None:
+        for name in ("radius", "max_v"):
+            r = getattr(self, name)
+            if r is not None:
+                _require(r[0] > 0 and _range_ok(r), name, "must be a range 0 < lo <= hi")
+        for name in ("max_w", "max_acc_v", "max_acc_w"):
+            v = getattr(self, name)
+            if v is not None:
+                _require(v > 0, name, f"must be > 0, got {v}")
+
+
+@dataclass(frozen=True)
+class ScenarioConfig:
+    """Where worlds come from (see :mod:`jaxnav.scenarios`)."""
+
+    name: str = "random-obstacles"
+    arena: tuple[float, float] = (4.0, 4.0)  # width, height in m
+    max_segments: int = 8  # padded number of wall segments (the 4 arena walls included)
+    max_circles: int = 8  # padded number of pillars
+    num_circles: tuple[int, int] = (2, 6)  # drawn per world
+    num_walls: tuple[int, int] = (0, 2)  # inner wall segments drawn per world
+    circle_radius: tuple[float, float] = (0.1, 0.3)  # m
+    wall_length: tuple[float, float] = (0.5, 1.5)  # m
+    clearance: float = 0.2  # m of free space around starts and goals, beyond the radius
+    min_goal_distance: float = 1.5  # m between an agent's start and goal
+    swap_radius: float = 2.0  # m, circle-swap ring radius
+    file: str = ""  # YAML world file, for name=file
+    bank_size: int = 0  # > 0: resets draw from this many pre-generated worlds
+    max_pedestrians: int = 0  # padded number of moving discs (realism issue)
+
+    def __post_init__(self) -> None:
+        _require(self.arena[0] > 0 and self.arena[1] > 0, "arena", "must be positive (m)")
+        _require(self.max_segments >= 0, "max_segments", "must be >= 0")
+        _require(self.max_circles >= 0, "max_circles", "must be >= 0")
+        for name, cap in (("num_circles", self.max_circles), ("num_walls", self.max_segments)):
+            lo, hi = getattr(self, name)
+            _require(0 <= lo <= hi, name, "must be a range 0 <= lo <= hi")
+            _require(hi <= cap, name, f"upper bound {hi} exceeds the padded size {cap}")
+        for name in ("circle_radius", "wall_length"):
+            r = getattr(self, name)
+            _require(r[0] > 0 and _range_ok(r), name, "must be a range 0 < lo <= hi")
+        _require(self.clearance >= 0, "clearance", "must be >= 0 m")
+        _require(self.min_goal_distance >= 0, "min_goal_distance", "must be >= 0 m")
+        _require(self.swap_radius > 0, "swap_radius", "must be > 0 m")
+        _require(self.bank_size >= 0, "bank_size", "must be >= 0")
+        _require(self.max_pedestrians >= 0, "max_pedestrians", "must be >= 0")
+        _require(
+            self.name != "file" or bool(self.file), "file", "name=file needs scenario.file=PATH"
+        )
+
+
+@dataclass(frozen=True)
+class ObservationConfig:
+    """Optional observation parts (see :mod:`jaxnav.sim.observation`)."""
+
+    num_neighbors: int = 0  # K nearest other discs (robots, pedestrians), CADRL-style
+    frame_stack: int = 1  # lidar frames stacked, oldest first (Long et al. 2018 use 3)
+
+    def __post_init__(self) -> None:
+        _require(self.num_neighbors >= 0, "num_neighbors", "must be >= 0")
+        _require(self.frame_stack >= 1, "frame_stack", "must be >= 1")
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """A named preset of term weights, with per-term overrides (see :mod:`jaxnav.sim.reward`)."""
+
+    preset: str = "progress"
+    weights: dict[str, float] = field(default_factory=dict)
+    proximity_threshold: float = 0.2  # m of gap under which the proximity term is active
+
+    def __post_init__(self) -> None:
+        from jaxnav.sim.reward import PRESETS, TERMS
+
+        _require(self.preset in PRESETS, "preset", f"unknown preset, choose from {sorted(PRESETS)}")
+        for k in self.weights:
+            _require(k in TERMS, f"weights.{k}", f"unknown reward term, choose from {list(TERMS)}")
+        _require(self.proximity_threshold >= 0, "proximity_threshold", "must be >= 0 m")
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """The simulator: robots, sensors, world source, observation and reward."""
+
+    num_agents: int = 1
+    num_worlds: int = 64  # parallel worlds used by the trainers
+    dynamics: str = "turtlebot3_burger"  # preset name, see jaxnav.sim.dynamics.PRESETS
+    actions: str = "continuous"  # continuous | discrete5 | discrete11
+    dt: float = 0.2  # s per step
+    max_steps: int = 200  # time limit in steps (truncation)
+    goal_tolerance: float = 0.2  # m between robot centre and goal
+    autoreset: bool = True
+    lidar: LidarConfig = field(default_factory=LidarConfig)
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
+    observation: ObservationConfig = field(default_factory=ObservationConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+
+    def __post_init__(self) -> None:
+        from jaxnav.sim.dynamics import ACTION_TYPES, PRESETS
+
+        _require(self.num_agents >= 1, "num_agents", f"must be >= 1, got {self.num_agents}")
+        _require(self.num_worlds >= 1, "num_worlds", f"must be >= 1, got {self.num_worlds}")
+        _require(
+            self.dynamics in PRESETS, "dynamics", f"unknown preset, choose from {sorted(PRESETS)}"
+        )
+        _require(self.actions in ACTION_TYPES, "actions", f"choose from {list(ACTION_TYPES)}")
+        _require(self.dt > 0, "dt", "must be > 0 s")
+        _require(self.max_steps >= 1, "max_steps", "must be >= 1")
+        _require(self.goal_tolerance > 0, "goal_tolerance", "must be > 0 m")
+
+
+@dataclass(frozen=True)
+class Config:
+    """The whole run. Trainer sections join as the trainers land."""
+
+    env: EnvConfig = field(default_factory=EnvConfig)
+
+
+# ---------------------------------------------------------------------------------------
+# Loading
+# ---------------------------------------------------------------------------------------
+
+
+def resolve_config_path(path: str | Path) -> Path:
+    """A path as given if it exists, else the shipped config of that (bare) name."""
+    p = Path(path)
+    if p.exists():
+        return p
+    for candidate in (CONFIG_DIR / p.name, CONFIG_DIR / f"{p.name}.yaml"):
+        if candidate.exists():
+            return candidate
+    shipped = ", ".join(sorted(f.name for f in CONFIG_DIR.glob("*.yaml")))
+    raise ConfigError("config", f"no such file {str(path)!r} (shipped configs: {shipped})")
+
+
+def load_config(
+    path: str | Path | None = None, overrides: typing.Sequence[str] = (), cls: type = Config
+) -> Any:
+    """Load a config from YAML plus ``section.key=value`` overrides.
+
+    Args:
+        path: a YAML file, or the bare name of a shipped config (``"ppo.yaml"``);
+            ``None`` starts from the defaults.
+        overrides: dotted assignments such as ``"env.lidar.num_beams=64"``; values are
+            parsed as YAML (``[0.2, 0.8]``, ``true``, ``1e-3``).
+        cls: the root dataclass.
+
+    Raises:
+        ConfigError: naming the dotted key of the first bad value.
+    """
+    from omegaconf import OmegaConf
+    from omegaconf.errors import OmegaConfBaseException
+
+    data: dict[str, Any] = {}
+    if path is not None:
+        file = resolve_config_path(path)
+        try:
+            loaded = OmegaConf.to_container(OmegaConf.load(file), resolve=True)
+        except (OmegaConfBaseException, OSError, ValueError) as e:
+            raise ConfigError("config", f"cannot read {file}: {e}".splitlines()[0]) from None
+        if loaded is not None and not isinstance(loaded, dict):
+            raise ConfigError("config", f"{file} must hold a mapping at the top level")
+        data = loaded or {}
+    merged = OmegaConf.create(data)
+    for ov in overrides:
+        if "=" not in ov or not ov.split("=", 1)[0].strip():
+            raise ConfigError(ov, "an override must look like section.key=value")
+        try:
+            merged = OmegaConf.merge(merged, OmegaConf.from_dotlist([ov]))
+        except OmegaConfBaseException as e:
+            key = ov.split("=", 1)[0]
+            raise ConfigError(key, f"cannot apply override: {e}".splitlines()[0]) from None
+    return from_dict(cls, OmegaConf.to_container(merged, resolve=True))
+
+
+def from_dict(cls: type, data: Any, prefix: str = "") -> Any:
+    """Build dataclass ``cls`` from plain data, checking keys and types recursively."""
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(prefix, f"expected a mapping, got {type(data).__name__}")
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    for key in data:
+        if key not in names:
+            where = f"{prefix}.{key}" if prefix else str(key)
+            raise ConfigError(where, f"unknown key (known: {', '.join(sorted(names))})")
+    kwargs = {}
+    for name, value in data.items():
+        kwargs[name] = _convert(hints[name], value, f"{prefix}.{name}" if prefix else name)
+    try:
+        return cls(**kwargs)
+    except ConfigError as e:
+        raise e.prefixed(prefix) from None
+
+
+def _convert(tp: Any, value: Any, key: str) -> Any:
+    origin = typing.get_origin(tp)
+    args = typing.get_args(tp)
+    if dataclasses.is_dataclass(tp):
+        return from_dict(tp, value, key)
+    if origin in (Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        (inner,) = [a for a in args if a is not type(None)]
+        return _convert(inner, value, key)
+    if tp is bool:
+        if isinstance(value, bool):
+            return value
+        raise ConfigError(key, f"expected true or false, got {value!r}")
+    if tp is int:
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+        if isinstance(value, float) and value.is_integer():
+            return int(value)
+        raise ConfigError(key, f"expected an integer, got {value!r}")
+    if tp is float:
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            if not math.isfinite(value):
+                raise ConfigError(key, f"expected a finite number, got {value!r}")
+            return float(value)
+        raise ConfigError(key, f"expected a number, got {value!r}")
+    if tp is str:
+        if isinstance(value, str):
+            return value
+        raise ConfigError(key, f"expected a string, got {value!r}")
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)):
+            if len(args) == 2 and args[0] is args[1]:  # a scalar range means lo = hi
+                value = [value, value]
+            else:
+                raise ConfigError(key, f"expected a list, got {value!r}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_convert(args[0], v, f"{key}[{i}]") for i, v in enumerate(value))
+        if len(value) != len(args):
+            raise ConfigError(key, f"expected {len(args)} values, got {len(value)}")
+        return tuple(_convert(a, v, f"{key}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
+    if origin is dict:
+        if not isinstance(value, dict):
+            raise ConfigError(key, f"expected a mapping, got {value!r}")
+        return {str(k): _convert(args[1], v, f"{key}.{k}") for k, v in value.items()}
+    raise TypeError(f"unsupported config type {tp} at {key}")  # a bug in a dataclass
+
+
+def to_dict(cfg: Any) -> dict[str, Any]:
+    """Plain, YAML-friendly data (tuples become lists)."""
+
+    def plain(x: Any) -> Any:
+        if isinstance(x, (tuple, list)):
+            return [plain(v) for v in x]
+        if isinstance(x, dict):
+            return {k: plain(v) for k, v in x.items()}
+        return x
+
+    return plain(dataclasses.asdict(cfg))
+
+
+def save_config(cfg: Any, path: str | Path) -> None:
+    """Write the fully resolved config as YAML."""
+    from omegaconf import OmegaConf
+
+    Path(path).write_text(OmegaConf.to_yaml(OmegaConf.create(to_dict(cfg))))

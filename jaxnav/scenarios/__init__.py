@@ -1,0 +1,52 @@
+"""Where worlds come from. ``GENERATORS[name](key, params, spec)`` makes one world.
+
+Names: ``random-obstacles`` (single-robot default), ``circle-swap``, ``crossings``,
+``file`` (a YAML world, see :mod:`jaxnav.scenarios.world_file`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import jax
+import jax.numpy as jnp
+
+from jaxnav.scenarios.common import ScenarioSpec, draw_agent_limits, empty_pedestrians, make_agents
+from jaxnav.scenarios.generators import circle_swap, crossings, random_obstacles
+from jaxnav.scenarios.world_file import WorldFile, WorldFileError, load_world_file
+from jaxnav.sim.types import EnvParams, World
+
+Generator = Callable[[jax.Array, EnvParams, ScenarioSpec], tuple]
+
+GENERATORS: dict[str, Generator] = {
+    "random-obstacles": random_obstacles,
+    "circle-swap": circle_swap,
+    "crossings": crossings,
+}
+SCENARIO_NAMES = (*GENERATORS, "file")
+
+
+def file_generator(wf: WorldFile) -> Generator:
+    """A generator that always returns the world of a file (agents' unspecified radius
+    and top speed are drawn from the dynamics preset)."""
+
+    def generate(key: jax.Array, params: EnvParams, spec: ScenarioSpec):
+        radius, max_v = draw_agent_limits(key, spec.num_agents, params)
+        r = jnp.where(jnp.isnan(wf.radius), radius, wf.radius)
+        v = jnp.where(jnp.isnan(wf.max_v), max_v, wf.max_v)
+        world = World(
+            segments=jnp.asarray(wf.segments), segment_mask=jnp.asarray(wf.segment_mask),
+            circles=jnp.asarray(wf.circles), circle_mask=jnp.asarray(wf.circle_mask),
+            bounds=jnp.array([0.0, 0.0, *wf.arena.tolist()], jnp.float32),
+        )
+        agents = make_agents(jnp.asarray(wf.start), jnp.asarray(wf.heading),
+                             jnp.asarray(wf.goal), r, v)
+        return world, agents, empty_pedestrians(spec.max_pedestrians)
+
+    return generate
+
+
+__all__ = [
+    "GENERATORS", "SCENARIO_NAMES", "ScenarioSpec", "WorldFile", "WorldFileError",
+    "file_generator", "load_world_file",
+]

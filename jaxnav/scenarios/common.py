@@ -1,0 +1,159 @@
+"""Building blocks shared by the scenario generators (pure functions of a key)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+
+from jaxnav.sim.types import Agents, EnvParams, Pedestrians, World
+
+NUM_CANDIDATES = 32  # candidates per placement; the first valid one is taken
+
+
+@dataclasses.dataclass(frozen=True)
+class ScenarioSpec:
+    """Static (shape-fixing) facts a generator needs."""
+
+    num_agents: int
+    max_segments: int
+    max_circles: int
+    max_pedestrians: int
+
+
+def arena_walls(arena: jax.Array) -> jax.Array:
+    """(4, 4) walls around [0, w] x [0, h]."""
+    w, h = arena[0], arena[1]
+    z = jnp.zeros(())
+    return jnp.stack(
+        [
+            jnp.stack([z, z, w, z]),
+            jnp.stack([w, z, w, h]),
+            jnp.stack([w, h, z, h]),
+            jnp.stack([z, h, z, z]),
+        ]
+    )
+
+
+def bounds_of(arena: jax.Array) -> jax.Array:
+    """(4,) xmin, ymin, xmax, ymax of the arena."""
+    return jnp.array([0.0, 0.0, 0.0, 0.0]).at[2:].set(arena)
+
+
+def draw_agent_limits(key: jax.Array, n: int, params: EnvParams) -> tuple[jax.Array, jax.Array]:
+    """Per-agent radius (N,) and top speed (N,) drawn from the params' ranges."""
+    k1, k2 = jax.random.split(key)
+    radius = jax.random.uniform(k1, (n,), minval=params.radius[0], maxval=params.radius[1])
+    max_v = jax.random.uniform(k2, (n,), minval=params.max_v[0], maxval=params.max_v[1])
+    return radius, max_v
+
+
+def empty_pedestrians(m: int) -> Pedestrians:
+    return Pedestrians(
+        pos=jnp.zeros((m, 2)), vel=jnp.zeros((m, 2)), radius=jnp.zeros((m,)),
+        mask=jnp.zeros((m,), bool),
+    )
+
+
+def make_agents(
+    pos: jax.Array, theta: jax.Array, goal: jax.Array, radius: jax.Array, max_v: jax.Array
+) -> Agents:
+    n = pos.shape[0]
+    return Agents(
+        pos=pos.astype(jnp.float32), theta=theta.astype(jnp.float32),
+        vel=jnp.zeros((n, 2)), radius=radius.astype(jnp.float32),
+        max_v=max_v.astype(jnp.float32), goal=goal.astype(jnp.float32),
+        done=jnp.zeros((n,), bool), success=jnp.zeros((n,), bool),
+        collision=jnp.zeros((n,), jnp.int32),
+    )
+
+
+def heading_to(start: jax.Array, goal: jax.Array) -> jax.Array:
+    d = goal - start
+    return jnp.arctan2(d[..., 1], d[..., 0])
+
+
+def _closest_approach(s_a, g_a, v_a, s_b, g_b, v_b) -> jax.Array:
+    """Minimum distance between two agents moving straight to their goals at speeds
+    v_a, v_b from time 0 (each stops at its goal), sampled on a time grid."""
+    ta = jnp.linalg.norm(g_a - s_a) / v_a
+    tb = jnp.linalg.norm(g_b - s_b) / v_b
+    t = jnp.linspace(0.0, 1.0, 33) * jnp.maximum(ta, tb)
+    pa = s_a + jnp.clip(t / jnp.maximum(ta, 1e-6), 0, 1)[:, None] * (g_a - s_a)
+    pb = s_b + jnp.clip(t / jnp.maximum(tb, 1e-6), 0, 1)[:, None] * (g_b - s_b)
+    return jnp.min(jnp.linalg.norm(pa - pb, axis=-1))
+
+
+def place_agents(
+    key: jax.Array,
+    radius: jax.Array,
+    max_v: jax.Array,
+    lo: jax.Array,
+    hi: jax.Array,
+    min_goal_distance: jax.Array,
+    clearance: jax.Array,
+    interact: bool = False,
+) -> tuple[jax.Array, jax.Array]:
+    """Starts and goals (N, 2) drawn in the box [lo, hi] (shrunk by each radius).
+
+    Agent i takes the first of NUM_CANDIDATES (start, goal) pairs whose start and goal
+    keep ``r_i + r_j + clearance`` from the earlier agents' starts and goals and whose
+    goal is at least ``min_goal_distance`` away; with ``interact`` its straight path
+    must also come within ``r_i + r_j + clearance`` of an earlier agent's path (CADRL
+    random interacting cases). If no candidate satisfies everything, the one that
+    violates least (most spacing) is used.
+    """
+    n = radius.shape[0]
+    keys = jax.random.split(key, n)
+
+    def place(i, carry):
+        starts, goals = carry
+        k1, k2 = jax.random.split(keys[i])
+        m = radius[i] + clearance
+        cand_s = jax.random.uniform(k1, (NUM_CANDIDATES, 2), minval=lo + m, maxval=hi - m)
+        cand_g = jax.random.uniform(k2, (NUM_CANDIDATES, 2), minval=lo + m, maxval=hi - m)
+        earlier = jnp.arange(n) < i
+        need = radius[i] + radius + clearance  # (N,)
+        ds = jnp.linalg.norm(cand_s[:, None] - starts[None], axis=-1) - need  # (K, N)
+        dg = jnp.linalg.norm(cand_g[:, None] - goals[None], axis=-1) - need
+        spacing = jnp.min(jnp.where(earlier[None], jnp.minimum(ds, dg), jnp.inf), axis=-1)
+        far = jnp.linalg.norm(cand_g - cand_s, axis=-1) >= min_goal_distance
+        ok = (spacing >= 0) & far
+        if interact:
+            cpa = jax.vmap(
+                lambda s, g: jax.vmap(
+                    lambda sb, gb, vb: _closest_approach(s, g, max_v[i], sb, gb, vb)
+                )(starts, goals, max_v)
+            )(cand_s, cand_g)  # (K, N)
+            meets = jnp.any((cpa < need[None]) & earlier[None], axis=-1) | (i == 0)
+            ok = ok & meets
+        score = jnp.minimum(spacing, 1e3) + far * 1e3  # fallback: least violation
+        j = jnp.argmax(jnp.where(ok, 1e9 - jnp.arange(NUM_CANDIDATES), score))
+        return starts.at[i].set(cand_s[j]), goals.at[i].set(cand_g[j])
+
+    init = (jnp.full((n, 2), 1e6), jnp.full((n, 2), -1e6))  # far away: never in conflict
+    return jax.lax.fori_loop(0, n, place, init)
+
+
+def keep_clear(
+    dist_to_points: jax.Array, size: jax.Array, radius: jax.Array, clearance: jax.Array
+) -> jax.Array:
+    """(K,) True where an obstacle keeps clear of every start and goal.
+
+    dist_to_points: (K, P) distance from each obstacle to each start/goal point (its
+    surface, for walls; its centre, for pillars: then ``size`` (K,) is its radius).
+    radius: (P,) the radius of the agent at each point.
+    """
+    return jnp.all(dist_to_points > size[:, None] + radius[None, :] + clearance, axis=-1)
+
+
+def world_of(
+    segments: jax.Array, seg_mask: jax.Array, circles: jax.Array, circ_mask: jax.Array,
+    arena: jax.Array,
+) -> World:
+    return World(
+        segments=segments.astype(jnp.float32), segment_mask=seg_mask,
+        circles=circles.astype(jnp.float32), circle_mask=circ_mask,
+        bounds=bounds_of(arena).astype(jnp.float32),
+    )

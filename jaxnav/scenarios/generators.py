@@ -1,0 +1,115 @@
+"""Procedural scenario generators: ``key, params, spec -> (World, Agents, Pedestrians)``.
+
+* ``random-obstacles``: a walled arena with a random number of pillars and inner
+  walls; starts and goals keep ``clearance`` from every obstacle and from each other.
+* ``circle-swap``: agents evenly on a ring of radius ``swap_radius``, each heading for
+  the antipodal point (the classic ORCA/CADRL stress test); the ring's phase is random.
+* ``crossings``: CADRL-style random interacting cases: starts and goals resampled until
+  each agent's straight path meets an earlier agent's path.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from jaxnav.scenarios.common import (
+    ScenarioSpec,
+    arena_walls,
+    draw_agent_limits,
+    empty_pedestrians,
+    heading_to,
+    keep_clear,
+    make_agents,
+    place_agents,
+    world_of,
+)
+from jaxnav.sim.geometry import point_segment_distance
+from jaxnav.sim.types import EnvParams
+
+
+def _padded_walls(inner: jax.Array, inner_mask: jax.Array, arena: jax.Array, spec: ScenarioSpec):
+    """The 4 arena walls followed by the inner walls, padded to spec.max_segments."""
+    segs = jnp.concatenate([arena_walls(arena), inner], axis=0)
+    mask = jnp.concatenate([jnp.ones((4,), bool), inner_mask], axis=0)
+    return segs[: spec.max_segments], mask[: spec.max_segments]
+
+
+def random_obstacles(key: jax.Array, params: EnvParams, spec: ScenarioSpec):
+    n, c = spec.num_agents, spec.max_circles
+    n_inner = max(spec.max_segments - 4, 0)
+    keys = jax.random.split(key, 8)
+    radius, max_v = draw_agent_limits(keys[0], n, params)
+    lo, hi = jnp.zeros(2), params.arena
+    starts, goals = place_agents(
+        keys[1], radius, max_v, lo, hi, params.min_goal_distance, params.clearance
+    )
+    theta = jax.random.uniform(keys[2], (n,), minval=-jnp.pi, maxval=jnp.pi)
+    points = jnp.concatenate([starts, goals])  # (2N, 2)
+    point_r = jnp.concatenate([radius, radius])
+
+    # Pillars: a random count, each kept only if it leaves every start and goal clear.
+    cr = jax.random.uniform(
+        keys[3], (c,), minval=params.circle_radius[0], maxval=params.circle_radius[1]
+    )
+    cc = jax.random.uniform(keys[4], (c, 2), minval=lo, maxval=hi)
+    n_circ = jax.random.randint(keys[5], (), params.num_circles[0], params.num_circles[1] + 1)
+    dcirc = jnp.linalg.norm(cc[:, None] - points[None], axis=-1)
+    circ_mask = (jnp.arange(c) < n_circ) & keep_clear(dcirc, cr, point_r, params.clearance)
+    circles = jnp.concatenate([cc, cr[:, None]], axis=-1)
+
+    # Inner walls: random centre, orientation and length, kept if clear likewise.
+    kw = jax.random.split(keys[6], 4)
+    mid = jax.random.uniform(kw[0], (n_inner, 2), minval=lo, maxval=hi)
+    ang = jax.random.uniform(kw[1], (n_inner,), minval=0.0, maxval=jnp.pi)
+    length = jax.random.uniform(
+        kw[2], (n_inner,), minval=params.wall_length[0], maxval=params.wall_length[1]
+    )
+    half = 0.5 * length[:, None] * jnp.stack([jnp.cos(ang), jnp.sin(ang)], axis=-1)
+    a, b = mid - half, mid + half
+    n_walls = jax.random.randint(kw[3], (), params.num_walls[0], params.num_walls[1] + 1)
+    dwall = point_segment_distance(points[None], a[:, None], b[:, None])  # (W, 2N)
+    wall_mask = (jnp.arange(n_inner) < n_walls) & keep_clear(
+        dwall, jnp.zeros(n_inner), point_r, params.clearance
+    )
+    segs, seg_mask = _padded_walls(jnp.concatenate([a, b], -1), wall_mask, params.arena, spec)
+    world = world_of(segs, seg_mask, circles, circ_mask, params.arena)
+    return world, make_agents(starts, theta, goals, radius, max_v), empty_pedestrians(
+        spec.max_pedestrians
+    )
+
+
+def _open_arena(params: EnvParams, spec: ScenarioSpec):
+    segs, seg_mask = _padded_walls(
+        jnp.zeros((max(spec.max_segments - 4, 0), 4)),
+        jnp.zeros((max(spec.max_segments - 4, 0),), bool),
+        params.arena,
+        spec,
+    )
+    c = spec.max_circles
+    return world_of(segs, seg_mask, jnp.zeros((c, 3)), jnp.zeros((c,), bool), params.arena)
+
+
+def circle_swap(key: jax.Array, params: EnvParams, spec: ScenarioSpec):
+    n = spec.num_agents
+    k1, k2 = jax.random.split(key)
+    radius, max_v = draw_agent_limits(k1, n, params)
+    phase = jax.random.uniform(k2, (), minval=0.0, maxval=2 * jnp.pi)
+    ang = phase + 2 * jnp.pi * jnp.arange(n) / n
+    ring = jnp.stack([jnp.cos(ang), jnp.sin(ang)], axis=-1) * params.swap_radius
+    centre = params.arena / 2
+    starts, goals = centre + ring, centre - ring
+    agents = make_agents(starts, heading_to(starts, goals), goals, radius, max_v)
+    return _open_arena(params, spec), agents, empty_pedestrians(spec.max_pedestrians)
+
+
+def crossings(key: jax.Array, params: EnvParams, spec: ScenarioSpec):
+    n = spec.num_agents
+    k1, k2 = jax.random.split(key)
+    radius, max_v = draw_agent_limits(k1, n, params)
+    starts, goals = place_agents(
+        k2, radius, max_v, jnp.zeros(2), params.arena, params.min_goal_distance,
+        params.clearance, interact=True,
+    )
+    agents = make_agents(starts, heading_to(starts, goals), goals, radius, max_v)
+    return _open_arena(params, spec), agents, empty_pedestrians(spec.max_pedestrians)

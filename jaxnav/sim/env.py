@@ -1,0 +1,261 @@
+"""The navigation environment: composes scenarios, dynamics, collision, lidar, reward
+and observation into gymnax-style ``reset`` and ``step`` (pure; jit and vmap them).
+
+Multi-agent first: every array has an agent axis N. Each agent finishes on its own
+(goal or collision: ``terminated``); a finished agent is frozen where it stopped, stays
+an obstacle for the others, and its later transitions are marked inactive
+(``info["active"]``). The time limit truncates all agents still running at once.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from jaxnav.config import ConfigError, EnvConfig
+from jaxnav.scenarios import GENERATORS, SCENARIO_NAMES, ScenarioSpec, file_generator
+from jaxnav.scenarios.world_file import load_world_file
+from jaxnav.sim.collision import KIND_NONE, swept_collision
+from jaxnav.sim.dynamics import (
+    PRESETS,
+    action_table,
+    command_from_action,
+    integrate,
+    limit_acceleration,
+    normalized_action,
+    world_velocity,
+)
+from jaxnav.sim.geometry import point_segment_distance
+from jaxnav.sim.observation import ObsLayout, build_observation, neighbor_features
+from jaxnav.sim.raycast import beam_offsets, cast_rays
+from jaxnav.sim.reward import TERMS, preset_weights, reward_terms
+from jaxnav.sim.types import Agents, EnvParams, EnvState, Pedestrians, World
+
+
+def move_pedestrians(peds: Pedestrians, bounds: jax.Array, dt: jax.Array) -> Pedestrians:
+    """Constant-velocity discs that bounce off the arena bounds."""
+    pos = peds.pos + peds.vel * dt
+    lo = bounds[None, 0:2] + peds.radius[:, None]
+    hi = bounds[None, 2:4] - peds.radius[:, None]
+    vel = jnp.where(pos < lo, jnp.abs(peds.vel), jnp.where(pos > hi, -jnp.abs(peds.vel), peds.vel))
+    return peds.replace(pos=jnp.clip(pos, lo, hi), vel=vel)
+
+
+class NavEnv:
+    """2D multi-robot lidar navigation.
+
+    Static (shape-fixing) settings come from the ``EnvConfig``; everything numeric a
+    step depends on is in ``EnvParams`` (see :meth:`default_params`).
+    """
+
+    def __init__(self, cfg: EnvConfig):
+        self.cfg = cfg
+        preset = PRESETS[cfg.dynamics]
+        self.preset = preset
+        self.kind = preset.kind
+        self.actions = cfg.actions
+        self.num_agents = cfg.num_agents
+        self.num_beams = cfg.lidar.num_beams
+        sc = cfg.scenario
+        if sc.name not in SCENARIO_NAMES:
+            raise ConfigError("env.scenario.name", f"unknown scenario, choose from {SCENARIO_NAMES}")
+        if sc.max_segments < 4:
+            raise ConfigError("env.scenario.max_segments", "must be >= 4 (the arena walls)")
+        self.spec = ScenarioSpec(cfg.num_agents, sc.max_segments, sc.max_circles, sc.max_pedestrians)
+        self.world_file = None
+        if sc.name == "file":
+            default_r = cfg.robot.radius[1] if cfg.robot.radius else preset.radius[1]
+            self.world_file = load_world_file(
+                sc.file, cfg.num_agents, sc.max_segments, sc.max_circles, default_r
+            )
+            self._generate = file_generator(self.world_file)
+        else:
+            self._generate = GENERATORS[sc.name]
+        self.table = None if cfg.actions == "continuous" else action_table(self.kind, cfg.actions)
+        self.layout = ObsLayout(cfg.lidar.num_beams, cfg.observation.frame_stack,
+                                cfg.observation.num_neighbors)
+
+    # -- sizes --------------------------------------------------------------------
+    @property
+    def obs_size(self) -> int:
+        return self.layout.size
+
+    @property
+    def action_size(self) -> int:
+        """2 for continuous actions; 1 (an index) for discrete ones."""
+        return 2 if self.actions == "continuous" else 1
+
+    @property
+    def num_actions(self) -> int | None:
+        """Size of the discrete action set, None for continuous actions."""
+        return None if self.table is None else int(self.table.shape[0])
+
+    # -- params -------------------------------------------------------------------
+    def default_params(self) -> EnvParams:
+        """EnvParams from the config (preset values where the config says None)."""
+        c, r, p = self.cfg, self.cfg.robot, self.preset
+        f = lambda x: jnp.asarray(x, jnp.float32)
+        sc = c.scenario
+        arena = self.world_file.arena if self.world_file is not None else sc.arena
+        return EnvParams(
+            dt=f(c.dt),
+            max_steps=jnp.asarray(c.max_steps, jnp.int32),
+            goal_tolerance=f(c.goal_tolerance),
+            radius=f(r.radius if r.radius is not None else p.radius),
+            max_v=f(r.max_v if r.max_v is not None else p.max_v),
+            min_v=f(r.min_v if r.min_v is not None else p.min_v),
+            max_w=f(r.max_w if r.max_w is not None else p.max_w),
+            max_acc_v=f(r.max_acc_v if r.max_acc_v is not None else p.max_acc_v),
+            max_acc_w=f(r.max_acc_w if r.max_acc_w is not None else p.max_acc_w),
+            lidar_fov=f(c.lidar.fov),
+            lidar_max_range=f(c.lidar.max_range),
+            lidar_min_range=f(c.lidar.min_range),
+            reward_weights=jnp.asarray(preset_weights(c.reward.preset, c.reward.weights)),
+            proximity_threshold=f(c.reward.proximity_threshold),
+            arena=f(arena),
+            num_circles=jnp.asarray(sc.num_circles, jnp.int32),
+            num_walls=jnp.asarray(sc.num_walls, jnp.int32),
+            circle_radius=f(sc.circle_radius),
+            wall_length=f(sc.wall_length),
+            clearance=f(sc.clearance),
+            min_goal_distance=f(sc.min_goal_distance),
+            swap_radius=f(sc.swap_radius),
+        )
+
+    def make_bank(self, key: jax.Array, params: EnvParams, size: int) -> EnvParams:
+        """Params whose resets draw from ``size`` pre-generated worlds (cheap resets)."""
+        keys = jax.random.split(key, size)
+        bank = jax.jit(jax.vmap(lambda k: self._generate(k, params, self.spec)))(keys)
+        return params.replace(bank=bank)
+
+    def generate(self, key: jax.Array, params: EnvParams) -> tuple[World, Agents, Pedestrians]:
+        """A fresh world: from the bank when params carry one, else from the scenario."""
+        if params.bank is None:
+            return self._generate(key, params, self.spec)
+        size = jax.tree_util.tree_leaves(params.bank)[0].shape[0]
+        i = jax.random.randint(key, (), 0, size)
+        return jax.tree_util.tree_map(lambda x: x[i], params.bank)
+
+    # -- sensing ------------------------------------------------------------------
+    def scan(self, world: World, agents: Agents, peds: Pedestrians, params: EnvParams) -> jax.Array:
+        """(N, B) lidar ranges in metres; other robots and pedestrians are circles."""
+        n = self.num_agents
+        circles = jnp.concatenate(
+            [
+                world.circles,
+                jnp.concatenate([agents.pos, agents.radius[:, None]], -1),
+                jnp.concatenate([peds.pos, peds.radius[:, None]], -1),
+            ]
+        )
+        offsets = beam_offsets(self.num_beams, params.lidar_fov)
+
+        def one(i, origin, theta):
+            mask = jnp.concatenate([world.circle_mask, jnp.arange(n) != i, peds.mask])
+            return cast_rays(origin, theta + offsets, world.segments, circles,
+                             params.lidar_max_range, world.segment_mask, mask)
+
+        return jax.vmap(one)(jnp.arange(n), agents.pos, agents.theta)
+
+    def observe(self, state: EnvState, params: EnvParams) -> tuple[jax.Array, jax.Array]:
+        """(N, obs_dim) observation and (N,) edge gap to the nearest other disc."""
+        a, peds = state.agents, state.peds
+        n, m = self.num_agents, peds.pos.shape[0]
+        vel_w = world_velocity(a.vel, a.theta, self.kind)
+        tile = lambda x: jnp.broadcast_to(x[None], (n, *x.shape))
+        other_pos = jnp.concatenate([tile(a.pos), tile(peds.pos)], axis=1)
+        other_vel = jnp.concatenate([tile(vel_w), tile(peds.vel)], axis=1)
+        other_r = jnp.concatenate([tile(a.radius), tile(peds.radius)], axis=1)
+        other_mask = jnp.concatenate(
+            [~jnp.eye(n, dtype=bool), jnp.broadcast_to(peds.mask[None], (n, m))], axis=1
+        )
+        neigh, gap = neighbor_features(a.pos, a.theta, a.radius, vel_w, other_pos, other_vel,
+                                       other_r, other_mask, self.layout.num_neighbors)
+        if self.kind == "diff":
+            vel_norm = a.vel / jnp.stack([a.max_v, jnp.broadcast_to(params.max_w, (n,))], -1)
+        else:
+            vel_norm = a.vel / a.max_v[:, None]
+        obs = build_observation(state.scans, params.lidar_min_range, params.lidar_max_range,
+                                a.pos, a.theta, a.goal, vel_norm, state.prev_action, a.radius,
+                                a.max_v, neigh)
+        return obs, gap
+
+    # -- gymnax API ---------------------------------------------------------------
+    def reset(self, key: jax.Array, params: EnvParams) -> tuple[jax.Array, EnvState]:
+        """Start an episode. Returns obs (N, obs_dim) and the state."""
+        world, agents, peds = self.generate(key, params)
+        ranges = self.scan(world, agents, peds, params)
+        scans = jnp.repeat(ranges[:, None], self.layout.frame_stack, axis=1)
+        state = EnvState(world=world, agents=agents, peds=peds, time=jnp.zeros((), jnp.int32),
+                         prev_action=jnp.zeros((self.num_agents, 2)), scans=scans)
+        obs, _ = self.observe(state, params)
+        return obs, state
+
+    def step(self, key: jax.Array, state: EnvState, action: jax.Array, params: EnvParams):
+        """Advance every agent by ``params.dt``.
+
+        Args:
+            key: unused by the bare simulator (wrappers draw noise from it); kept for
+                the gymnax signature.
+            action: (N, 2) in [-1, 1] (continuous) or (N,) int (discrete).
+
+        Returns:
+            obs (N, obs_dim), state, reward (N,), terminated (N,) (goal or collision, this
+            step or earlier), truncated (N,) (time limit, not terminated), info with
+            ``active`` (N,) (the agent was running at the start of the step: its
+            transition counts), ``success``/``collision`` (N,) (happened this step),
+            ``collision_kind`` (N,), ``reward_terms`` {name: (N,) weighted term}.
+        """
+        del key
+        a, world = state.agents, state.world
+        active = ~a.done
+        norm = jnp.where(active[:, None], normalized_action(action, self.actions, self.table), 0.0)
+        cmd = command_from_action(norm, self.kind, self.actions, a.max_v, params.min_v,
+                                  params.max_w)
+        vel = limit_acceleration(a.vel, cmd, self.kind, params.dt, params.max_acc_v,
+                                 params.max_acc_w)
+        vel = jnp.where(active[:, None], vel, 0.0)
+        p1, th1 = integrate(a.pos, a.theta, vel, self.kind, params.dt)
+        peds = move_pedestrians(state.peds, world.bounds, params.dt)
+        kind = swept_collision(a.pos, p1, a.radius, world, state.peds.pos, peds.pos,
+                               peds.radius, peds.mask)
+        collided = active & (kind != KIND_NONE)
+        reached = active & ~collided & (
+            point_segment_distance(a.goal, a.pos, p1) <= params.goal_tolerance
+        )
+        # A collided robot stays where it was (it never passes through the obstacle).
+        pos = jnp.where(collided[:, None], a.pos, p1)
+        theta = jnp.where(collided, a.theta, th1)
+        finished = collided | reached
+        agents = a.replace(
+            pos=pos, theta=theta, vel=jnp.where(finished[:, None], 0.0, vel),
+            done=a.done | finished, success=a.success | reached,
+            collision=jnp.where(collided, kind, a.collision),
+        )
+        ranges = self.scan(world, agents, peds, params)
+        scans = jnp.concatenate([state.scans[:, 1:], ranges[:, None]], axis=1)
+        new_state = state.replace(agents=agents, peds=peds, time=state.time + 1,
+                                  prev_action=norm, scans=scans)
+        obs, gap = self.observe(new_state, params)
+        omega = vel[:, 1] if self.kind == "diff" else jnp.zeros_like(vel[:, 0])
+        terms = reward_terms(
+            reached, collided, jnp.linalg.norm(a.goal - a.pos, axis=-1),
+            jnp.linalg.norm(agents.goal - agents.pos, axis=-1), omega, gap, active,
+            params.proximity_threshold,
+        )
+        weighted = terms * params.reward_weights[None, :]
+        reward = jnp.sum(weighted, axis=-1)
+        terminated = agents.done
+        truncated = (new_state.time >= params.max_steps) & ~terminated
+        info = {
+            "active": active,
+            "success": reached,
+            "collision": collided,
+            "collision_kind": jnp.where(collided, kind, KIND_NONE),
+            "reward_terms": {t: weighted[:, k] for k, t in enumerate(TERMS)},
+        }
+        return obs, new_state, reward, terminated, truncated, info
+
+
+
+
+__all__ = ["NavEnv", "move_pedestrians"]

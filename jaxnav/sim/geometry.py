@@ -1,0 +1,59 @@
+"""Small planar geometry helpers (all broadcast over leading axes)."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+
+def cross(a: jax.Array, b: jax.Array) -> jax.Array:
+    """z-component of the 2D cross product. a, b: (..., 2) -> (...)."""
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def wrap_angle(a: jax.Array) -> jax.Array:
+    """Angle wrapped to [-pi, pi)."""
+    return (a + jnp.pi) % (2 * jnp.pi) - jnp.pi
+
+
+def rotate(v: jax.Array, angle: jax.Array) -> jax.Array:
+    """Rotate (..., 2) vectors counter-clockwise by ``angle`` (...)."""
+    c, s = jnp.cos(angle), jnp.sin(angle)
+    return jnp.stack([c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1]], axis=-1)
+
+
+def to_frame(v: jax.Array, angle: jax.Array) -> jax.Array:
+    """World-frame (..., 2) vectors expressed in a frame rotated by ``angle``."""
+    return rotate(v, -angle)
+
+
+def point_segment_distance(p: jax.Array, a: jax.Array, b: jax.Array) -> jax.Array:
+    """Distance from points p to segments a-b. All (..., 2) -> (...)."""
+    ab = b - a
+    denom = jnp.sum(ab * ab, axis=-1)
+    t = jnp.sum((p - a) * ab, axis=-1) / jnp.where(denom > 0, denom, 1.0)
+    t = jnp.clip(jnp.where(denom > 0, t, 0.0), 0.0, 1.0)
+    closest = a + t[..., None] * ab
+    return jnp.linalg.norm(p - closest, axis=-1)
+
+
+def segments_intersect(a0: jax.Array, a1: jax.Array, b0: jax.Array, b1: jax.Array) -> jax.Array:
+    """True where the closed segments a0-a1 and b0-b1 properly cross (..., 2) -> (...)."""
+    da, db = a1 - a0, b1 - b0
+    denom = cross(da, db)
+    diff = b0 - a0
+    safe = jnp.where(denom != 0, denom, 1.0)
+    t = cross(diff, db) / safe
+    u = cross(diff, da) / safe
+    return (denom != 0) & (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1)
+
+
+def segment_segment_distance(
+    a0: jax.Array, a1: jax.Array, b0: jax.Array, b1: jax.Array
+) -> jax.Array:
+    """Minimum distance between segments a0-a1 and b0-b1 (..., 2) -> (...)."""
+    d = jnp.minimum(
+        jnp.minimum(point_segment_distance(a0, b0, b1), point_segment_distance(a1, b0, b1)),
+        jnp.minimum(point_segment_distance(b0, a0, a1), point_segment_distance(b1, a0, a1)),
+    )
+    return jnp.where(segments_intersect(a0, a1, b0, b1), 0.0, d)

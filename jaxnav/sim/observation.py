@@ -1,0 +1,137 @@
+"""The per-agent observation vector and its named layout.
+
+Layout (in this order; ``ObsLayout.slices`` gives each part's index range):
+
+    lidar      F*B  ranges clipped to [min_range, max_range] and divided by max_range;
+                    F stacked frames, oldest first, each B beams in beam order
+                    (see ``jaxnav.sim.raycast.beam_offsets``)
+    goal       3    distance to goal (m), cos and sin of its bearing in the robot frame
+    velocity   2    current command over its limits: (v/max_v, omega/max_w) for
+                    differential drive, body (vx, vy)/max_v for holonomic robots
+    prev_action 2   the previous normalized command
+    self       2    own radius (m) and top speed (m/s)
+    neighbors  6*K  K nearest other discs (robots and pedestrians) by edge gap, each
+                    relative position and velocity in the robot frame (m, m/s),
+                    radius (m) and a validity flag (1 real, 0 padding)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+
+from jaxnav.sim.geometry import to_frame
+
+NEIGHBOR_FEATURES = 6
+
+
+@dataclasses.dataclass(frozen=True)
+class ObsLayout:
+    """Named index ranges of the observation vector."""
+
+    num_beams: int
+    frame_stack: int
+    num_neighbors: int
+
+    @property
+    def slices(self) -> dict[str, tuple[int, int]]:
+        sizes = [
+            ("lidar", self.num_beams * self.frame_stack),
+            ("goal", 3),
+            ("velocity", 2),
+            ("prev_action", 2),
+            ("self", 2),
+            ("neighbors", NEIGHBOR_FEATURES * self.num_neighbors),
+        ]
+        out, start = {}, 0
+        for name, size in sizes:
+            out[name] = (start, start + size)
+            start += size
+        return out
+
+    @property
+    def size(self) -> int:
+        return self.slices["neighbors"][1]
+
+
+def neighbor_features(
+    pos: jax.Array,
+    theta: jax.Array,
+    radius: jax.Array,
+    vel_world: jax.Array,
+    other_pos: jax.Array,
+    other_vel: jax.Array,
+    other_radius: jax.Array,
+    other_mask: jax.Array,
+    k: int,
+) -> tuple[jax.Array, jax.Array]:
+    """K nearest other discs per agent, and the gap to the nearest one.
+
+    Args:
+        pos (N, 2), theta (N,), radius (N,), vel_world (N, 2): the agents.
+        other_pos (N, D, 2), other_vel (N, D, 2), other_radius (N, D), other_mask (N, D):
+            for each agent, every other disc (padding masked out).
+        k: number of neighbours to keep.
+
+    Returns:
+        features (N, 6k) and gap (N,) = edge distance to the nearest other disc
+        (inf when there is none).
+    """
+    rel = other_pos - pos[:, None, :]
+    gap = jnp.linalg.norm(rel, axis=-1) - radius[:, None] - other_radius
+    gap = jnp.where(other_mask, gap, jnp.inf)
+    nearest_gap = jnp.min(gap, axis=-1) if gap.shape[1] > 0 else jnp.full(pos.shape[:1], jnp.inf)
+    if k == 0:
+        return jnp.zeros((pos.shape[0], 0), jnp.float32), nearest_gap
+    kk = min(k, gap.shape[1])
+    _, idx = jax.lax.top_k(-gap, kk)  # (N, kk) nearest first
+    take = lambda x: jnp.take_along_axis(x, idx[..., None] if x.ndim == 3 else idx, axis=1)
+    valid = take(other_mask)
+    rel_r = to_frame(take(rel), theta[:, None])
+    vel_r = to_frame(take(other_vel) - vel_world[:, None, :], theta[:, None])
+    feats = jnp.concatenate(
+        [rel_r, vel_r, take(other_radius)[..., None], valid[..., None].astype(jnp.float32)],
+        axis=-1,
+    )
+    feats = jnp.where(valid[..., None], feats, 0.0)
+    if kk < k:  # fewer other discs than K: pad with invalid entries
+        feats = jnp.pad(feats, ((0, 0), (0, k - kk), (0, 0)))
+    return feats.reshape(pos.shape[0], k * NEIGHBOR_FEATURES), nearest_gap
+
+
+def build_observation(
+    scans: jax.Array,
+    min_range: jax.Array,
+    max_range: jax.Array,
+    pos: jax.Array,
+    theta: jax.Array,
+    goal: jax.Array,
+    vel_norm: jax.Array,
+    prev_action: jax.Array,
+    radius: jax.Array,
+    max_v: jax.Array,
+    neighbors: jax.Array,
+) -> jax.Array:
+    """Assemble the (N, obs_dim) float32 observation (see the module docstring).
+
+    scans: (N, F, B) metres; vel_norm, prev_action: (N, 2); neighbors: (N, 6K).
+    """
+    n = pos.shape[0]
+    lidar = jnp.clip(scans, min_range, max_range) / max_range
+    rel = to_frame(goal - pos, theta)
+    dist = jnp.linalg.norm(rel, axis=-1)
+    bearing = jnp.arctan2(rel[:, 1], rel[:, 0])
+    goal_f = jnp.stack([dist, jnp.cos(bearing), jnp.sin(bearing)], axis=-1)
+    return jnp.concatenate(
+        [
+            lidar.reshape(n, -1),
+            goal_f,
+            vel_norm,
+            prev_action,
+            jnp.stack([radius, max_v], axis=-1),
+            neighbors,
+        ],
+        axis=-1,
+    ).astype(jnp.float32)

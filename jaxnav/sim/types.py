@@ -1,0 +1,125 @@
+"""The simulator's pytrees: what a world is, what changes each step, what can be randomized.
+
+Shapes use S padded wall segments, C padded pillars, N agents, M pedestrians, B lidar
+beams, F stacked frames. Units are metres, radians, seconds. Every padded entry has a
+mask; a masked entry is never hit by a ray and never collides.
+"""
+
+from __future__ import annotations
+
+import jax
+from flax import struct
+
+
+@struct.dataclass
+class World:
+    """Static geometry of one world.
+
+    Attributes:
+        segments: (S, 4) wall segments ``x0, y0, x1, y1``.
+        segment_mask: (S,) bool, True for real segments.
+        circles: (C, 3) pillars ``cx, cy, r``.
+        circle_mask: (C,) bool.
+        bounds: (4,) arena ``xmin, ymin, xmax, ymax``; leaving it is a collision.
+    """
+
+    segments: jax.Array
+    segment_mask: jax.Array
+    circles: jax.Array
+    circle_mask: jax.Array
+    bounds: jax.Array
+
+
+@struct.dataclass
+class Agents:
+    """The robots of one world (all driven by the policy).
+
+    Attributes:
+        pos: (N, 2) centre position.
+        theta: (N,) heading.
+        vel: (N, 2) current velocity command: ``(v, omega)`` for differential drive
+            (m/s, rad/s), body-frame ``(vx, vy)`` for holonomic robots (m/s).
+        radius: (N,) disc radius.
+        max_v: (N,) top (preferred) speed, drawn per agent.
+        goal: (N, 2) goal position.
+        done: (N,) bool, finished (goal or collision); a done agent is frozen in place
+            and stays an obstacle for the others.
+        success: (N,) bool, reached its goal.
+        collision: (N,) int32 collision kind (``jaxnav.sim.collision.KIND_*``), 0 if none.
+    """
+
+    pos: jax.Array
+    theta: jax.Array
+    vel: jax.Array
+    radius: jax.Array
+    max_v: jax.Array
+    goal: jax.Array
+    done: jax.Array
+    success: jax.Array
+    collision: jax.Array
+
+
+@struct.dataclass
+class Pedestrians:
+    """Moving discs not driven by the policy (padded to M, masked).
+
+    Attributes:
+        pos: (M, 2). vel: (M, 2) world-frame velocity. radius: (M,). mask: (M,) bool.
+    """
+
+    pos: jax.Array
+    vel: jax.Array
+    radius: jax.Array
+    mask: jax.Array
+
+
+@struct.dataclass
+class EnvState:
+    """Everything that changes during an episode of one world.
+
+    Attributes:
+        world, agents, peds: see above.
+        time: () int32 steps taken in this episode.
+        prev_action: (N, 2) last normalized command (continuous actions in [-1, 1];
+            discrete actions as their table entry).
+        scans: (N, F, B) the last F lidar scans in metres, oldest first.
+    """
+
+    world: World
+    agents: Agents
+    peds: Pedestrians
+    time: jax.Array
+    prev_action: jax.Array
+    scans: jax.Array
+
+
+@struct.dataclass
+class EnvParams:
+    """Numbers a step depends on; vmap over a batch of these for domain randomization.
+
+    Ranges are ``(2,)`` arrays ``[lo, hi]`` drawn uniformly per agent or world at reset.
+    """
+
+    dt: jax.Array  # s
+    max_steps: jax.Array  # int32
+    goal_tolerance: jax.Array  # m
+    radius: jax.Array  # (2,) m
+    max_v: jax.Array  # (2,) m/s
+    min_v: jax.Array  # m/s, as a fraction-free absolute value (<= 0 allows reversing)
+    max_w: jax.Array  # rad/s
+    max_acc_v: jax.Array  # m/s^2
+    max_acc_w: jax.Array  # rad/s^2
+    lidar_fov: jax.Array  # rad
+    lidar_max_range: jax.Array  # m
+    lidar_min_range: jax.Array  # m
+    reward_weights: jax.Array  # (T,) in jaxnav.sim.reward.TERMS order
+    proximity_threshold: jax.Array  # m
+    arena: jax.Array  # (2,) width, height m
+    num_circles: jax.Array  # (2,) int32
+    num_walls: jax.Array  # (2,) int32
+    circle_radius: jax.Array  # (2,) m
+    wall_length: jax.Array  # (2,) m
+    clearance: jax.Array  # m
+    min_goal_distance: jax.Array  # m
+    swap_radius: jax.Array  # m
+    bank: tuple | None = None  # (World, Agents, Pedestrians) with a leading bank axis

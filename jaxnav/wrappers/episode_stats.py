@@ -1,0 +1,47 @@
+"""Per-episode statistics, reported in ``info["episode"]`` on the step a world ends."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from jaxnav.wrappers.base import Wrapper, innermost_state
+
+
+@struct.dataclass
+class EpisodeStatsState:
+    inner: object
+    ret: jax.Array  # (N,) running return
+    length: jax.Array  # (N,) steps each agent was active
+
+
+class EpisodeStats(Wrapper):
+    """Adds ``info["episode"]``: per-agent ``return``, ``length``, ``success``,
+    ``collision`` (bool), ``collision_kind``, ``timeout`` (all (N,)) and ``done`` (()),
+    True on the step the whole world finished. Values are the episode's so far on
+    other steps; read them where ``done``."""
+
+    def reset(self, key, params):
+        obs, inner = self._env.reset(key, params)
+        n = self._env.num_agents
+        return obs, EpisodeStatsState(inner, jnp.zeros((n,)), jnp.zeros((n,), jnp.int32))
+
+    def step(self, key, state, action, params):
+        obs, inner, reward, term, trunc, info = self._env.step(key, state.inner, action, params)
+        active = info["active"]
+        ret = state.ret + jnp.where(active, reward, 0.0)
+        length = state.length + active.astype(jnp.int32)
+        agents = innermost_state(inner).agents
+        info = dict(info)
+        info["episode"] = {
+            "return": ret,
+            "length": length,
+            "success": agents.success,
+            "collision": agents.collision > 0,
+            "collision_kind": agents.collision,
+            "timeout": trunc,
+            "done": jnp.all(term | trunc),
+        }
+        return obs, EpisodeStatsState(inner, ret, length), reward, term, trunc, info
+
