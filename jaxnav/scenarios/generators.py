@@ -66,7 +66,7 @@ def random_obstacles(key: jax.Array, params: EnvParams, spec: ScenarioSpec):
         kw[2], (n_inner,), minval=params.wall_length[0], maxval=params.wall_length[1]
     )
     half = 0.5 * length[:, None] * jnp.stack([jnp.cos(ang), jnp.sin(ang)], axis=-1)
-    a, b = mid - half, mid + half
+    a, b = jnp.clip(mid - half, lo, hi), jnp.clip(mid + half, lo, hi)  # inside the arena
     n_walls = jax.random.randint(kw[3], (), params.num_walls[0], params.num_walls[1] + 1)
     dwall = point_segment_distance(points[None], a[:, None], b[:, None])  # (W, 2N)
     wall_mask = (jnp.arange(n_inner) < n_walls) & keep_clear(

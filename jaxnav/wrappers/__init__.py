@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from jaxnav.config import EnvConfig
 from jaxnav.wrappers.autoreset import AutoReset
-from jaxnav.wrappers.base import Wrapper, innermost_state
+from jaxnav.wrappers.base import Wrapper, innermost_state, replace_innermost
 from jaxnav.wrappers.episode_stats import EpisodeStats
 
 WRAPPER_ORDER = ("EpisodeStats", "AutoReset")
@@ -24,4 +24,5 @@ def wrap(env, cfg: EnvConfig):
     return env
 
 
-__all__ = ["AutoReset", "EpisodeStats", "WRAPPER_ORDER", "Wrapper", "innermost_state", "wrap"]
+__all__ = ["AutoReset", "EpisodeStats", "WRAPPER_ORDER", "Wrapper", "innermost_state", "replace_innermost",
+    "wrap",]

@@ -28,3 +28,10 @@ def innermost_state(state: Any) -> Any:
     while hasattr(state, "inner"):
         state = state.inner
     return state
+
+
+def replace_innermost(state: Any, inner: Any) -> Any:
+    """``state`` with its bare EnvState replaced by ``inner`` (wrapper states kept)."""
+    if hasattr(state, "inner"):
+        return state.replace(inner=replace_innermost(state.inner, inner))
+    return inner

@@ -1,0 +1,47 @@
+"""Shared fixtures: small envs built once per session (JAX compile time dominates)."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("JAX_PLATFORMS", "cpu")
+
+import jax  # noqa: E402
+import pytest  # noqa: E402
+
+import jaxnav  # noqa: E402
+
+SMALL = [
+    "env.lidar.num_beams=8",
+    "env.scenario.max_circles=4",
+    "env.scenario.num_circles=[1,4]",
+    "env.scenario.max_segments=6",
+]
+
+
+@pytest.fixture(scope="session")
+def small_cfg():
+    return jaxnav.load_config("ppo.yaml", SMALL)
+
+
+@pytest.fixture(scope="session")
+def bare_env(small_cfg):
+    return jaxnav.make_env(small_cfg.env, wrap=False)
+
+
+@pytest.fixture(scope="session")
+def wrapped_env(small_cfg):
+    env, params = jaxnav.make_env(small_cfg.env)
+    return env, params, jax.jit(env.reset), jax.jit(env.step)
+
+
+@pytest.fixture(scope="session")
+def multi_env():
+    cfg = jaxnav.load_config(
+        None,
+        ["env.num_agents=3", "env.dynamics=cadrl", "env.scenario.name=crossings",
+         "env.scenario.arena=[8,8]", "env.lidar.num_beams=8", "env.observation.num_neighbors=2",
+         "env.reward.preset=cadrl", "env.max_steps=40"],
+    )
+    env, params = jaxnav.make_env(cfg.env)
+    return env, params, jax.jit(env.reset), jax.jit(env.step)

@@ -1,0 +1,50 @@
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxnav.sim.reward import PRESETS, TERMS, preset_weights, reward_terms
+
+
+def _terms(reached=False, collided=False, prev=2.0, dist=1.9, omega=1.0, gap=1.0, active=True):
+    a = lambda x: jnp.array([x])
+    return np.asarray(reward_terms(a(reached), a(collided), a(prev), a(dist), a(omega), a(gap),
+                                   a(active), jnp.float32(0.2)))[0]
+
+
+def _reward(preset, **kw):
+    return float(np.dot(_terms(**kw), preset_weights(preset)))
+
+
+def test_turtlebot3_preset():
+    # -0.05 * 1.9 m - 0.01 * |1.0 rad/s|
+    assert _reward("turtlebot3") == pytest.approx(-0.05 * 1.9 - 0.01)
+    assert _reward("turtlebot3", reached=True) == pytest.approx(50 - 0.095 - 0.01)
+    assert _reward("turtlebot3", collided=True) == pytest.approx(-100 - 0.095 - 0.01)
+
+
+def test_progress_preset():
+    assert _reward("progress") == pytest.approx(0.5 * 0.1, abs=1e-6)
+    assert _reward("progress", prev=1.0, dist=1.2) == pytest.approx(-0.1, abs=1e-6)
+    assert _reward("progress", reached=True) == pytest.approx(10.05, abs=1e-5)
+    assert _reward("progress", collided=True) == pytest.approx(-4.95, abs=1e-5)
+
+
+def test_cadrl_preset():
+    assert _reward("cadrl") == 0.0
+    # CADRL: -0.1 + gap / 2 below 0.2 m
+    assert _reward("cadrl", gap=0.1) == pytest.approx(-0.1 + 0.05)
+    assert _reward("cadrl", reached=True) == pytest.approx(1.0)
+    assert _reward("cadrl", collided=True, gap=0.0) == pytest.approx(-0.25 - 0.1)
+
+
+def test_long2018_preset():
+    assert _reward("long2018", omega=0.5) == pytest.approx(2.5 * 0.1, abs=1e-6)
+    assert _reward("long2018", omega=-1.0) == pytest.approx(0.25 - 0.1, abs=1e-6)
+    assert _reward("long2018", reached=True, omega=0.0) == pytest.approx(15.25, abs=1e-5)
+
+
+def test_inactive_agents_get_nothing_and_overrides_apply():
+    assert not _terms(active=False).any()
+    w = preset_weights("progress", {"step": -0.01})
+    assert w[TERMS.index("step")] == pytest.approx(-0.01)
+    assert set(PRESETS) == {"turtlebot3", "progress", "cadrl", "long2018"}
