@@ -1,0 +1,152 @@
+import math
+import subprocess
+import sys
+
+import jax
+import numpy as np
+import pytest
+import yaml
+
+import jaxnav
+from jaxnav.config import ConfigError
+from jaxnav.scenarios.world_file import WorldFileError, world_to_yaml_data
+from jaxnav.sim import NavEnv
+from jaxnav.sim.geometry import point_segment_distance
+
+SCENARIOS = {
+    "random-obstacles": ["env.num_agents=2", "env.scenario.num_circles=[4,8]",
+                         "env.scenario.num_walls=[2,4]"],
+    "circle-swap": ["env.num_agents=6", "env.dynamics=cadrl", "env.scenario.arena=[10,10]",
+                    "env.scenario.swap_radius=4"],
+    "crossings": ["env.num_agents=4", "env.dynamics=cadrl", "env.scenario.arena=[10,10]"],
+}
+
+
+def _check_world(world, agents, clearance=0.0):
+    seg = np.asarray(world.segments)[np.asarray(world.segment_mask)]
+    circ = np.asarray(world.circles)[np.asarray(world.circle_mask)]
+    b = np.asarray(world.bounds)
+    pos, goal, r = (np.asarray(x) for x in (agents.pos, agents.goal, agents.radius))
+    for i in range(pos.shape[0]):
+        for p in (pos[i], goal[i]):
+            assert b[0] + r[i] <= p[0] <= b[2] - r[i] and b[1] + r[i] <= p[1] <= b[3] - r[i]
+            if len(seg):
+                d = np.asarray(point_segment_distance(p[None], seg[:, :2], seg[:, 2:]))
+                assert (d > r[i] + clearance - 1e-5).all()
+            if len(circ):
+                assert (np.linalg.norm(circ[:, :2] - p, axis=-1) > circ[:, 2] + r[i]).all()
+        for j in range(i):  # starts never overlap
+            assert np.linalg.norm(pos[i] - pos[j]) > r[i] + r[j]
+
+
+@pytest.mark.parametrize("name", list(SCENARIOS))
+def test_generators_yield_valid_worlds(name):
+    cfg = jaxnav.load_config(None, [f"env.scenario.name={name}", *SCENARIOS[name]])
+    env = NavEnv(cfg.env)
+    params = env.default_params()
+    worlds = jax.jit(jax.vmap(lambda k: env.generate(k, params)))(jax.random.split(
+        jax.random.PRNGKey(0), 64))
+    for w in range(64):
+        world, agents, _ = jax.tree_util.tree_map(lambda x: x[w], worlds)
+        _check_world(world, agents, clearance=0.0)
+    if name == "circle-swap":  # antipodal goals
+        a = jax.tree_util.tree_map(lambda x: x[0], worlds[1])
+        centre = np.asarray(params.arena) / 2
+        np.testing.assert_allclose(np.asarray(a.pos) + np.asarray(a.goal), 2 * centre + 0 * a.pos,
+                                   atol=1e-4)
+    if name == "random-obstacles":  # obstacle counts vary across worlds
+        n = np.asarray(worlds[0].circle_mask).sum(-1)
+        assert n.min() < n.max()
+
+
+def test_bank_resets_draw_pregenerated_worlds():
+    cfg = jaxnav.load_config(None, ["env.scenario.bank_size=4", "env.lidar.num_beams=4"])
+    env, params = jaxnav.make_env(cfg.env, wrap=False)
+    reset = jax.jit(env.reset)
+    starts = {tuple(np.round(np.asarray(reset(jax.random.PRNGKey(i), params)[1].agents.pos[0]),
+                             5)) for i in range(20)}
+    bank = {tuple(np.round(p, 5)) for p in np.asarray(params.bank[1].pos[:, 0])}
+    assert starts <= bank and len(starts) > 1
+
+
+def _world_yaml(tmp_path, data, name="w.yaml"):
+    p = tmp_path / name
+    p.write_text(yaml.safe_dump(data))
+    return p
+
+
+def test_yaml_round_trip(tmp_path):
+    cfg = jaxnav.load_config(None, ["env.num_agents=2"])
+    env = NavEnv(cfg.env)
+    world, agents, _ = env.generate(jax.random.PRNGKey(5), env.default_params())
+    data = world_to_yaml_data(world.segments, world.segment_mask, world.circles,
+                              world.circle_mask, np.asarray(world.bounds)[2:], agents.pos,
+                              agents.goal, agents.theta, agents.radius, agents.max_v)
+    path = _world_yaml(tmp_path, data)
+    cfg2 = jaxnav.load_config(None, ["env.num_agents=2", "env.scenario.name=file",
+                                     f"env.scenario.file={path}"])
+    env2 = NavEnv(cfg2.env)
+    world2, agents2, _ = env2.generate(jax.random.PRNGKey(0), env2.default_params())
+    valid = lambda x, m: np.asarray(x)[np.asarray(m)]  # padding order is not kept
+    for a, b in ((valid(world.segments, world.segment_mask),
+                  valid(world2.segments, world2.segment_mask)),
+                 (valid(world.circles, world.circle_mask),
+                  valid(world2.circles, world2.circle_mask)),
+                 (agents.pos, agents2.pos), (agents.goal, agents2.goal),
+                 (agents.theta, agents2.theta), (agents.radius, agents2.radius),
+                 (world.bounds, world2.bounds)):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), atol=1e-6)
+
+
+GOOD = {"arena": [4, 3], "walls": [[2, 0, 2, 1.5]], "pillars": [[3, 2, 0.3]],
+        "agents": [{"start": [0.5, 0.5], "goal": [3.5, 0.5]}]}
+
+
+@pytest.mark.parametrize("patch,needle", [
+    ({"agents": [{"goal": [3.5, 0.5]}]}, "agents[0].start: missing field"),
+    ({"arena": [4, float("nan")]}, "arena: non-finite"),
+    ({"agents": [{"start": [3.0, 2.1], "goal": [3.5, 0.5]}]}, "agents[0].start: inside pillars[0]"),
+    ({"agents": [{"start": [2.05, 0.5], "goal": [3.5, 0.5]}]}, "inside a wall"),
+    ({"pillars": [[1, 1, 0.1]] * 9}, "exceed env.scenario.max_circles=8"),
+    ({"walls": [[1, 1, 1, 2]] * 6}, "exceed env.scenario.max_segments=8"),
+    ({"pillars": [[3, 2, -0.3]]}, "pillars[0]: radius must be > 0"),
+    ({"agents": [{"start": [0.5, 0.5], "goal": [3.5, 0.5], "radius": -1}]},
+     "agents[0].radius: must be > 0"),
+    ({"agents": []}, "expected env.num_agents=1 agents"),
+    ({"wals": []}, "wals: unknown field"),
+])
+def test_bad_world_files_fail_naming_field_and_file(tmp_path, patch, needle):
+    path = _world_yaml(tmp_path, {**GOOD, **patch}, "bad.yaml")
+    cfg = jaxnav.load_config(None, ["env.scenario.name=file", f"env.scenario.file={path}"])
+    with pytest.raises(WorldFileError) as e:
+        NavEnv(cfg.env)
+    assert needle in str(e.value) and "bad.yaml" in str(e.value)
+
+
+def test_good_world_file_loads_and_faces_goal(tmp_path):
+    path = _world_yaml(tmp_path, GOOD)
+    cfg = jaxnav.load_config(None, ["env.scenario.name=file", f"env.scenario.file={path}"])
+    env, params = jaxnav.make_env(cfg.env, wrap=False)
+    _, state = env.reset(jax.random.PRNGKey(0), params)
+    assert float(state.agents.theta[0]) == pytest.approx(0.0)
+    assert int(state.world.segment_mask.sum()) == 5  # 4 arena walls + 1
+    assert float(state.agents.radius[0]) == pytest.approx(0.105)
+    assert not math.isnan(float(state.agents.max_v[0]))
+
+
+def test_cli_bad_world_file_is_one_line_exit_2(tmp_path):
+    path = _world_yaml(tmp_path, {**GOOD, "arena": [4, -1]}, "bad.yaml")
+    proc = subprocess.run(
+        [sys.executable, "scripts/render_rollout.py", "env.scenario.name=file",
+         f"env.scenario.file={path}", f"out={tmp_path}/x.gif"],
+        capture_output=True, text=True,
+    )
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "bad.yaml: arena" in lines[0] and "Traceback" not in proc.stderr
+
+
+def test_unknown_scenario_name():
+    cfg = jaxnav.load_config(None, ["env.scenario.name=mazes"])
+    with pytest.raises(ConfigError, match="env.scenario.name"):
+        NavEnv(cfg.env)
