@@ -191,11 +191,113 @@ class EnvConfig:
         _require(self.goal_tolerance > 0, "goal_tolerance", "must be > 0 m")
 
 
+# ---------------------------------------------------------------------------------------
+# Learning sections
+# ---------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class NetworkConfig:
+    """Actor and critic networks (separate MLPs; optional 1D-conv lidar encoder)."""
+
+    hidden: tuple[int, ...] = (256, 256)
+    activation: str = "tanh"  # tanh | relu | elu | silu
+    lidar_encoder: str = "mlp"  # mlp: the scan is a plain input; conv: circular 1D convs
+    conv_channels: tuple[int, ...] = (16, 16)
+    conv_kernel: int = 5
+
+    def __post_init__(self) -> None:
+        _require(len(self.hidden) >= 1 and min(self.hidden) >= 1, "hidden", "need >= 1 layer of >= 1 unit")
+        _require(self.activation in ("tanh", "relu", "elu", "silu"), "activation",
+                 "choose tanh, relu, elu or silu")
+        _require(self.lidar_encoder in ("mlp", "conv"), "lidar_encoder", "choose mlp or conv")
+        _require(len(self.conv_channels) >= 1 and min(self.conv_channels) >= 1, "conv_channels",
+                 "need >= 1 layer of >= 1 channel")
+        _require(self.conv_kernel >= 1 and self.conv_kernel % 2 == 1, "conv_kernel",
+                 "must be odd and >= 1")
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """Proximal policy optimization (clipped surrogate, GAE)."""
+
+    num_steps: int = 128  # rollout length per world per update
+    num_epochs: int = 4
+    num_minibatches: int = 4
+    learning_rate: float = 3e-4
+    anneal_lr: bool = True
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_eps: float = 0.2
+    clip_value: bool = True
+    vf_coef: float = 0.5
+    ent_coef: float = 0.0
+    max_grad_norm: float = 0.5
+    target_kl: float | None = None  # stop the update's epochs early above this KL
+    init_log_std: float = -0.5
+    normalize_obs: bool = True
+    scale_rewards: bool = False  # divide rewards by a running std of the return
+
+    def __post_init__(self) -> None:
+        for name in ("num_steps", "num_epochs", "num_minibatches"):
+            _require(getattr(self, name) >= 1, name, "must be >= 1")
+        _require(self.learning_rate > 0, "learning_rate", "must be > 0")
+        _require(0 < self.gamma <= 1, "gamma", "must be in (0, 1]")
+        _require(0 <= self.gae_lambda <= 1, "gae_lambda", "must be in [0, 1]")
+        _require(self.clip_eps > 0, "clip_eps", "must be > 0")
+        _require(self.max_grad_norm > 0, "max_grad_norm", "must be > 0")
+        _require(self.target_kl is None or self.target_kl > 0, "target_kl", "must be > 0")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """The host loop: budget, seeds, logging, evaluation, checkpoints."""
+
+    total_steps: int = 2_000_000  # world steps summed over all parallel worlds
+    seed: int = 0
+    num_seeds: int = 1  # > 1 trains that many seeds at once with jax.vmap
+    run_dir: str = ""  # default runs/<algo>-<timestamp>
+    resume: bool = False  # continue from the latest checkpoint in run_dir
+    updates_per_chunk: int = 4  # updates per jitted call between host-side logging
+    eval_every: int = 200_000  # world steps between evaluations (0: only at the end)
+    eval_worlds: int = 256  # held-out worlds per evaluation
+    checkpoint_every: int = 200_000  # world steps between checkpoints
+    keep_checkpoints: int = 3
+    progress: bool = True
+    tensorboard: bool = False  # needs the [tensorboard] extra
+    compile_cache: str = "~/.cache/jaxnav/xla"  # persistent XLA cache; "" disables
+
+    def __post_init__(self) -> None:
+        _require(self.total_steps >= 1, "total_steps", "must be >= 1")
+        _require(self.num_seeds >= 1, "num_seeds", "must be >= 1")
+        _require(self.updates_per_chunk >= 1, "updates_per_chunk", "must be >= 1")
+        _require(self.eval_every >= 0, "eval_every", "must be >= 0")
+        _require(self.eval_worlds >= 1, "eval_worlds", "must be >= 1")
+        _require(self.checkpoint_every >= 1, "checkpoint_every", "must be >= 1")
+        _require(self.keep_checkpoints >= 1, "keep_checkpoints", "must be >= 1")
+
+
+ALGOS = ("ppo",)
+
+
 @dataclass(frozen=True)
 class Config:
-    """The whole run. Trainer sections join as the trainers land."""
+    """A whole run: the environment and how to learn in it."""
 
+    algo: str = "ppo"
     env: EnvConfig = field(default_factory=EnvConfig)
+    network: NetworkConfig = field(default_factory=NetworkConfig)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+
+    def __post_init__(self) -> None:
+        _require(self.algo in ALGOS, "algo", f"choose from {list(ALGOS)}")
+        if self.algo == "ppo":
+            batch = self.ppo.num_steps * self.env.num_worlds * self.env.num_agents
+            _require(
+                batch % self.ppo.num_minibatches == 0, "ppo.num_minibatches",
+                f"must divide the batch num_steps*num_worlds*num_agents = {batch}",
+            )
 
 
 # ---------------------------------------------------------------------------------------

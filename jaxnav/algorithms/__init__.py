@@ -1,0 +1,1 @@
+"""Learners written from scratch with flax and optax."""

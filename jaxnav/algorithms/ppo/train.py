@@ -1,0 +1,229 @@
+"""PPO on the vectorized simulator: rollout + update entirely inside ``jit``.
+
+``PPO(cfg, env, env_params)`` gives ``init(key)``, ``update(state)``, ``chunk(state)``
+(a ``lax.scan`` of ``train.updates_per_chunk`` updates, what the host loop calls) and
+``train(key)`` (the whole run as one jittable function: ``jax.vmap(ppo.train)(keys)``
+trains several seeds at once). Agents are a batch axis: one parameter-shared policy,
+each agent acting on its own observation; transitions of agents that had already
+finished are masked out of every loss.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+from jaxnav.algorithms.ppo.losses import gae, masked_mean, ppo_losses
+from jaxnav.config import Config
+from jaxnav.networks import CategoricalActor, Critic, GaussianActor, RunningStats, encoder_kwargs
+from jaxnav.networks.distributions import (
+    categorical_entropy,
+    categorical_log_prob,
+    gaussian_entropy,
+    gaussian_log_prob,
+)
+from jaxnav.sim.reward import TERMS
+
+
+@struct.dataclass
+class PPOState:
+    params: dict  # {"actor": ..., "critic": ...}
+    opt_state: Any
+    obs_stats: RunningStats  # (D,) observation normalizer
+    ret_stats: RunningStats  # () running std of the discounted return (reward scaling)
+    ret_acc: jax.Array  # (W, N) discounted return so far
+    env_state: Any
+    obs: jax.Array  # (W, N, D) raw observations
+    key: jax.Array
+    update: jax.Array  # () int32 updates done
+
+
+class PPO:
+    """See the module docstring. ``cfg`` is the whole run's Config."""
+
+    def __init__(self, cfg: Config, env, env_params):
+        self.cfg, self.env, self.env_params = cfg, env, env_params
+        p = cfg.ppo
+        self.p = p
+        self.num_worlds = cfg.env.num_worlds
+        self.num_agents = env.num_agents
+        self.steps_per_update = p.num_steps * self.num_worlds
+        k = cfg.train.updates_per_chunk
+        # Training runs whole chunks: total_steps is rounded up to a whole chunk.
+        self.num_updates = math.ceil(cfg.train.total_steps / self.steps_per_update / k) * k
+        self.batch_size = p.num_steps * self.num_worlds * self.num_agents
+        self.discrete = env.num_actions is not None
+        enc = encoder_kwargs(cfg.network, env.layout)
+        if self.discrete:
+            self.actor = CategoricalActor(env.num_actions, enc)
+        else:
+            self.actor = GaussianActor(2, enc, p.init_log_std)
+        self.critic = Critic(enc)
+        lr = p.learning_rate
+        if p.anneal_lr:
+            lr = optax.linear_schedule(
+                p.learning_rate, 0.0, self.num_updates * p.num_epochs * p.num_minibatches)
+        self.tx = optax.chain(optax.clip_by_global_norm(p.max_grad_norm),
+                              optax.adam(lr, eps=1e-5))
+        self._v_reset = jax.vmap(env.reset, (0, None))
+        self._v_step = jax.vmap(env.step, (0, 0, 0, None))
+
+    # -- policy -------------------------------------------------------------------
+    def normalize(self, stats: RunningStats, obs: jax.Array) -> jax.Array:
+        return stats.normalize(obs) if self.p.normalize_obs else obs
+
+    def act(self, actor_params, obs_stats: RunningStats, obs: jax.Array) -> jax.Array:
+        """Deterministic action for raw observations (..., D): the mean (clipped to
+        [-1, 1]) or the most likely discrete action."""
+        out = self.actor.apply(actor_params, self.normalize(obs_stats, obs))
+        if self.discrete:
+            return jnp.argmax(out, axis=-1)
+        return jnp.clip(out[0], -1.0, 1.0)
+
+    def _dist(self, actor_params, obs_n):
+        return self.actor.apply(actor_params, obs_n)
+
+    def _log_prob_entropy(self, out, action):
+        if self.discrete:
+            return categorical_log_prob(action, out), categorical_entropy(out)
+        mean, log_std = out
+        ent = jnp.broadcast_to(gaussian_entropy(log_std), mean.shape[:-1])
+        return gaussian_log_prob(action, mean, log_std), ent
+
+    def _sample(self, out, key):
+        if self.discrete:
+            return jax.random.categorical(key, out)
+        mean, log_std = out
+        return mean + jnp.exp(log_std) * jax.random.normal(key, mean.shape)
+
+    # -- state --------------------------------------------------------------------
+    def init(self, key: jax.Array) -> PPOState:
+        k_a, k_c, k_env, key = jax.random.split(key, 4)
+        obs, env_state = self._v_reset(jax.random.split(k_env, self.num_worlds), self.env_params)
+        dummy = obs[0]
+        params = {"actor": self.actor.init(k_a, dummy), "critic": self.critic.init(k_c, dummy)}
+        return PPOState(
+            params=params, opt_state=self.tx.init(params),
+            obs_stats=RunningStats.create((obs.shape[-1],)), ret_stats=RunningStats.create(),
+            ret_acc=jnp.zeros(obs.shape[:2]), env_state=env_state, obs=obs, key=key,
+            update=jnp.zeros((), jnp.int32),
+        )
+
+    # -- one update -----------------------------------------------------------------
+    def _rollout(self, state: PPOState):
+        p, w = self.p, self.num_worlds
+
+        def step(st: PPOState, _):
+            key, k_act, k_env = jax.random.split(st.key, 3)
+            obs_n = self.normalize(st.obs_stats, st.obs)
+            out = self._dist(st.params["actor"], obs_n)
+            action = self._sample(out, k_act)
+            logp, _ = self._log_prob_entropy(out, action)
+            value = self.critic.apply(st.params["critic"], obs_n)
+            env_action = action if self.discrete else jnp.clip(action, -1.0, 1.0)
+            obs, env_state, reward, term, trunc, info = self._v_step(
+                jax.random.split(k_env, w), st.env_state, env_action, self.env_params)
+            boundary = term | trunc
+            active = info["active"]
+            ret_stats, ret_acc, train_reward = st.ret_stats, st.ret_acc, reward
+            if p.scale_rewards:
+                ret_acc = ret_acc * p.gamma + reward
+                ret_stats = ret_stats.update(ret_acc, active)
+                train_reward = reward / jnp.sqrt(ret_stats.var + 1e-8)
+                ret_acc = jnp.where(boundary, 0.0, ret_acc)
+            ep = info["episode"]
+            done = jnp.broadcast_to(ep["done"][:, None], reward.shape).astype(jnp.float32)
+            stats = {
+                "episodes": jnp.sum(done),
+                "return_sum": jnp.sum(done * ep["return"]),
+                "success_sum": jnp.sum(done * ep["success"]),
+                "collision_sum": jnp.sum(done * ep["collision"]),
+                "timeout_sum": jnp.sum(done * ep["timeout"]),
+                "length_sum": jnp.sum(done * ep["length"]),
+                "active_steps": jnp.sum(active),
+                **{f"reward/{t}": jnp.sum(jnp.where(active, info["reward_terms"][t], 0.0))
+                   for t in TERMS},
+            }
+            tr = {"obs": st.obs, "obs_n": obs_n, "action": action, "logp": logp, "value": value,
+                  "reward": train_reward, "term": term, "boundary": boundary, "active": active,
+                  "final_obs": info["final_obs"]}
+            st = st.replace(env_state=env_state, obs=obs, key=key, ret_stats=ret_stats,
+                            ret_acc=ret_acc)
+            return st, (tr, stats)
+
+        state, (traj, stats) = jax.lax.scan(step, state, None, length=p.num_steps)
+        return state, traj, jax.tree_util.tree_map(jnp.sum, stats)
+
+    def _loss(self, params, mb):
+        out = self._dist(params["actor"], mb["obs_n"])
+        logp, entropy = self._log_prob_entropy(out, mb["action"])
+        values = self.critic.apply(params["critic"], mb["obs_n"])
+        parts = ppo_losses(logp, mb["logp"], mb["adv"], values, mb["value"], mb["target"],
+                           entropy, mb["active"], self.p.clip_eps, self.p.clip_value)
+        loss = (parts["policy_loss"] + self.p.vf_coef * parts["value_loss"]
+                - self.p.ent_coef * parts["entropy"])
+        return loss, dict(parts, loss=loss)
+
+    def update(self, state: PPOState) -> tuple[PPOState, dict]:
+        """One rollout of ``num_steps`` in every world, then the PPO epochs."""
+        p = self.p
+        obs_stats = state.obs_stats  # the normalization the rollout used
+        state, traj, stats = self._rollout(state)
+        next_values = self.critic.apply(state.params["critic"],
+                                        self.normalize(obs_stats, traj["final_obs"]))
+        adv, target = gae(traj["reward"], traj["value"], next_values, traj["term"],
+                          traj["boundary"], p.gamma, p.gae_lambda)
+        batch = {k: traj[k] for k in ("obs_n", "action", "logp", "value", "active")}
+        batch.update(adv=adv, target=target)
+        b, m = self.batch_size, p.num_minibatches
+        batch = jax.tree_util.tree_map(lambda x: x.reshape(b, *x.shape[3:]), batch)
+        grad_fn = jax.value_and_grad(self._loss, has_aux=True)
+
+        def minibatch(carry, mb):
+            params, opt_state, stopped = carry
+            (_, info), grads = grad_fn(params, mb)
+            if p.target_kl is not None:  # stop before a step that overshoots the KL
+                stopped = stopped | (info["approx_kl"] > 1.5 * p.target_kl)
+            updates, new_opt = self.tx.update(grads, opt_state, params)
+            new_params = optax.apply_updates(params, updates)
+            keep = lambda old, new: jnp.where(stopped, old, new)
+            params = jax.tree_util.tree_map(keep, params, new_params)
+            opt_state = jax.tree_util.tree_map(keep, opt_state, new_opt)
+            info["grad_norm"] = optax.global_norm(grads)
+            return (params, opt_state, stopped), info
+
+        def epoch(carry, key):
+            perm = jax.random.permutation(key, b)
+            mbs = jax.tree_util.tree_map(lambda x: x[perm].reshape(m, b // m, *x.shape[1:]),
+                                         batch)
+            return jax.lax.scan(minibatch, carry, mbs)
+
+        key, k_epochs = jax.random.split(state.key)
+        (params, opt_state, stopped), infos = jax.lax.scan(
+            epoch, (state.params, state.opt_state, jnp.zeros((), bool)),
+            jax.random.split(k_epochs, p.num_epochs))
+        new_stats = obs_stats.update(traj["obs"], traj["active"])
+        metrics = jax.tree_util.tree_map(jnp.mean, infos)
+        metrics.update(stats)
+        metrics["early_stopped"] = stopped.astype(jnp.float32)
+        metrics["value_mean"] = masked_mean(traj["value"], traj["active"])
+        if not self.discrete:
+            metrics["action_std"] = jnp.mean(jnp.exp(params["actor"]["params"]["log_std"]))
+        state = state.replace(params=params, opt_state=opt_state, key=key, obs_stats=new_stats,
+                              update=state.update + 1)
+        return state, metrics
+
+    def chunk(self, state: PPOState) -> tuple[PPOState, dict]:
+        """``train.updates_per_chunk`` updates; metrics stacked over them."""
+        return jax.lax.scan(lambda s, _: self.update(s), state, None,
+                            length=self.cfg.train.updates_per_chunk)
+
+    def train(self, key: jax.Array) -> tuple[PPOState, dict]:
+        """The whole run in one jittable function (metrics stacked per update)."""
+        state = self.init(key)
+        return jax.lax.scan(lambda s, _: self.update(s), state, None, length=self.num_updates)

@@ -1,0 +1,110 @@
+"""Checkpoints: the only module that touches orbax.
+
+Layout under a run directory::
+
+    checkpoints/step_000000409600/   state/ (orbax)  meta.json  COMMITTED
+    best/step_.../                   the best snapshot by evaluation success
+
+A snapshot is written to ``<name>.partial`` and renamed only after orbax has finished
+and the ``COMMITTED`` marker is written, so a run killed mid-write leaves a
+``.partial`` directory that is never picked up (and is cleaned up by the next save).
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+from typing import Any
+
+import jax
+import numpy as np
+from flax import serialization, traverse_util
+
+MARKER = "COMMITTED"
+
+
+def _flat(state: Any) -> dict[str, np.ndarray]:
+    """Flat {path: array} of a pytree; zero-size arrays (empty padded slots such as no
+    pedestrians) are left out, since orbax cannot store them: they come back from the
+    template on restore."""
+    return {k: np.asarray(v) for k, v in _flat_all(state).items()
+            if v is not traverse_util.empty_node and np.size(v) > 0}
+
+
+def _flat_all(state: Any) -> dict[str, Any]:
+    return traverse_util.flatten_dict(serialization.to_state_dict(state), sep="/",
+                                      keep_empty_nodes=True)
+
+
+def _checkpointer():
+    import orbax.checkpoint as ocp
+
+    return ocp.StandardCheckpointer()
+
+
+class CheckpointDir:
+    """Step-numbered snapshots in one directory, keeping the newest ``keep``."""
+
+    def __init__(self, directory: str | Path, keep: int):
+        self.dir = Path(directory)
+        self.keep = keep
+
+    def steps(self) -> list[int]:
+        """Committed snapshot steps, oldest first."""
+        if not self.dir.exists():
+            return []
+        out = []
+        for d in self.dir.iterdir():
+            if d.is_dir() and d.name.startswith("step_") and (d / MARKER).exists():
+                try:
+                    out.append(int(d.name[5:]))
+                except ValueError:
+                    continue
+        return sorted(out)
+
+    def path(self, step: int) -> Path:
+        return self.dir / f"step_{step:012d}"
+
+    def save(self, step: int, state: Any, meta: dict) -> Path:
+        """Write ``state`` (any pytree) and ``meta`` (JSON) atomically; prune old ones."""
+        self.dir.mkdir(parents=True, exist_ok=True)
+        for stale in self.dir.glob("*.partial"):
+            shutil.rmtree(stale, ignore_errors=True)
+        final = self.path(step)
+        tmp = final.with_name(final.name + ".partial")
+        ckpt = _checkpointer()
+        ckpt.save(tmp.resolve() / "state", _flat(state))
+        ckpt.wait_until_finished()
+        (tmp / "meta.json").write_text(json.dumps(dict(meta, step=step), indent=1))
+        (tmp / MARKER).write_text("ok\n")
+        if final.exists():
+            shutil.rmtree(final)
+        tmp.rename(final)
+        for old in self.steps()[: -self.keep]:
+            shutil.rmtree(self.path(old), ignore_errors=True)
+        return final
+
+    def restore(self, step: int, template: Any) -> tuple[Any, dict]:
+        """Restore snapshot ``step`` into the structure of ``template``."""
+        path = self.path(step)
+        raw = _checkpointer().restore(path.resolve() / "state", _flat(template))
+        full = _flat_all(template)
+        full.update(raw)
+        state = serialization.from_state_dict(
+            template, traverse_util.unflatten_dict(full, sep="/"))
+        state = jax.tree_util.tree_map(lambda t, x: jax.numpy.asarray(x, dtype=t.dtype),
+                                       template, state)
+        return state, json.loads((path / "meta.json").read_text())
+
+    def restore_latest(self, template: Any) -> tuple[int, Any, dict] | None:
+        """The newest snapshot that restores cleanly (broken ones are skipped with a
+        warning), or None if there is none."""
+        for step in reversed(self.steps()):
+            try:
+                state, meta = self.restore(step, template)
+                return step, state, meta
+            except Exception as e:  # a damaged snapshot: fall back to the one before
+                print(f"warning: skipping unreadable checkpoint {self.path(step)}: "
+                      f"{type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}")
+        return None

@@ -1,0 +1,101 @@
+"""Actor and critic networks (separate weights), orthogonal initialization.
+
+Both run an encoder over the observation: an MLP, optionally preceded by circular 1D
+convolutions over the lidar part (the scan wraps around for a 360-degree lidar, so the
+convolution pads circularly instead of with zeros).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+
+ACTIVATIONS = {"tanh": nn.tanh, "relu": nn.relu, "elu": nn.elu, "silu": nn.silu}
+
+
+def orthogonal(scale: float):
+    return nn.initializers.orthogonal(scale)
+
+
+class Encoder(nn.Module):
+    """Observation (..., D) -> features (..., hidden[-1])."""
+
+    hidden: Sequence[int]
+    activation: str = "tanh"
+    lidar: tuple[int, int, int] | None = None  # (start, frames, beams) for the conv encoder
+    conv_channels: Sequence[int] = ()
+    conv_kernel: int = 5
+
+    @nn.compact
+    def __call__(self, x: jax.Array) -> jax.Array:
+        act = ACTIVATIONS[self.activation]
+        if self.lidar is not None and self.conv_channels:
+            start, frames, beams = self.lidar
+            stop = start + frames * beams
+            scan = x[..., start:stop].reshape(*x.shape[:-1], frames, beams)
+            h = jnp.swapaxes(scan, -1, -2)  # (..., beams, frames): frames are channels
+            pad = self.conv_kernel // 2
+            for c in self.conv_channels:
+                h = jnp.concatenate([h[..., beams - pad:, :], h, h[..., :pad, :]], axis=-2)
+                h = act(nn.Conv(c, (self.conv_kernel,), padding="VALID",
+                                kernel_init=orthogonal(math.sqrt(2)))(h))
+            h = h.reshape(*x.shape[:-1], -1)
+            x = jnp.concatenate([h, x[..., :start], x[..., stop:]], axis=-1)
+        for width in self.hidden:
+            x = act(nn.Dense(width, kernel_init=orthogonal(math.sqrt(2)))(x))
+        return x
+
+
+class GaussianActor(nn.Module):
+    """Mean (..., A) and a state-independent log-std (A,)."""
+
+    action_dim: int
+    encoder: dict
+    init_log_std: float = -0.5
+
+    @nn.compact
+    def __call__(self, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
+        h = Encoder(**self.encoder)(obs)
+        mean = nn.Dense(self.action_dim, kernel_init=orthogonal(0.01))(h)
+        log_std = self.param("log_std", nn.initializers.constant(self.init_log_std),
+                             (self.action_dim,))
+        return mean, log_std
+
+
+class CategoricalActor(nn.Module):
+    """Logits (..., K)."""
+
+    num_actions: int
+    encoder: dict
+
+    @nn.compact
+    def __call__(self, obs: jax.Array) -> jax.Array:
+        h = Encoder(**self.encoder)(obs)
+        return nn.Dense(self.num_actions, kernel_init=orthogonal(0.01))(h)
+
+
+class Critic(nn.Module):
+    """State value (...,)."""
+
+    encoder: dict
+
+    @nn.compact
+    def __call__(self, obs: jax.Array) -> jax.Array:
+        h = Encoder(**self.encoder)(obs)
+        return nn.Dense(1, kernel_init=orthogonal(1.0))(h)[..., 0]
+
+
+def encoder_kwargs(net_cfg, layout) -> dict:
+    """Encoder settings from a NetworkConfig and the env's ObsLayout."""
+    lidar = None
+    if net_cfg.lidar_encoder == "conv":
+        lidar = (layout.slices["lidar"][0], layout.frame_stack, layout.num_beams)
+    return {
+        "hidden": tuple(net_cfg.hidden), "activation": net_cfg.activation, "lidar": lidar,
+        "conv_channels": tuple(net_cfg.conv_channels) if lidar else (),
+        "conv_kernel": net_cfg.conv_kernel,
+    }
