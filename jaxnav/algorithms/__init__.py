@@ -1,1 +1,18 @@
-"""Learners written from scratch with flax and optax."""
+"""Learners written from scratch with flax and optax.
+
+Every learner offers the same interface to the host loop (:mod:`jaxnav.runner`):
+``init(key) -> state``, ``chunk(state) -> (state, metrics)``, ``num_updates``,
+``steps_per_update`` (world steps), ``act(actor_params, obs_stats, obs)`` (deterministic),
+``policy_params(state) -> (actor_params, obs_stats)`` and ``normalizes_obs``.
+"""
+
+from __future__ import annotations
+
+
+def make_algorithm(cfg, env, env_params):
+    """The learner named by ``cfg.algo``."""
+    if cfg.algo == "ppo":
+        from jaxnav.algorithms.ppo.train import PPO
+
+        return PPO(cfg, env, env_params)
+    raise ValueError(f"unknown algorithm {cfg.algo!r}")

@@ -74,6 +74,13 @@ class PPO:
         self._v_step = jax.vmap(env.step, (0, 0, 0, None))
 
     # -- policy -------------------------------------------------------------------
+    @property
+    def normalizes_obs(self) -> bool:
+        return self.p.normalize_obs
+
+    def policy_params(self, state: PPOState):
+        return state.params["actor"], state.obs_stats
+
     def normalize(self, stats: RunningStats, obs: jax.Array) -> jax.Array:
         return stats.normalize(obs) if self.p.normalize_obs else obs
 

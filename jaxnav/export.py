@@ -1,0 +1,105 @@
+"""Trained policy -> ``policy.npz`` (flat named weights) + ``policy.json`` (metadata).
+
+The pair is everything :mod:`jaxnav.deploy` needs to run the policy with NumPy alone:
+
+* ``policy.npz`` (``allow_pickle=False``): ``actor/<module path>/<param>`` weight arrays,
+  ``obs_mean`` and ``obs_var`` (the observation normalizer; identity when disabled).
+* ``policy.json``: ``format_version``, ``algorithm``, ``network`` (hidden sizes,
+  activation, encoder), ``observation`` (size, named slices, lidar beams and angles,
+  range limits, normalization clip), ``action`` (type, table, units, bounds, dt),
+  ``robot`` limits, ``jaxnav_version`` and ``sha256`` of the weights.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+from pathlib import Path
+from typing import Any
+
+import jax
+import numpy as np
+from flax import traverse_util
+
+import jaxnav
+from jaxnav.config import Config, to_dict
+from jaxnav.networks.normalizer import CLIP, RunningStats
+from jaxnav.sim.raycast import beam_offsets
+
+FORMAT_VERSION = 1
+
+
+def weights_sha256(arrays: dict[str, np.ndarray]) -> str:
+    """sha256 over the arrays' names, dtypes, shapes and bytes, in sorted name order."""
+    h = hashlib.sha256()
+    for k in sorted(arrays):
+        a = np.ascontiguousarray(arrays[k])
+        h.update(f"{k}|{a.dtype.str}|{a.shape}|".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def policy_arrays(actor_params: Any, obs_stats: RunningStats, normalize: bool) -> dict:
+    flat = traverse_util.flatten_dict(jax.device_get(actor_params)["params"], sep="/")
+    arrays = {f"actor/{k}": np.asarray(v, np.float32) for k, v in flat.items()}
+    d = int(np.shape(obs_stats.mean)[0])
+    arrays["obs_mean"] = np.asarray(obs_stats.mean, np.float32) if normalize else np.zeros(d, np.float32)
+    arrays["obs_var"] = (np.asarray(obs_stats.var, np.float32) if normalize
+                         else np.full(d, 1.0 - 1e-8, np.float32))
+    return arrays
+
+
+def policy_metadata(cfg: Config, env, algorithm: str, arrays: dict) -> dict:
+    p = env.default_params()
+    b = cfg.env.lidar.num_beams
+    offsets = np.asarray(beam_offsets(b, p.lidar_fov), np.float64)
+    discrete = env.num_actions is not None
+    return {
+        "format_version": FORMAT_VERSION,
+        "algorithm": algorithm,
+        "jaxnav_version": jaxnav.__version__,
+        "network": {**to_dict(cfg.network), "policy": "categorical" if discrete else "gaussian"},
+        "observation": {
+            "size": env.obs_size,
+            "slices": {k: list(v) for k, v in env.layout.slices.items()},
+            "num_beams": b, "frame_stack": cfg.env.observation.frame_stack,
+            "num_neighbors": cfg.env.observation.num_neighbors,
+            "lidar_fov": float(p.lidar_fov),
+            "lidar_angle_min": float(offsets[0]),
+            "lidar_angle_increment": float(offsets[1] - offsets[0]) if b > 1 else 0.0,
+            "lidar_min_range": float(p.lidar_min_range),
+            "lidar_max_range": float(p.lidar_max_range),
+            "lidar_encoding": "clip(range, min_range, max_range) / max_range",
+            "goal_encoding": "distance_m, cos(bearing), sin(bearing) in the robot frame",
+            "normalization": {"clip": CLIP, "eps": 1e-8},
+        },
+        "action": {
+            "type": "discrete" if discrete else "continuous",
+            "kinematics": env.kind,
+            "table": np.asarray(env.table).tolist() if discrete else None,
+            "semantics": ("diff: a0 -> v affinely on [min_v, max_v] m/s, a1 -> omega on "
+                          "[-max_w, max_w] rad/s; holonomic: body (vx, vy) = a * max_v m/s")
+            if not discrete else "table rows are fractions of (max_v, max_w) (diff) or "
+                                 "body (vx, vy)/max_v (holonomic)",
+            "dt": float(p.dt),
+        },
+        "robot": {"radius": np.asarray(p.radius).tolist(), "max_v": np.asarray(p.max_v).tolist(),
+                  "min_v": float(p.min_v), "max_w": float(p.max_w)},
+        "sha256": weights_sha256(arrays),
+    }
+
+
+def export_policy(out: str | Path, actor_params: Any, obs_stats: RunningStats, normalize: bool,
+                  cfg: Config, env, algorithm: str) -> Path:
+    """Write ``<out>.npz`` and ``<out>.json``; ``normalize``: whether the policy used
+    ``obs_stats`` (identity normalizer otherwise). Returns the npz path."""
+    out = Path(out)
+    arrays = policy_arrays(actor_params, obs_stats, normalize)
+    meta = policy_metadata(cfg, env, algorithm, arrays)
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    npz = out.with_suffix(".npz")
+    npz.write_bytes(buf.getvalue())
+    out.with_suffix(".json").write_text(json.dumps(meta, indent=1))
+    return npz

@@ -1,0 +1,258 @@
+"""The host loop shared by all learners: jitted chunks, logging, evaluation,
+checkpoints, resume, interruption, export and plots.
+
+Exit codes of :func:`run_training`: 0 done, 1 stopped on non-finite values, 130
+interrupted (SIGINT/SIGTERM) after saving a checkpoint.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import jaxnav
+from jaxnav.algorithms import make_algorithm
+from jaxnav.checkpoint import CheckpointDir
+from jaxnav.config import Config, ConfigError, save_config
+from jaxnav.evaluate import eval_key, make_evaluate
+from jaxnav.export import export_policy
+from jaxnav.plots import plot_learning_curves
+
+EXIT_OK, EXIT_NONFINITE, EXIT_INTERRUPTED = 0, 1, 130
+
+
+def setup_compile_cache(path: str) -> None:
+    """Turn on JAX's persistent compilation cache (a second run skips the compile)."""
+    if not path:
+        return
+    d = Path(os.path.expanduser(path))
+    d.mkdir(parents=True, exist_ok=True)
+    jax.config.update("jax_compilation_cache_dir", str(d))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+
+
+class _Interrupt:
+    """Turns SIGINT/SIGTERM into a flag the loop checks between chunks."""
+
+    def __init__(self):
+        self.signal = None
+        self._old = {}
+
+    def __enter__(self):
+        for s in (signal.SIGINT, signal.SIGTERM):
+            self._old[s] = signal.signal(s, self._handle)
+        return self
+
+    def _handle(self, signum, frame):
+        if self.signal is not None:  # a second Ctrl-C: give up at once
+            raise KeyboardInterrupt
+        self.signal = signum
+
+    def __exit__(self, *exc):
+        for s, h in self._old.items():
+            signal.signal(s, h)
+
+
+def _summaries(m: dict, seed: int, k: int) -> dict:
+    """Per-update metrics of seed ``seed``, update ``k`` within a chunk, made readable."""
+    row = {key: float(v[seed, k]) for key, v in m.items()}
+    n = row.pop("episodes")
+    out = {"episodes": int(n)}
+    for key in ("return", "success", "collision", "timeout", "length"):
+        s = row.pop(f"{key}_sum")
+        out[key] = s / n if n > 0 else None
+    active = max(row.pop("active_steps"), 1.0)
+    for key in list(row):
+        if key.startswith("reward/"):
+            out[key] = row.pop(key) / active  # mean weighted term per agent-step
+    out.update(row)
+    return out
+
+
+def _finite(tree) -> bool:
+    return all(bool(jnp.all(jnp.isfinite(x))) for x in jax.tree_util.tree_leaves(tree)
+               if jnp.issubdtype(x.dtype, jnp.floating))
+
+
+def run_training(cfg: Config, run_dir: Path, resume: bool = False) -> int:
+    """Train per ``cfg`` in ``run_dir`` (config.yaml written first). See module doc."""
+    tc = cfg.train
+    run_dir.mkdir(parents=True, exist_ok=True)
+    save_config(cfg, run_dir / "config.yaml")
+    setup_compile_cache(tc.compile_cache)
+    tb = None
+    if tc.tensorboard:
+        try:
+            from tensorboardX import SummaryWriter
+        except ImportError:
+            raise ConfigError("train.tensorboard",
+                              "needs tensorboardX: pip install 'jaxnav[tensorboard]'") from None
+        tb = SummaryWriter(str(run_dir / "tensorboard"))
+
+    env, env_params = jaxnav.make_env(cfg.env)
+    algo = make_algorithm(cfg, env, env_params)
+    bare, _ = jaxnav.make_env(cfg.env, wrap=False)
+    seeds = [tc.seed + i for i in range(tc.num_seeds)]
+    init = jax.jit(jax.vmap(algo.init))
+    chunk = jax.jit(jax.vmap(algo.chunk))
+    evaluate = make_evaluate(bare, env_params, tc.eval_worlds, cfg.env.max_steps)
+    eval_keys = jnp.stack([eval_key(s) for s in seeds])
+
+    @jax.jit
+    @jax.vmap
+    def run_eval(state, key):
+        actor, stats = algo.policy_params(state)
+        return evaluate(lambda obs: algo.act(actor, stats, obs), key)
+
+    state = init(jnp.stack([jax.random.PRNGKey(s) for s in seeds]))
+    ckpts = CheckpointDir(run_dir / "checkpoints", tc.keep_checkpoints)
+    best = CheckpointDir(run_dir / "best", 1)
+    metrics_path = run_dir / "metrics.jsonl"
+    updates, best_success = 0, -1.0
+    if resume:
+        restored = ckpts.restore_latest(state)
+        if restored is None:
+            print(f"no checkpoint in {ckpts.dir}: starting from scratch")
+        else:
+            _, state, meta = restored
+            updates, best_success = meta["updates"], meta["best_success"]
+            # drop log lines written after the checkpoint: they will be written again
+            rows = [r for r in _read(metrics_path) if r["update"] <= updates]
+            metrics_path.write_text("".join(json.dumps(r) + "\n" for r in rows))
+            print(f"resumed {run_dir} at update {updates} "
+                  f"({updates * algo.steps_per_update:,} env steps)")
+    elif metrics_path.exists():
+        metrics_path.unlink()
+
+    spu, k = algo.steps_per_update, tc.updates_per_chunk
+    total = algo.num_updates * spu
+    eval_every = tc.eval_every if tc.eval_every > 0 else math.inf
+    log = metrics_path.open("a")
+
+    def env_steps(u):
+        return u * spu
+
+    def save(to: CheckpointDir):
+        to.save(env_steps(updates), state, {"updates": updates, "best_success": best_success,
+                                            "env_steps": env_steps(updates)})
+
+    def do_eval():
+        nonlocal best_success
+        res = jax.device_get(run_eval(state, eval_keys))
+        for i, s in enumerate(seeds):
+            row = {"kind": "eval", "seed": s, "update": updates, "env_steps": env_steps(updates),
+                   **{f"eval/{key}": float(v[i]) for key, v in res.items()}}
+            log.write(json.dumps(row) + "\n")
+            if tb is not None:
+                for key, v in row.items():
+                    if key.startswith("eval/"):
+                        tb.add_scalar(f"{key}/seed{s}" if len(seeds) > 1 else key, v,
+                                      row["env_steps"])
+        log.flush()
+        success = float(np.mean(res["success"]))
+        if success > best_success:
+            best_success = success
+            save(best)
+        return res
+
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, initial=env_steps(updates), unit="step", unit_scale=True,
+               disable=not tc.progress, dynamic_ncols=True, file=sys.stdout)
+    t_start, steps_start = time.perf_counter(), env_steps(updates)
+    code = EXIT_OK
+    with _Interrupt() as interrupt:
+        while updates < algo.num_updates:
+            prev = updates
+            new_state, m = chunk(state)
+            m = jax.device_get(m)
+            bad = [key for key in ("loss",) if not np.isfinite(m[key]).all()]
+            if bad or not _finite(new_state.params):
+                u = prev + 1 + int(np.argmax(~np.isfinite(m["loss"]).all(axis=0))) if bad else prev + k
+                bar.close()
+                print(f"error: non-finite loss or parameters at update {u} (between env steps "
+                      f"{env_steps(prev):,} and {env_steps(prev + k):,}); stopped without saving "
+                      f"it; the last good checkpoint is in {ckpts.dir}")
+                code = EXIT_NONFINITE
+                break
+            state, updates = new_state, prev + k
+            elapsed = time.perf_counter() - t_start
+            sps = (env_steps(updates) - steps_start) / max(elapsed, 1e-9)
+            for i, s in enumerate(seeds):
+                for j in range(k):
+                    row = {"kind": "train", "seed": s, "update": prev + j + 1,
+                           "env_steps": env_steps(prev + j + 1), "sps": sps,
+                           **_summaries(m, i, j)}
+                    log.write(json.dumps(row) + "\n")
+                    if tb is not None and i == 0:
+                        for key, v in row.items():
+                            if isinstance(v, float):
+                                tb.add_scalar(key, v, row["env_steps"])
+            log.flush()
+            last = _summaries(m, 0, k - 1)
+            bar.update(env_steps(updates) - env_steps(prev))
+            bar.set_postfix_str(
+                f"sps={sps:,.0f} ret={_fmt(last['return'])} succ={_fmt(last['success'])} "
+                f"coll={_fmt(last['collision'])}")
+            if env_steps(updates) // eval_every > env_steps(prev) // eval_every:
+                do_eval()
+            if env_steps(updates) // tc.checkpoint_every > env_steps(prev) // tc.checkpoint_every:
+                save(ckpts)
+            if interrupt.signal is not None:
+                save(ckpts)
+                bar.close()
+                name = signal.Signals(interrupt.signal).name
+                print(f"{name}: saved a checkpoint at {env_steps(updates):,} env steps in "
+                      f"{ckpts.dir}; resume with: python -m jaxnav.train "
+                      f"train.run_dir={run_dir} train.resume=true")
+                code = EXIT_INTERRUPTED
+                break
+        else:
+            bar.close()
+            res = do_eval()
+            save(ckpts)
+            _export_all(cfg, env, algo, state, seeds, run_dir, best)
+            print(f"done: {env_steps(updates):,} env steps in {time.perf_counter() - t_start:.0f} s; "
+                  f"held-out success {float(np.mean(res['success'])):.3f}, collision "
+                  f"{float(np.mean(res['collision'])):.3f}; policy: {run_dir / 'policy.npz'}")
+    log.close()
+    if tb is not None:
+        tb.close()
+    if _read(metrics_path):
+        plot_learning_curves([run_dir], run_dir / "learning_curves.png")
+    return code
+
+
+def _export_all(cfg, env, algo, state, seeds, run_dir: Path, best: CheckpointDir) -> None:
+    """policy.npz/json (final) and policy_best.npz/json (best evaluation), seed 0;
+    further seeds get a _seed<N> suffix."""
+    snaps = {"policy": state}
+    restored = best.restore_latest(state)
+    if restored is not None:
+        snaps["policy_best"] = restored[1]
+    for name, st in snaps.items():
+        for i, s in enumerate(seeds):
+            one = jax.tree_util.tree_map(lambda x: x[i], st)
+            actor, stats = algo.policy_params(one)
+            suffix = "" if i == 0 else f"_seed{s}"
+            export_policy(run_dir / f"{name}{suffix}", actor, stats, algo.normalizes_obs, cfg,
+                          env, cfg.algo)
+
+
+def _read(path: Path) -> list[dict]:
+    if not path.exists():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def _fmt(x) -> str:
+    return "-" if x is None else f"{x:.3g}"
