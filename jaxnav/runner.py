@@ -179,9 +179,12 @@ def run_training(cfg: Config, run_dir: Path, resume: bool = False) -> int:
             if bad or not _finite(new_state.params):
                 u = prev + 1 + int(np.argmax(~np.isfinite(m["loss"]).all(axis=0))) if bad else prev + k
                 bar.close()
+                kept = ckpts.steps()
+                where = (f"the last good checkpoint ({kept[-1]:,} env steps) is in {ckpts.dir}"
+                         if kept else "no checkpoint had been saved yet")
                 print(f"error: non-finite loss or parameters at update {u} (between env steps "
                       f"{env_steps(prev):,} and {env_steps(prev + k):,}); stopped without saving "
-                      f"it; the last good checkpoint is in {ckpts.dir}")
+                      f"them; {where}")
                 code = EXIT_NONFINITE
                 break
             state, updates = new_state, prev + k

@@ -201,7 +201,7 @@ class PPO:
             keep = lambda old, new: jnp.where(stopped, old, new)
             params = jax.tree_util.tree_map(keep, params, new_params)
             opt_state = jax.tree_util.tree_map(keep, opt_state, new_opt)
-            info["grad_norm"] = optax.global_norm(grads)
+            info["grad_norm"] = jnp.sqrt(sum(jnp.sum(g * g) for g in jax.tree_util.tree_leaves(grads)))
             return (params, opt_state, stopped), info
 
         def epoch(carry, key):

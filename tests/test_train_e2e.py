@@ -1,0 +1,174 @@
+"""The harness end to end on the smoke config: train -> checkpoint -> resume -> export ->
+NumPy parity; interruption; damaged checkpoints; bad command lines."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxnav
+from jaxnav.algorithms.ppo.train import PPO
+from jaxnav.checkpoint import MARKER, CheckpointDir
+from jaxnav.deploy import PolicyFileError, load_policy
+from jaxnav.runner import run_training
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _cfg(run_dir, *extra):
+    # a constant learning rate: the annealing schedule depends on total_steps, which the
+    # resume test changes between the two halves
+    return jaxnav.load_config("smoke.yaml", [f"train.run_dir={run_dir}", "ppo.anneal_lr=false",
+                                             *extra])
+
+
+def _train_rows(run_dir):
+    rows = [json.loads(x) for x in (Path(run_dir) / "metrics.jsonl").read_text().splitlines()]
+    return [r for r in rows if r["kind"] == "train"]
+
+
+@pytest.fixture(scope="module")
+def full_run(tmp_path_factory):
+    run = tmp_path_factory.mktemp("full")
+    assert run_training(_cfg(run), run) == 0
+    return run
+
+
+def test_run_dir_contents(full_run):
+    for name in ("config.yaml", "metrics.jsonl", "learning_curves.png", "policy.npz",
+                 "policy.json", "policy_best.npz"):
+        assert (full_run / name).exists(), name
+    assert jaxnav.load_config(full_run / "config.yaml") == _cfg(full_run)
+    rows = _train_rows(full_run)
+    assert [r["update"] for r in rows] == [1, 2, 3, 4]
+    assert all(k in rows[0] for k in ("reward/progress", "loss", "sps", "env_steps"))
+    evals = [json.loads(x) for x in (full_run / "metrics.jsonl").read_text().splitlines()
+             if '"eval"' in x]
+    assert evals and 0.0 <= evals[-1]["eval/success"] <= 1.0
+    assert len(CheckpointDir(full_run / "checkpoints", 3).steps()) >= 1
+
+
+def test_resume_reproduces_the_uninterrupted_run(full_run, tmp_path):
+    run = tmp_path / "half"
+    assert run_training(_cfg(run, "train.total_steps=256"), run) == 0
+    assert run_training(_cfg(run, "train.total_steps=512", "train.resume=true"), run,
+                        resume=True) == 0
+    a, b = _train_rows(full_run), _train_rows(run)
+    assert [r["update"] for r in b] == [1, 2, 3, 4]
+    for ra, rb in zip(a, b):
+        assert ra["loss"] == rb["loss"] and ra["return"] == rb["return"]
+    pa, pb = load_policy(full_run / "policy.npz"), load_policy(run / "policy.npz")
+    for k in pa.w:
+        np.testing.assert_array_equal(pa.w[k], pb.w[k])
+
+
+def test_numpy_policy_matches_jax(full_run):
+    cfg = _cfg(full_run)
+    env, params = jaxnav.make_env(cfg.env)
+    ppo = PPO(cfg, env, params)
+    template = jax.tree_util.tree_map(lambda x: x[None], jax.jit(ppo.init)(jax.random.PRNGKey(0)))
+    _, state, _ = CheckpointDir(full_run / "checkpoints", 3).restore_latest(template)
+    state = jax.tree_util.tree_map(lambda x: x[0], state)
+    obs = np.random.default_rng(0).normal(size=(64, env.obs_size)).astype(np.float32)
+    want = np.asarray(ppo.act(state.params["actor"], state.obs_stats, jnp.asarray(obs)))
+    got = load_policy(full_run / "policy.npz").act(obs)
+    np.testing.assert_allclose(got, want, atol=1e-5)
+    assert load_policy(full_run / "policy.npz").act(obs[0]).shape == (2,)
+
+
+def test_tampered_policy_rejected(full_run, tmp_path):
+    import shutil
+
+    for f in ("policy.npz", "policy.json"):
+        shutil.copy(full_run / f, tmp_path / f)
+    w = dict(np.load(tmp_path / "policy.npz"))
+    w["obs_mean"] = w["obs_mean"] + 1.0
+    np.savez(tmp_path / "policy.npz", **w)
+    with pytest.raises(PolicyFileError, match="sha256"):
+        load_policy(tmp_path / "policy.npz")
+
+
+def test_damaged_and_half_written_checkpoints_are_skipped(tmp_path):
+    ck = CheckpointDir(tmp_path, keep=5)
+    tree = {"a": jnp.arange(3.0), "b": {"c": jnp.ones((2, 2))}}
+    ck.save(1, tree, {"updates": 1})
+    ck.save(2, jax.tree_util.tree_map(lambda x: x * 2, tree), {"updates": 2})
+    # a snapshot killed mid-write: no marker, still named .partial
+    (tmp_path / "step_000000000003.partial" / "state").mkdir(parents=True)
+    # and one truncated after commit: its array data is gone
+    for f in (ck.path(2) / "state").rglob("*"):
+        if f.is_file() and "metadata" not in f.name:
+            f.write_bytes(b"")
+    assert ck.steps() == [1, 2]
+    step, state, meta = ck.restore_latest(tree)
+    assert step == 1 and meta["updates"] == 1
+    np.testing.assert_array_equal(np.asarray(state["a"]), [0.0, 1.0, 2.0])
+    ck.save(4, tree, {})
+    assert not list(tmp_path.glob("*.partial")) and (ck.path(4) / MARKER).exists()
+
+
+def _cli(*args, **kw):
+    return subprocess.run([sys.executable, "-m", "jaxnav.train", *args], capture_output=True,
+                          text=True, cwd=kw.get("cwd", ROOT), timeout=300)
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["config=smoke.yaml", "ppo.num_minibatches=3"], "ppo.num_minibatches: must divide"),
+    (["config=smoke.yaml", "ppo.lr=1"], "ppo.lr: unknown key"),
+    (["config=smoke.yaml", "train.total_steps=-5"], "train.total_steps: must be >= 1"),
+    (["config=nope.yaml"], "no such file"),
+    (["smoke.yaml"], "arguments look like key=value"),
+])
+def test_bad_command_lines_exit_2_with_one_line(args, needle):
+    proc = _cli(*args)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0], proc.stderr
+
+
+def test_existing_run_dir_is_not_overwritten(full_run):
+    proc = _cli("config=smoke.yaml", f"train.run_dir={full_run}")
+    assert proc.returncode == 2 and "train.resume=true" in proc.stderr
+
+
+def test_sigint_saves_a_checkpoint_and_resume_continues(tmp_path):
+    run = tmp_path / "int"
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "jaxnav.train", "config=smoke.yaml", f"train.run_dir={run}",
+         "train.total_steps=100000000", "train.checkpoint_every=100000000"],
+        cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+    deadline = time.time() + 240
+    while time.time() < deadline:
+        m = run / "metrics.jsonl"
+        if m.exists() and m.read_text().count("\n") >= 2:
+            break
+        time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    out, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 130, out
+    assert "train.resume=true" in out
+    steps = CheckpointDir(run / "checkpoints", 3).steps()
+    assert steps, out
+    # the bare-name config resolves from any directory; resume picks the saved config
+    again = _cli(f"train.run_dir={run}", "train.resume=true",
+                 f"train.total_steps={steps[-1] + 256}", cwd=tmp_path)
+    assert again.returncode == 0, again.stdout + again.stderr
+    assert "resumed" in again.stdout
+    assert (run / "policy.npz").exists()
+
+
+def test_non_finite_training_stops_naming_the_update(tmp_path, capsys):
+    run = tmp_path / "nan"
+    cfg = _cfg(run, "ppo.learning_rate=1e30", "ppo.max_grad_norm=1e30")
+    assert run_training(cfg, run) == 1
+    assert "non-finite loss or parameters at update 1" in capsys.readouterr().out
+    assert not (run / "policy.npz").exists() and not CheckpointDir(run / "checkpoints", 1).steps()
