@@ -1,0 +1,17 @@
+# Circle swap: 6 CADRL-style holonomic agents on a 3 m ring, each heading for the
+# antipodal point (the classic symmetric deadlock test), one parameter-shared policy.
+algo: ppo
+env:
+  num_agents: 6
+  num_worlds: 32
+  dynamics: cadrl
+  dt: 0.2
+  max_steps: 100
+  lidar: {num_beams: 24, max_range: 4.0}
+  scenario: {name: circle-swap, arena: [8.0, 8.0], swap_radius: 3.0, max_circles: 0,
+             num_circles: [0, 0], max_segments: 4, num_walls: [0, 0]}
+  observation: {num_neighbors: 3}
+  reward: {preset: progress, weights: {proximity: -1.0}}
+network: {hidden: [256, 256]}
+ppo: {num_steps: 64, num_epochs: 4, num_minibatches: 4}
+train: {total_steps: 2000000, eval_every: 250000, checkpoint_every: 250000, eval_worlds: 128}
