@@ -29,7 +29,7 @@ def _flat(state: Any) -> dict[str, np.ndarray]:
     pedestrians) are left out, since orbax cannot store them: they come back from the
     template on restore."""
     return {k: np.asarray(v) for k, v in _flat_all(state).items()
-            if v is not traverse_util.empty_node and np.size(v) > 0}
+            if v is not None and v is not traverse_util.empty_node and np.size(v) > 0}
 
 
 def _flat_all(state: Any) -> dict[str, Any]:

@@ -25,11 +25,8 @@ def split_args(argv: Sequence[str], options: dict[str, str]) -> tuple[dict[str, 
         key, value = arg.split("=", 1)
         if key in opts:
             opts[key] = value
-        elif "." in key:
+        else:  # a config key (section.key or a top-level one such as algo): checked on load
             overrides.append(arg)
-        else:
-            raise ConfigError(key, f"unknown option (options: {', '.join(opts)}; config keys "
-                                   "look like section.key=value)")
     return opts, overrides
 
 

@@ -277,7 +277,47 @@ class TrainConfig:
         _require(self.keep_checkpoints >= 1, "keep_checkpoints", "must be >= 1")
 
 
-ALGOS = ("ppo",)
+@dataclass(frozen=True)
+class SACConfig:
+    """Soft actor-critic (tanh-squashed Gaussian, twin critics, on-device replay)."""
+
+    buffer_size: int = 300_000  # transitions (one per agent and world step)
+    batch_size: int = 256
+    num_steps: int = 1  # steps in every world per update
+    gradient_steps: int = 1  # gradient steps per update (UTD = this / (num_steps*worlds*agents))
+    warmup_steps: int = 10_000  # world steps of uniform random actions before learning
+    learning_rate: float = 3e-4
+    gamma: float = 0.99
+    tau: float = 0.005  # Polyak averaging of the target critics
+    n_step: int = 1  # n-step returns
+    alpha: str = "auto"  # auto (tuned on log alpha) | fixed | schedule
+    init_alpha: float = 0.1
+    target_entropy: float | None = None  # default -|A|
+    alpha_boundaries: tuple[int, ...] = ()  # world steps where the schedule moves on
+    alpha_values: tuple[float, ...] = ()  # len(boundaries) + 1 values
+    normalize_obs: bool = True
+    checkpoint_buffer: bool = False  # include the replay buffer in checkpoints
+
+    def __post_init__(self) -> None:
+        for name in ("buffer_size", "batch_size", "num_steps", "gradient_steps", "n_step"):
+            _require(getattr(self, name) >= 1, name, "must be >= 1")
+        _require(self.warmup_steps >= 0, "warmup_steps", "must be >= 0")
+        _require(self.learning_rate > 0, "learning_rate", "must be > 0")
+        _require(0 < self.gamma <= 1, "gamma", "must be in (0, 1]")
+        _require(0 < self.tau <= 1, "tau", "must be in (0, 1]")
+        _require(self.alpha in ("auto", "fixed", "schedule"), "alpha",
+                 "choose auto, fixed or schedule")
+        _require(self.init_alpha > 0, "init_alpha", "must be > 0")
+        if self.alpha == "schedule":
+            _require(len(self.alpha_values) == len(self.alpha_boundaries) + 1, "alpha_values",
+                     "needs one more value than alpha_boundaries")
+            b = self.alpha_boundaries
+            _require(all(x < y for x, y in zip(b, b[1:])), "alpha_boundaries",
+                     "must be increasing")
+            _require(all(v > 0 for v in self.alpha_values), "alpha_values", "must be > 0")
+
+
+ALGOS = ("ppo", "sac")
 
 
 @dataclass(frozen=True)
@@ -288,6 +328,7 @@ class Config:
     env: EnvConfig = field(default_factory=EnvConfig)
     network: NetworkConfig = field(default_factory=NetworkConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
+    sac: SACConfig = field(default_factory=SACConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
 
     def __post_init__(self) -> None:
@@ -298,6 +339,12 @@ class Config:
                 batch % self.ppo.num_minibatches == 0, "ppo.num_minibatches",
                 f"must divide the batch num_steps*num_worlds*num_agents = {batch}",
             )
+        if self.algo == "sac":
+            _require(self.env.actions == "continuous", "env.actions",
+                     "sac needs continuous actions (use algo=ppo for discrete ones)")
+            per_update = self.sac.num_steps * self.env.num_worlds * self.env.num_agents
+            _require(self.sac.buffer_size >= per_update, "sac.buffer_size",
+                     f"must hold at least one update's transitions ({per_update})")
 
 
 # ---------------------------------------------------------------------------------------

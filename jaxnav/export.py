@@ -50,7 +50,7 @@ def policy_arrays(actor_params: Any, obs_stats: RunningStats, normalize: bool) -
     return arrays
 
 
-def policy_metadata(cfg: Config, env, algorithm: str, arrays: dict) -> dict:
+def policy_metadata(cfg: Config, env, algorithm: str, policy_kind: str, arrays: dict) -> dict:
     p = env.default_params()
     b = cfg.env.lidar.num_beams
     offsets = np.asarray(beam_offsets(b, p.lidar_fov), np.float64)
@@ -59,7 +59,8 @@ def policy_metadata(cfg: Config, env, algorithm: str, arrays: dict) -> dict:
         "format_version": FORMAT_VERSION,
         "algorithm": algorithm,
         "jaxnav_version": jaxnav.__version__,
-        "network": {**to_dict(cfg.network), "policy": "categorical" if discrete else "gaussian"},
+        # gaussian: action = clip(mean); tanh_gaussian: tanh(mean); categorical: argmax
+        "network": {**to_dict(cfg.network), "policy": policy_kind},
         "observation": {
             "size": env.obs_size,
             "slices": {k: list(v) for k, v in env.layout.slices.items()},
@@ -91,12 +92,12 @@ def policy_metadata(cfg: Config, env, algorithm: str, arrays: dict) -> dict:
 
 
 def export_policy(out: str | Path, actor_params: Any, obs_stats: RunningStats, normalize: bool,
-                  cfg: Config, env, algorithm: str) -> Path:
+                  policy_kind: str, cfg: Config, env, algorithm: str) -> Path:
     """Write ``<out>.npz`` and ``<out>.json``; ``normalize``: whether the policy used
     ``obs_stats`` (identity normalizer otherwise). Returns the npz path."""
     out = Path(out)
     arrays = policy_arrays(actor_params, obs_stats, normalize)
-    meta = policy_metadata(cfg, env, algorithm, arrays)
+    meta = policy_metadata(cfg, env, algorithm, policy_kind, arrays)
     buf = io.BytesIO()
     np.savez(buf, **arrays)
     npz = out.with_suffix(".npz")

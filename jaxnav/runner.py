@@ -103,7 +103,8 @@ def run_training(cfg: Config, run_dir: Path, resume: bool = False) -> int:
     bare, _ = jaxnav.make_env(cfg.env, wrap=False)
     seeds = [tc.seed + i for i in range(tc.num_seeds)]
     init = jax.jit(jax.vmap(algo.init))
-    chunk = jax.jit(jax.vmap(algo.chunk))
+    # the state is donated: the replay buffer is updated in place
+    chunk = jax.jit(jax.vmap(algo.chunk), donate_argnums=0)
     evaluate = make_evaluate(bare, env_params, tc.eval_worlds, cfg.env.max_steps)
     eval_keys = jnp.stack([eval_key(s) for s in seeds])
 
@@ -114,16 +115,20 @@ def run_training(cfg: Config, run_dir: Path, resume: bool = False) -> int:
         return evaluate(lambda obs: algo.act(actor, stats, obs), key)
 
     state = init(jnp.stack([jax.random.PRNGKey(s) for s in seeds]))
+    if hasattr(algo, "buffer_bytes"):
+        stored = "included in" if cfg.sac.checkpoint_buffer else "left out of"
+        print(f"replay buffer: {cfg.sac.buffer_size:,} transitions per seed, "
+              f"{algo.buffer_bytes(state) / 2**20:,.0f} MiB ({stored} checkpoints)")
     ckpts = CheckpointDir(run_dir / "checkpoints", tc.keep_checkpoints)
     best = CheckpointDir(run_dir / "best", 1)
     metrics_path = run_dir / "metrics.jsonl"
     updates, best_success = 0, -1.0
     if resume:
-        restored = ckpts.restore_latest(state)
+        restored = ckpts.restore_latest(algo.checkpoint_state(state))
         if restored is None:
             print(f"no checkpoint in {ckpts.dir}: starting from scratch")
         else:
-            _, state, meta = restored
+            state, meta = algo.from_checkpoint(state, restored[1]), restored[2]
             updates, best_success = meta["updates"], meta["best_success"]
             # drop log lines written after the checkpoint: they will be written again
             rows = [r for r in _read(metrics_path) if r["update"] <= updates]
@@ -142,8 +147,9 @@ def run_training(cfg: Config, run_dir: Path, resume: bool = False) -> int:
         return u * spu
 
     def save(to: CheckpointDir):
-        to.save(env_steps(updates), state, {"updates": updates, "best_success": best_success,
-                                            "env_steps": env_steps(updates)})
+        to.save(env_steps(updates), algo.checkpoint_state(state),
+                {"updates": updates, "best_success": best_success,
+                 "env_steps": env_steps(updates)})
 
     def do_eval():
         nonlocal best_success
@@ -239,16 +245,16 @@ def _export_all(cfg, env, algo, state, seeds, run_dir: Path, best: CheckpointDir
     """policy.npz/json (final) and policy_best.npz/json (best evaluation), seed 0;
     further seeds get a _seed<N> suffix."""
     snaps = {"policy": state}
-    restored = best.restore_latest(state)
+    restored = best.restore_latest(algo.checkpoint_state(state))
     if restored is not None:
-        snaps["policy_best"] = restored[1]
+        snaps["policy_best"] = algo.from_checkpoint(state, restored[1])
     for name, st in snaps.items():
         for i, s in enumerate(seeds):
             one = jax.tree_util.tree_map(lambda x: x[i], st)
             actor, stats = algo.policy_params(one)
             suffix = "" if i == 0 else f"_seed{s}"
-            export_policy(run_dir / f"{name}{suffix}", actor, stats, algo.normalizes_obs, cfg,
-                          env, cfg.algo)
+            export_policy(run_dir / f"{name}{suffix}", actor, stats, algo.normalizes_obs,
+                          algo.policy_kind, cfg, env, cfg.algo)
 
 
 def _read(path: Path) -> list[dict]:

@@ -7,9 +7,10 @@ env:
   actions: continuous
   dt: 0.2
   max_steps: 200
-  lidar: {num_beams: 24, fov: 6.283185307179586, max_range: 3.5, min_range: 0.12}
+  lidar: {num_beams: 36, fov: 6.283185307179586, max_range: 3.5, min_range: 0.12}
   scenario: {name: random-obstacles, arena: [4.0, 4.0], num_circles: [2, 6], num_walls: [0, 2]}
-  reward: {preset: progress}
+  # a small time penalty: waiting in front of an obstacle is never free
+  reward: {preset: progress, weights: {step: -0.01}}
 network: {hidden: [256, 256], activation: tanh}
 ppo:
   num_steps: 128
@@ -21,6 +22,6 @@ ppo:
   clip_eps: 0.2
   ent_coef: 0.0
 train:
-  total_steps: 3000000
+  total_steps: 4000000
   eval_every: 250000
   checkpoint_every: 250000

@@ -82,7 +82,13 @@ class Policy:
         x = np.clip((x - self.w["obs_mean"]) / np.sqrt(self.w["obs_var"] + self._eps),
                     -self._clip, self._clip)
         out = self._dense(self._encode(x), "Dense_0")
-        a = np.argmax(out, axis=-1) if self.discrete else np.clip(out, -1.0, 1.0)
+        kind = self.meta["network"]["policy"]
+        if kind == "categorical":
+            a = np.argmax(out, axis=-1)
+        elif kind == "tanh_gaussian":
+            a = np.tanh(out)
+        else:
+            a = np.clip(out, -1.0, 1.0)
         return a[0] if single else a
 
     act = raw_action

@@ -99,3 +99,30 @@ def encoder_kwargs(net_cfg, layout) -> dict:
         "conv_channels": tuple(net_cfg.conv_channels) if lidar else (),
         "conv_kernel": net_cfg.conv_kernel,
     }
+
+
+class TanhGaussianActor(nn.Module):
+    """Mean (..., A) and a state-dependent raw log-std (..., A) of the pre-tanh Gaussian
+    (clamp it with ``jaxnav.algorithms.sac.losses.clamp_log_std``)."""
+
+    action_dim: int
+    encoder: dict
+
+    @nn.compact
+    def __call__(self, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
+        h = Encoder(**self.encoder)(obs)
+        mean = nn.Dense(self.action_dim, kernel_init=orthogonal(0.01))(h)
+        raw_log_std = nn.Dense(self.action_dim, kernel_init=orthogonal(0.01))(h)
+        return mean, raw_log_std
+
+
+class QCritic(nn.Module):
+    """Q(s, a) (...,): the action is appended to the encoded observation's input."""
+
+    encoder: dict
+
+    @nn.compact
+    def __call__(self, obs: jax.Array, action: jax.Array) -> jax.Array:
+        # the action goes last, so the lidar slice of a conv encoder is unchanged
+        h = Encoder(**self.encoder)(jnp.concatenate([obs, action], axis=-1))
+        return nn.Dense(1, kernel_init=orthogonal(1.0))(h)[..., 0]

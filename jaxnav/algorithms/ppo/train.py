@@ -81,6 +81,16 @@ class PPO:
     def policy_params(self, state: PPOState):
         return state.params["actor"], state.obs_stats
 
+    @property
+    def policy_kind(self) -> str:
+        return "categorical" if self.discrete else "gaussian"
+
+    def checkpoint_state(self, state: PPOState) -> PPOState:
+        return state
+
+    def from_checkpoint(self, template: PPOState, saved: PPOState) -> PPOState:
+        return saved
+
     def normalize(self, stats: RunningStats, obs: jax.Array) -> jax.Array:
         return stats.normalize(obs) if self.p.normalize_obs else obs
 
