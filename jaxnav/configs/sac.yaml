@@ -23,7 +23,7 @@ sac:
   alpha: auto
   init_alpha: 0.1
 train:
-  total_steps: 800000
+  total_steps: 300000
   updates_per_chunk: 50
   eval_every: 100000
   checkpoint_every: 100000

@@ -93,6 +93,26 @@ class Policy:
 
     act = raw_action
 
+    def command(self, obs: np.ndarray) -> np.ndarray:
+        """Physical command(s) for observation(s): (v m/s, omega rad/s) for differential
+        drive or body (vx, vy) m/s for holonomic robots; (2,) or (B, 2)."""
+        a = self.raw_action(obs)
+        if self.discrete:
+            table = np.asarray(self.meta["action"]["table"], np.float32)
+            a = table[a]
+        robot = self.meta["robot"]
+        max_v, min_v, max_w = robot["max_v"][1], robot["min_v"], robot["max_w"]
+        a = np.asarray(a, np.float32)
+        if self.meta["action"]["kinematics"] == "diff":
+            if self.discrete:
+                v = np.clip(a[..., 0] * max_v, min_v, max_v)
+            else:
+                v = min_v + 0.5 * (a[..., 0] + 1.0) * (max_v - min_v)
+            return np.stack([v, a[..., 1] * max_w], axis=-1)
+        vel = a * max_v
+        n = np.linalg.norm(vel, axis=-1, keepdims=True)
+        return vel * np.minimum(1.0, max_v / np.maximum(n, 1e-12))
+
 
 def load_policy(path: str | Path) -> Policy:
     """Load ``policy.npz`` (and the ``policy.json`` beside it), verifying the sha256."""

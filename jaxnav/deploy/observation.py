@@ -1,0 +1,161 @@
+"""Robot-side inputs -> the policy's observation (NumPy only).
+
+* :func:`resample_scan`: a ROS ``sensor_msgs/LaserScan``-shaped scan (any beam count,
+  start angle and increment, negative increments included; REP 117 special values)
+  onto the policy's beams, keeping the minimum range per beam sector.
+* :class:`ObservationBuilder`: assembles the full observation (lidar frames, goal,
+  velocity, previous action, own size, neighbours) in the layout ``policy.json`` names,
+  keeping the frame-stack and previous-action state between calls.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def resample_scan(
+    ranges: Sequence[float] | np.ndarray,
+    angle_min: float,
+    angle_increment: float,
+    range_min: float,
+    range_max: float,
+    beam_angles: np.ndarray,
+    full_circle: bool,
+    max_range: float,
+) -> np.ndarray:
+    """Minimum valid range per policy beam sector, in metres, (B,).
+
+    Readings follow REP 117: ``+inf`` means no return within range (free up to
+    ``max_range``), ``-inf`` an object closer than ``range_min`` (reported as 0), NaN an
+    erroneous reading (ignored); 0 and other finite values below ``range_min`` are
+    invalid (ignored, as many drivers report 0 for "no data"); values above
+    ``range_max`` mean free space. A sector without any valid reading reports
+    ``max_range``. Sensor angles are in the robot frame (a scan frame rotated from
+    the base frame must be corrected by the caller).
+
+    Args:
+        ranges: (R,) raw ranges. angle_min, angle_increment: rad (the increment may be
+            negative, e.g. clockwise scanners). range_min, range_max: the sensor's limits.
+        beam_angles: (B,) the policy's beam angles (rad, robot frame), evenly spaced.
+        full_circle: the policy's beams cover 360 degrees (sectors wrap around).
+        max_range: the policy's range limit (m).
+    """
+    r = np.asarray(ranges, np.float64)
+    ang = _wrap(angle_min + angle_increment * np.arange(r.shape[0]))
+    val = np.where(np.isposinf(r) | (r > range_max), max_range, r)
+    val = np.where(np.isneginf(r), 0.0, val)
+    valid = ~np.isnan(r) & (np.isinf(r) | (r >= max(range_min, 1e-9)))
+    b = beam_angles.shape[0]
+    # beam k owns the half-open sector [angle_k - inc/2, angle_k + inc/2)
+    if b == 1:
+        k = np.zeros(ang.shape, np.int64)
+        if not full_circle:
+            valid &= np.abs(_wrap(ang - beam_angles[0])) <= math.pi / 2
+    elif full_circle:
+        inc = beam_angles[1] - beam_angles[0]
+        k = np.floor((ang - beam_angles[0] + inc / 2) % (2 * math.pi) / inc).astype(np.int64) % b
+    else:
+        inc = beam_angles[1] - beam_angles[0]
+        k = np.floor((_wrap(ang - beam_angles[0] + math.pi) - math.pi + inc / 2) / inc).astype(
+            np.int64)
+        valid &= (k >= 0) & (k < b)
+        k = np.clip(k, 0, b - 1)
+    out = np.full(b, np.inf)
+    np.minimum.at(out, k[valid], np.minimum(val[valid], max_range))
+    return np.where(np.isinf(out), max_range, out).astype(np.float32)
+
+
+class ObservationBuilder:
+    """Builds observations for one robot in the layout of a loaded policy.
+
+    Keeps the last ``frame_stack`` scans and the previous action between calls; call
+    :meth:`reset` at the start of each run.
+    """
+
+    def __init__(self, meta: dict, radius: float | None = None, max_v: float | None = None):
+        o = meta["observation"]
+        self.meta = meta
+        self.slices = {k: tuple(v) for k, v in o["slices"].items()}
+        self.size = int(o["size"])
+        self.frames = int(o["frame_stack"])
+        self.num_beams = int(o["num_beams"])
+        self.min_range, self.max_range = float(o["lidar_min_range"]), float(o["lidar_max_range"])
+        self.beam_angles = o["lidar_angle_min"] + o["lidar_angle_increment"] * np.arange(
+            self.num_beams)
+        self.full_circle = o["lidar_fov"] >= 2 * math.pi - 1e-6
+        robot = meta["robot"]
+        self.radius = float(radius if radius is not None else robot["radius"][1])
+        self.max_v = float(max_v if max_v is not None else robot["max_v"][1])
+        self.max_w = float(robot["max_w"])
+        self.kind = meta["action"]["kinematics"]
+        self.reset()
+
+    def reset(self) -> None:
+        self._scans: list[np.ndarray] = []
+        self.prev_action = np.zeros(2, np.float32)
+
+    def scan_from_laserscan(self, ranges, angle_min, angle_increment, range_min, range_max):
+        """A LaserScan's fields -> the policy's beams in metres (B,)."""
+        return resample_scan(ranges, angle_min, angle_increment, range_min, range_max,
+                             self.beam_angles, self.full_circle, self.max_range)
+
+    @staticmethod
+    def goal_in_robot_frame(pose_xy_yaw: Sequence[float], goal_xy: Sequence[float]) -> np.ndarray:
+        """World-frame goal -> robot frame, from an odometry pose (x, y, yaw)."""
+        x, y, yaw = pose_xy_yaw
+        dx, dy = goal_xy[0] - x, goal_xy[1] - y
+        c, s = math.cos(yaw), math.sin(yaw)
+        return np.array([c * dx + s * dy, -s * dx + c * dy])
+
+    def build(self, scan_m: np.ndarray, goal_robot: Sequence[float],
+              velocity: Sequence[float]) -> np.ndarray:
+        """The (obs_dim,) observation.
+
+        Args:
+            scan_m: (B,) policy beams in metres (see :meth:`scan_from_laserscan`).
+            goal_robot: goal (x, y) in the robot frame (m).
+            velocity: measured (v, omega) for differential drive (m/s, rad/s) or body
+                (vx, vy) for holonomic robots (m/s).
+        """
+        scan_m = np.asarray(scan_m, np.float32)
+        if scan_m.shape != (self.num_beams,):
+            raise ValueError(f"scan has shape {scan_m.shape}, the policy expects "
+                             f"({self.num_beams},) beams")
+        if not self._scans:
+            self._scans = [scan_m] * self.frames  # like the simulator's reset
+        else:
+            self._scans = (self._scans + [scan_m])[-self.frames:]
+        obs = np.zeros(self.size, np.float32)
+        lo, hi = self.slices["lidar"]
+        lidar = np.clip(np.stack(self._scans), self.min_range, self.max_range) / self.max_range
+        obs[lo:hi] = lidar.reshape(-1)
+        gx, gy = float(goal_robot[0]), float(goal_robot[1])
+        bearing = math.atan2(gy, gx)
+        lo, _ = self.slices["goal"]
+        obs[lo:lo + 3] = (math.hypot(gx, gy), math.cos(bearing), math.sin(bearing))
+        lo, _ = self.slices["velocity"]
+        if self.kind == "diff":
+            obs[lo:lo + 2] = (velocity[0] / self.max_v, velocity[1] / self.max_w)
+        else:
+            obs[lo:lo + 2] = (velocity[0] / self.max_v, velocity[1] / self.max_v)
+        lo, _ = self.slices["prev_action"]
+        obs[lo:lo + 2] = self.prev_action
+        lo, _ = self.slices["self"]
+        obs[lo:lo + 2] = (self.radius, self.max_v)
+        # neighbours stay zero (flagged invalid) unless a tracker fills them in
+        return obs
+
+    def record_action(self, action: np.ndarray) -> None:
+        """Remember the action sent (``policy.raw_action``: a normalized (2,) action or
+        a discrete index) as the next observation's prev_action."""
+        a = np.asarray(action)
+        if a.ndim == 0:  # discrete: the simulator records the table row
+            a = np.asarray(self.meta["action"]["table"], np.float32)[int(a)]
+        self.prev_action = a.astype(np.float32).reshape(2)

@@ -1,0 +1,111 @@
+"""ROS 2 node running an exported jaxnav policy: scan + odometry + goal -> cmd_vel.
+
+    python scripts/ros2_policy_node.py --ros-args -p policy:=runs/.../policy.npz \
+        -p scan_topic:=scan -p odom_topic:=odom -p goal_topic:=goal_pose \
+        -p cmd_topic:=cmd_vel -p stamped:=false -r __ns:=/robot1
+
+Parameters: ``policy`` (path), ``scan_topic``, ``odom_topic``, ``goal_topic``
+(geometry_msgs/PoseStamped in the odometry frame), ``cmd_topic``, ``stamped`` (publish
+TwistStamped, as newer ROS 2 releases expect, instead of Twist), ``frame_id`` (of the
+stamped command), ``stop_distance`` (safety shield, m), ``goal_tolerance`` (m). Several
+robots share one graph through namespaces. All message-to-observation logic lives in
+``jaxnav.deploy`` (tested there); rclpy is imported here only.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+
+def main() -> None:
+    import rclpy
+    from geometry_msgs.msg import PoseStamped, Twist, TwistStamped
+    from nav_msgs.msg import Odometry
+    from rclpy.node import Node
+    from sensor_msgs.msg import LaserScan
+
+    from jaxnav.deploy import ObservationBuilder, load_policy, shield
+
+    class PolicyNode(Node):
+        def __init__(self):
+            super().__init__("jaxnav_policy")
+            p = {name: self.declare_parameter(name, default).value for name, default in (
+                ("policy", "policy.npz"), ("scan_topic", "scan"), ("odom_topic", "odom"),
+                ("goal_topic", "goal_pose"), ("cmd_topic", "cmd_vel"), ("stamped", False),
+                ("frame_id", "base_link"), ("stop_distance", 0.2), ("goal_tolerance", 0.2))}
+            self.p = p
+            self.policy = load_policy(p["policy"])
+            self.builder = ObservationBuilder(self.policy.meta)
+            self.dt = float(self.policy.meta["action"]["dt"])
+            self.scan = self.pose = self.vel = self.goal = None
+            self.create_subscription(LaserScan, p["scan_topic"], self.on_scan, 10)
+            self.create_subscription(Odometry, p["odom_topic"], self.on_odom, 10)
+            self.create_subscription(PoseStamped, p["goal_topic"], self.on_goal, 10)
+            msg_type = TwistStamped if p["stamped"] else Twist
+            self.pub = self.create_publisher(msg_type, p["cmd_topic"], 10)
+            self.timer = self.create_timer(self.dt, self.tick)
+            self.ticks: list[float] = []
+
+        def on_scan(self, m):
+            self.scan = self.builder.scan_from_laserscan(m.ranges, m.angle_min,
+                                                         m.angle_increment, m.range_min,
+                                                         m.range_max)
+
+        def on_odom(self, m):
+            q = m.pose.pose.orientation
+            yaw = math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
+            self.pose = (m.pose.pose.position.x, m.pose.pose.position.y, yaw)
+            self.vel = (m.twist.twist.linear.x, m.twist.twist.angular.z)
+
+        def on_goal(self, m):
+            self.goal = (m.pose.position.x, m.pose.position.y)
+            self.builder.reset()
+
+        def publish(self, v, w):
+            if self.p["stamped"]:
+                msg = TwistStamped()
+                msg.header.stamp = self.get_clock().now().to_msg()
+                msg.header.frame_id = self.p["frame_id"]
+                twist = msg.twist
+            else:
+                msg = twist = Twist()
+            twist.linear.x, twist.angular.z = float(v), float(w)
+            self.pub.publish(msg)
+
+        def tick(self):
+            now = time.monotonic()
+            self.ticks = (self.ticks + [now])[-20:]
+            if len(self.ticks) == 20:
+                rate = 19 / (self.ticks[-1] - self.ticks[0])
+                if abs(rate * self.dt - 1.0) > 0.1:
+                    self.get_logger().warn(f"control rate {rate:.1f} Hz differs from the "
+                                           f"policy's {1 / self.dt:.1f} Hz by more than 10%")
+            if self.scan is None or self.pose is None or self.goal is None:
+                return
+            goal = self.builder.goal_in_robot_frame(self.pose, self.goal)
+            if math.hypot(*goal) < self.p["goal_tolerance"]:
+                self.publish(0.0, 0.0)
+                return
+            obs = self.builder.build(self.scan, goal, self.vel)
+            v, w = self.policy.command(obs)
+            self.builder.record_action(self.policy.raw_action(obs))
+            r = self.policy.meta["robot"]
+            res = shield(v, w, self.scan, self.builder.beam_angles, r["min_v"], r["max_v"][1],
+                         r["max_w"], stop_distance=self.p["stop_distance"])
+            if res.stopped:
+                self.get_logger().warn(res.reason)
+            self.publish(res.v, res.w)
+
+    rclpy.init()
+    node = PolicyNode()
+    try:
+        rclpy.spin(node)
+    finally:
+        node.publish(0.0, 0.0)
+        node.destroy_node()
+        rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    main()

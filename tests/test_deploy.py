@@ -1,0 +1,152 @@
+import json
+import math
+import subprocess
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxnav
+from jaxnav.algorithms import make_algorithm
+from jaxnav.deploy import ObservationBuilder, PolicyFileError, load_policy, resample_scan, shield
+from jaxnav.export import export_policy
+
+
+def test_deploy_imports_no_jax():
+    code = ("import sys, jaxnav.deploy; bad = [m for m in ('jax', 'flax', 'optax', 'orbax') "
+            "if m in sys.modules]; assert not bad, bad")
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def _export(tmp_path, overrides, seed=0):
+    cfg = jaxnav.load_config(None, ["env.lidar.num_beams=12", "network.hidden=[16,16]",
+                                    *overrides])
+    env, params = jaxnav.make_env(cfg.env)
+    algo = make_algorithm(cfg, env, params)
+    state = jax.jit(algo.init)(jax.random.PRNGKey(seed))
+    actor, stats = algo.policy_params(state)
+    # non-trivial normalizer statistics
+    stats = stats.replace(mean=jnp.linspace(-0.5, 0.5, env.obs_size),
+                          var=jnp.linspace(0.5, 2.0, env.obs_size))
+    path = export_policy(tmp_path / "policy", actor, stats, True, algo.policy_kind, cfg, env,
+                         cfg.algo)
+    return algo, actor, stats, path, env
+
+
+@pytest.mark.parametrize("overrides", [
+    [],  # PPO continuous
+    ["env.actions=discrete5"],  # PPO categorical
+    ["algo=sac"],  # SAC tanh-Gaussian
+    ["network.lidar_encoder=conv", "env.observation.frame_stack=2"],  # circular conv encoder
+], ids=["ppo", "ppo-discrete", "sac", "ppo-conv"])
+def test_numpy_policy_matches_jax(tmp_path, overrides):
+    algo, actor, stats, path, env = _export(tmp_path, overrides)
+    obs = np.random.default_rng(1).normal(size=(32, env.obs_size)).astype(np.float32) * 2
+    want = np.asarray(algo.act(actor, stats, jnp.asarray(obs)))
+    policy = load_policy(path)
+    got = policy.act(obs)
+    if env.num_actions is None:
+        np.testing.assert_allclose(got, want, atol=1e-5)
+    else:
+        np.testing.assert_array_equal(got, want)
+    assert policy.obs_dim == env.obs_size
+    with np.load(path, allow_pickle=False) as f:
+        assert "obs_mean" in f.files
+
+
+def test_wrong_version_and_wrong_size_rejected(tmp_path):
+    _, _, _, path, env = _export(tmp_path, [])
+    policy = load_policy(path)
+    with pytest.raises(ValueError, match=f"expects {env.obs_size}"):
+        policy.act(np.zeros(env.obs_size + 1))
+    meta = json.loads(path.with_suffix(".json").read_text())
+    meta["format_version"] = 99
+    path.with_suffix(".json").write_text(json.dumps(meta))
+    with pytest.raises(PolicyFileError, match="format_version 99"):
+        load_policy(path)
+
+
+def test_physical_command_units(tmp_path):
+    _, _, _, path, _ = _export(tmp_path, [])
+    policy = load_policy(path)
+    v, w = policy.command(np.zeros(policy.obs_dim))
+    assert 0.0 <= v <= 0.22 + 1e-6 and abs(w) <= 2.84 + 1e-6
+
+
+def _brute_force(ranges, angles, beam_angles, inc, max_range, range_min):
+    out = np.full(len(beam_angles), max_range)
+    for r, a in zip(ranges, angles):
+        if np.isnan(r) or (np.isfinite(r) and r < range_min):
+            continue
+        val = max_range if np.isposinf(r) else (0.0 if np.isneginf(r) else min(r, max_range))
+        d = (a - beam_angles + np.pi) % (2 * np.pi) - np.pi
+        for k in np.where((d >= -inc / 2) & (d < inc / 2))[0]:
+            out[k] = min(out[k], val)
+    return out
+
+
+@pytest.mark.parametrize("n,angle_min,span", [
+    (360, 0.0, 2 * math.pi),  # LDS-01: 0..2pi counter-clockwise
+    (1080, -0.75 * math.pi, 1.5 * math.pi),  # Hokuyo UTM-30LX: 270 degrees
+    (720, math.pi, -2 * math.pi),  # a clockwise scanner: negative increment
+])
+def test_laserscan_resampling_layouts(n, angle_min, span):
+    rng = np.random.default_rng(n)
+    ranges = rng.uniform(0.05, 5.0, n)
+    ranges[rng.choice(n, 20)] = np.inf
+    ranges[rng.choice(n, 20)] = np.nan
+    ranges[rng.choice(n, 20)] = 0.0
+    inc = span / n
+    angle_min += 0.3 * inc  # keep readings off the sector edges (ties are float noise)
+    beams = -math.pi + 2 * math.pi / 24 * np.arange(24)
+    got = resample_scan(ranges, angle_min, inc, 0.12, 3.5 + 10, beams, True, 3.5)
+    angles = angle_min + inc * np.arange(n)
+    want = _brute_force(ranges, angles, beams, 2 * math.pi / 24, 3.5, 0.12)
+    np.testing.assert_allclose(got, want, atol=1e-6)
+
+
+def test_laserscan_special_values():
+    beams = -math.pi + 2 * math.pi / 4 * np.arange(4)  # -pi, -pi/2, 0, pi/2
+    inc = 2 * math.pi / 8
+    # two readings per beam sector
+    r = np.array([np.nan, np.nan, 1.0, 0.0, -np.inf, 2.0, np.inf, 9.0])
+    got = resample_scan(r, -math.pi, inc, 0.1, 8.0, beams, True, 3.5)
+    # sectors are [angle - pi/4, angle + pi/4): beam -pi sees NaN (ignored) and 9.0
+    # (beyond range_max: free); -pi/2 sees NaN and 1.0; 0 sees 0.0 (invalid) and -inf
+    # (too close: 0); pi/2 sees 2.0 and +inf (no return)
+    np.testing.assert_allclose(got, [3.5, 1.0, 0.0, 2.0])
+
+
+def test_observation_builder_reproduces_the_simulator(tmp_path):
+    _, _, _, path, env = _export(tmp_path, ["env.observation.frame_stack=3"])
+    cfg_env = env.cfg
+    bare, params = jaxnav.make_env(cfg_env, wrap=False)
+    obs, state = bare.reset(jax.random.PRNGKey(3), params)
+    builder = ObservationBuilder(load_policy(path).meta,
+                                 radius=float(state.agents.radius[0]),
+                                 max_v=float(state.agents.max_v[0]))
+    step = jax.jit(bare.step)
+    for t in range(4):
+        a = state.agents
+        pose = (float(a.pos[0, 0]), float(a.pos[0, 1]), float(a.theta[0]))
+        goal = builder.goal_in_robot_frame(pose, np.asarray(a.goal[0]))
+        built = builder.build(np.asarray(state.scans[0, -1]), goal, np.asarray(a.vel[0]))
+        np.testing.assert_allclose(built, np.asarray(obs[0]), atol=1e-5)
+        action = jnp.array([[0.5, 0.3 * (t - 1)]], jnp.float32)
+        builder.record_action(np.asarray(action[0]))
+        obs, state, *_ = step(jax.random.PRNGKey(t), state, action, params)
+
+
+def test_shield_stops_forward_but_allows_turning():
+    beams = np.linspace(-math.pi, math.pi, 36, endpoint=False)
+    ranges = np.full(36, 3.0)
+    ranges[18] = 0.15  # straight ahead
+    res = shield(0.2, 1.0, ranges, beams, 0.0, 0.22, 2.84)
+    assert res.stopped and res.v == 0.0 and res.w == 1.0 and "0.15 m ahead" in res.reason
+    res = shield(0.2, 5.0, np.full(36, 3.0), beams, 0.0, 0.22, 2.84)
+    assert not res.stopped and res.w == 2.84 and "clamped" in res.reason
+    ranges = np.full(36, 3.0)
+    ranges[0] = 0.1  # behind: no stop
+    assert not shield(0.2, 0.0, ranges, beams, 0.0, 0.22, 2.84).stopped
