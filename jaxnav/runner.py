@@ -230,7 +230,12 @@ def run_training(cfg: Config, run_dir: Path, resume: bool = False) -> int:
             res = do_eval()
             save(ckpts)
             _export_all(cfg, env, algo, state, seeds, run_dir, best)
-            print(f"done: {env_steps(updates):,} env steps in {time.perf_counter() - t_start:.0f} s; "
+            wall = time.perf_counter() - t_start
+            summary = {"env_steps": env_steps(updates), "updates": updates,
+                       "wall_s_this_session": round(wall, 1),
+                       **{f"eval/{key}": float(np.mean(v)) for key, v in res.items()}}
+            (run_dir / "summary.json").write_text(json.dumps(summary, indent=1))
+            print(f"done: {env_steps(updates):,} env steps in {wall:.0f} s; "
                   f"held-out success {float(np.mean(res['success'])):.3f}, collision "
                   f"{float(np.mean(res['collision'])):.3f}; policy: {run_dir / 'policy.npz'}")
     log.close()
@@ -239,6 +244,21 @@ def run_training(cfg: Config, run_dir: Path, resume: bool = False) -> int:
     if _read(metrics_path):
         plot_learning_curves([run_dir], run_dir / "learning_curves.png")
     return code
+
+
+def load_run(run_dir: str | Path, which: str = "latest"):
+    """(cfg, env, algo, state) of a run's latest (or best) checkpoint, seed axis kept."""
+    run_dir = Path(run_dir)
+    cfg = jaxnav.load_config(run_dir / "config.yaml")
+    env, env_params = jaxnav.make_env(cfg.env)
+    algo = make_algorithm(cfg, env, env_params)
+    seeds = jnp.stack([jax.random.PRNGKey(cfg.train.seed + i) for i in range(cfg.train.num_seeds)])
+    template = jax.jit(jax.vmap(algo.init))(seeds)
+    ck = CheckpointDir(run_dir / ("best" if which == "best" else "checkpoints"), 1)
+    restored = ck.restore_latest(algo.checkpoint_state(template))
+    if restored is None:
+        raise ConfigError("run_dir", f"{run_dir} has no readable {which} checkpoint")
+    return cfg, env, algo, algo.from_checkpoint(template, restored[1])
 
 
 def _export_all(cfg, env, algo, state, seeds, run_dir: Path, best: CheckpointDir) -> None:
