@@ -23,11 +23,18 @@ import jaxnav
 
 def build(worlds: int, agents: int, beams: int, stack: str, steps: int, extra: list[str]):
     scenario = "random-obstacles" if agents == 1 else "crossings"
-    overrides = [f"env.num_agents={agents}", f"env.lidar.num_beams={beams}",
-                 f"env.scenario.name={scenario}", *extra]
+    overrides = [
+        f"env.num_agents={agents}",
+        f"env.lidar.num_beams={beams}",
+        f"env.scenario.name={scenario}",
+        *extra,
+    ]
     if agents > 1:
-        overrides += ["env.dynamics=cadrl", "env.scenario.arena=[12,12]",
-                      "env.observation.num_neighbors=4"]
+        overrides += [
+            "env.dynamics=cadrl",
+            "env.scenario.arena=[12,12]",
+            "env.observation.num_neighbors=4",
+        ]
     cfg = jaxnav.load_config("ppo.yaml", overrides)
     env, params = jaxnav.make_env(cfg.env, wrap=(stack == "wrapped"))
     if stack == "bare":  # the bare env never resets itself: keep episodes running
@@ -71,12 +78,18 @@ def measure(worlds, agents, beams, stack="bare", steps=100, repeats=5, extra=())
     sc = env.cfg.scenario
     prims = sc.max_segments + sc.max_circles + agents + sc.max_pedestrians
     return {
-        "stack": stack, "worlds": worlds, "agents": agents, "beams": beams, "steps": steps,
-        "compile_plus_first_s": round(compile_s, 3), "median_s": round(med, 4),
+        "stack": stack,
+        "worlds": worlds,
+        "agents": agents,
+        "beams": beams,
+        "steps": steps,
+        "compile_plus_first_s": round(compile_s, 3),
+        "median_s": round(med, 4),
         "env_steps_per_s": worlds * steps / med,
         "agent_steps_per_s": worlds * agents * steps / med,
         "ray_primitive_tests_per_s": worlds * agents * steps * beams * prims / med,
-        "device": jax.devices()[0].device_kind, "jax": jax.__version__,
+        "device": jax.devices()[0].device_kind,
+        "jax": jax.__version__,
     }
 
 
@@ -97,11 +110,14 @@ def main() -> None:
             for b in args.beams:
                 row = measure(w, a, b, args.stack, args.steps, args.repeats, args.overrides)
                 rows.append(row)
-                print(f"{row['stack']:7s} worlds={w:6d} agents={a:3d} beams={b:4d}  "
-                      f"compile+first={row['compile_plus_first_s']:7.2f}s  "
-                      f"env-steps/s={row['env_steps_per_s']:12,.0f}  "
-                      f"agent-steps/s={row['agent_steps_per_s']:12,.0f}  "
-                      f"ray-tests/s={row['ray_primitive_tests_per_s']:.3g}", flush=True)
+                print(
+                    f"{row['stack']:7s} worlds={w:6d} agents={a:3d} beams={b:4d}  "
+                    f"compile+first={row['compile_plus_first_s']:7.2f}s  "
+                    f"env-steps/s={row['env_steps_per_s']:12,.0f}  "
+                    f"agent-steps/s={row['agent_steps_per_s']:12,.0f}  "
+                    f"ray-tests/s={row['ray_primitive_tests_per_s']:.3g}",
+                    flush=True,
+                )
     if args.json:
         with open(args.json, "w") as f:
             json.dump(rows, f, indent=2)

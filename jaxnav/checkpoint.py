@@ -28,13 +28,17 @@ def _flat(state: Any) -> dict[str, np.ndarray]:
     """Flat {path: array} of a pytree; zero-size arrays (empty padded slots such as no
     pedestrians) are left out, since orbax cannot store them: they come back from the
     template on restore."""
-    return {k: np.asarray(v) for k, v in _flat_all(state).items()
-            if v is not None and v is not traverse_util.empty_node and np.size(v) > 0}
+    return {
+        k: np.asarray(v)
+        for k, v in _flat_all(state).items()
+        if v is not None and v is not traverse_util.empty_node and np.size(v) > 0
+    }
 
 
 def _flat_all(state: Any) -> dict[str, Any]:
-    return traverse_util.flatten_dict(serialization.to_state_dict(state), sep="/",
-                                      keep_empty_nodes=True)
+    return traverse_util.flatten_dict(
+        serialization.to_state_dict(state), sep="/", keep_empty_nodes=True
+    )
 
 
 def _checkpointer():
@@ -91,10 +95,10 @@ class CheckpointDir:
         raw = _checkpointer().restore(path.resolve() / "state", _flat(template))
         full = _flat_all(template)
         full.update(raw)
-        state = serialization.from_state_dict(
-            template, traverse_util.unflatten_dict(full, sep="/"))
-        state = jax.tree_util.tree_map(lambda t, x: jax.numpy.asarray(x, dtype=t.dtype),
-                                       template, state)
+        state = serialization.from_state_dict(template, traverse_util.unflatten_dict(full, sep="/"))
+        state = jax.tree_util.tree_map(
+            lambda t, x: jax.numpy.asarray(x, dtype=t.dtype), template, state
+        )
         return state, json.loads((path / "meta.json").read_text())
 
     def restore_latest(self, template: Any) -> tuple[int, Any, dict] | None:
@@ -105,6 +109,8 @@ class CheckpointDir:
                 state, meta = self.restore(step, template)
                 return step, state, meta
             except Exception as e:  # a damaged snapshot: fall back to the one before
-                print(f"warning: skipping unreadable checkpoint {self.path(step)}: "
-                      f"{type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}")
+                print(
+                    f"warning: skipping unreadable checkpoint {self.path(step)}: "
+                    f"{type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}"
+                )
         return None

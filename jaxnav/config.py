@@ -60,9 +60,7 @@ class LidarConfig:
         _require(self.num_beams >= 1, "num_beams", f"must be >= 1, got {self.num_beams}")
         _require(0 < self.fov <= 2 * math.pi + 1e-6, "fov", "must be in (0, 2*pi] radians")
         _require(self.max_range > 0, "max_range", "must be > 0 m")
-        _require(
-            0 <= self.min_range < self.max_range, "min_range", "must be in [0, max_range) m"
-        )
+        _require(0 <= self.min_range < self.max_range, "min_range", "must be in [0, max_range) m")
 
 
 @dataclass(frozen=True)
@@ -207,14 +205,27 @@ class NetworkConfig:
     conv_kernel: int = 5
 
     def __post_init__(self) -> None:
-        _require(len(self.hidden) >= 1 and min(self.hidden) >= 1, "hidden", "need >= 1 layer of >= 1 unit")
-        _require(self.activation in ("tanh", "relu", "elu", "silu"), "activation",
-                 "choose tanh, relu, elu or silu")
+        _require(
+            len(self.hidden) >= 1 and min(self.hidden) >= 1,
+            "hidden",
+            "need >= 1 layer of >= 1 unit",
+        )
+        _require(
+            self.activation in ("tanh", "relu", "elu", "silu"),
+            "activation",
+            "choose tanh, relu, elu or silu",
+        )
         _require(self.lidar_encoder in ("mlp", "conv"), "lidar_encoder", "choose mlp or conv")
-        _require(len(self.conv_channels) >= 1 and min(self.conv_channels) >= 1, "conv_channels",
-                 "need >= 1 layer of >= 1 channel")
-        _require(self.conv_kernel >= 1 and self.conv_kernel % 2 == 1, "conv_kernel",
-                 "must be odd and >= 1")
+        _require(
+            len(self.conv_channels) >= 1 and min(self.conv_channels) >= 1,
+            "conv_channels",
+            "need >= 1 layer of >= 1 channel",
+        )
+        _require(
+            self.conv_kernel >= 1 and self.conv_kernel % 2 == 1,
+            "conv_kernel",
+            "must be odd and >= 1",
+        )
 
 
 @dataclass(frozen=True)
@@ -305,15 +316,18 @@ class SACConfig:
         _require(self.learning_rate > 0, "learning_rate", "must be > 0")
         _require(0 < self.gamma <= 1, "gamma", "must be in (0, 1]")
         _require(0 < self.tau <= 1, "tau", "must be in (0, 1]")
-        _require(self.alpha in ("auto", "fixed", "schedule"), "alpha",
-                 "choose auto, fixed or schedule")
+        _require(
+            self.alpha in ("auto", "fixed", "schedule"), "alpha", "choose auto, fixed or schedule"
+        )
         _require(self.init_alpha > 0, "init_alpha", "must be > 0")
         if self.alpha == "schedule":
-            _require(len(self.alpha_values) == len(self.alpha_boundaries) + 1, "alpha_values",
-                     "needs one more value than alpha_boundaries")
+            _require(
+                len(self.alpha_values) == len(self.alpha_boundaries) + 1,
+                "alpha_values",
+                "needs one more value than alpha_boundaries",
+            )
             b = self.alpha_boundaries
-            _require(all(x < y for x, y in zip(b, b[1:])), "alpha_boundaries",
-                     "must be increasing")
+            _require(all(x < y for x, y in zip(b, b[1:])), "alpha_boundaries", "must be increasing")
             _require(all(v > 0 for v in self.alpha_values), "alpha_values", "must be > 0")
 
 
@@ -336,15 +350,22 @@ class Config:
         if self.algo == "ppo":
             batch = self.ppo.num_steps * self.env.num_worlds * self.env.num_agents
             _require(
-                batch % self.ppo.num_minibatches == 0, "ppo.num_minibatches",
+                batch % self.ppo.num_minibatches == 0,
+                "ppo.num_minibatches",
                 f"must divide the batch num_steps*num_worlds*num_agents = {batch}",
             )
         if self.algo == "sac":
-            _require(self.env.actions == "continuous", "env.actions",
-                     "sac needs continuous actions (use algo=ppo for discrete ones)")
+            _require(
+                self.env.actions == "continuous",
+                "env.actions",
+                "sac needs continuous actions (use algo=ppo for discrete ones)",
+            )
             per_update = self.sac.num_steps * self.env.num_worlds * self.env.num_agents
-            _require(self.sac.buffer_size >= per_update, "sac.buffer_size",
-                     f"must hold at least one update's transitions ({per_update})")
+            _require(
+                self.sac.buffer_size >= per_update,
+                "sac.buffer_size",
+                f"must hold at least one update's transitions ({per_update})",
+            )
 
 
 # ---------------------------------------------------------------------------------------

@@ -37,16 +37,23 @@ def make_evaluate(
 
         def body(carry, k):
             obs, state, ret, steps = carry
-            obs, state, r, _, _, info = v_step(jax.random.split(k, num_worlds), state,
-                                               act(obs), env_params)
+            obs, state, r, _, _, info = v_step(
+                jax.random.split(k, num_worlds), state, act(obs), env_params
+            )
             active = info["active"]
-            return (obs, state, ret + jnp.where(active, r, 0.0),
-                    steps + active.astype(jnp.int32)), None
+            return (
+                obs,
+                state,
+                ret + jnp.where(active, r, 0.0),
+                steps + active.astype(jnp.int32),
+            ), None
 
         zeros = jnp.zeros((num_worlds, env.num_agents))
         (_, state, ret, steps), _ = jax.lax.scan(
-            body, (obs, state, zeros, zeros.astype(jnp.int32)),
-            jax.random.split(jax.random.fold_in(key, 1), max_steps))
+            body,
+            (obs, state, zeros, zeros.astype(jnp.int32)),
+            jax.random.split(jax.random.fold_in(key, 1), max_steps),
+        )
         a = state.agents
         success = a.success.astype(jnp.float32)
         collision = (a.collision > 0).astype(jnp.float32)
@@ -55,7 +62,8 @@ def make_evaluate(
             "collision": jnp.mean(collision),
             "timeout": jnp.mean(1.0 - success - collision),
             "return": jnp.mean(ret),
-            "time_to_goal": jnp.sum(steps * success) / jnp.maximum(jnp.sum(success), 1.0)
+            "time_to_goal": jnp.sum(steps * success)
+            / jnp.maximum(jnp.sum(success), 1.0)
             * env_params.dt,
         }
         for k, name in enumerate(KIND_NAMES[1:], start=1):

@@ -1,5 +1,9 @@
 """Trained policy -> ``policy.npz`` (flat named weights) + ``policy.json`` (metadata).
 
+    python -m jaxnav.export run_dir=RUN [checkpoint=best|latest|STEP] [out=DIR]
+
+(also run automatically at the end of training).
+
 The pair is everything :mod:`jaxnav.deploy` needs to run the policy with NumPy alone:
 
 * ``policy.npz`` (``allow_pickle=False``): ``actor/<module path>/<param>`` weight arrays,
@@ -44,9 +48,12 @@ def policy_arrays(actor_params: Any, obs_stats: RunningStats, normalize: bool) -
     flat = traverse_util.flatten_dict(jax.device_get(actor_params)["params"], sep="/")
     arrays = {f"actor/{k}": np.asarray(v, np.float32) for k, v in flat.items()}
     d = int(np.shape(obs_stats.mean)[0])
-    arrays["obs_mean"] = np.asarray(obs_stats.mean, np.float32) if normalize else np.zeros(d, np.float32)
-    arrays["obs_var"] = (np.asarray(obs_stats.var, np.float32) if normalize
-                         else np.full(d, 1.0 - 1e-8, np.float32))
+    arrays["obs_mean"] = (
+        np.asarray(obs_stats.mean, np.float32) if normalize else np.zeros(d, np.float32)
+    )
+    arrays["obs_var"] = (
+        np.asarray(obs_stats.var, np.float32) if normalize else np.full(d, 1.0 - 1e-8, np.float32)
+    )
     return arrays
 
 
@@ -64,7 +71,8 @@ def policy_metadata(cfg: Config, env, algorithm: str, policy_kind: str, arrays: 
         "observation": {
             "size": env.obs_size,
             "slices": {k: list(v) for k, v in env.layout.slices.items()},
-            "num_beams": b, "frame_stack": cfg.env.observation.frame_stack,
+            "num_beams": b,
+            "frame_stack": cfg.env.observation.frame_stack,
             "num_neighbors": cfg.env.observation.num_neighbors,
             "lidar_fov": float(p.lidar_fov),
             "lidar_angle_min": float(offsets[0]),
@@ -79,20 +87,35 @@ def policy_metadata(cfg: Config, env, algorithm: str, policy_kind: str, arrays: 
             "type": "discrete" if discrete else "continuous",
             "kinematics": env.kind,
             "table": np.asarray(env.table).tolist() if discrete else None,
-            "semantics": ("diff: a0 -> v affinely on [min_v, max_v] m/s, a1 -> omega on "
-                          "[-max_w, max_w] rad/s; holonomic: body (vx, vy) = a * max_v m/s")
-            if not discrete else "table rows are fractions of (max_v, max_w) (diff) or "
-                                 "body (vx, vy)/max_v (holonomic)",
+            "semantics": (
+                "diff: a0 -> v affinely on [min_v, max_v] m/s, a1 -> omega on "
+                "[-max_w, max_w] rad/s; holonomic: body (vx, vy) = a * max_v m/s"
+            )
+            if not discrete
+            else "table rows are fractions of (max_v, max_w) (diff) or "
+            "body (vx, vy)/max_v (holonomic)",
             "dt": float(p.dt),
         },
-        "robot": {"radius": np.asarray(p.radius).tolist(), "max_v": np.asarray(p.max_v).tolist(),
-                  "min_v": float(p.min_v), "max_w": float(p.max_w)},
+        "robot": {
+            "radius": np.asarray(p.radius).tolist(),
+            "max_v": np.asarray(p.max_v).tolist(),
+            "min_v": float(p.min_v),
+            "max_w": float(p.max_w),
+        },
         "sha256": weights_sha256(arrays),
     }
 
 
-def export_policy(out: str | Path, actor_params: Any, obs_stats: RunningStats, normalize: bool,
-                  policy_kind: str, cfg: Config, env, algorithm: str) -> Path:
+def export_policy(
+    out: str | Path,
+    actor_params: Any,
+    obs_stats: RunningStats,
+    normalize: bool,
+    policy_kind: str,
+    cfg: Config,
+    env,
+    algorithm: str,
+) -> Path:
     """Write ``<out>.npz`` and ``<out>.json``; ``normalize``: whether the policy used
     ``obs_stats`` (identity normalizer otherwise). Returns the npz path."""
     out = Path(out)
@@ -104,3 +127,51 @@ def export_policy(out: str | Path, actor_params: Any, obs_stats: RunningStats, n
     npz.write_bytes(buf.getvalue())
     out.with_suffix(".json").write_text(json.dumps(meta, indent=1))
     return npz
+
+
+def export_seeds(out: Path, cfg: Config, env, algo, state: Any) -> list[Path]:
+    """Export every seed of a (seed-batched) training state: seed ``train.seed`` as
+    ``<out>.npz``, the others as ``<out>_seed<N>.npz``."""
+    paths = []
+    for i in range(cfg.train.num_seeds):
+        one = jax.tree_util.tree_map(lambda x, i=i: x[i], state)
+        actor, stats = algo.policy_params(one)
+        suffix = "" if i == 0 else f"_seed{cfg.train.seed + i}"
+        paths.append(
+            export_policy(
+                out.with_name(out.name + suffix),
+                actor,
+                stats,
+                algo.normalizes_obs,
+                algo.policy_kind,
+                cfg,
+                env,
+                cfg.algo,
+            )
+        )
+    return paths
+
+
+def main(argv: list[str]) -> int:
+    from jaxnav.cli import split_args
+    from jaxnav.config import ConfigError
+    from jaxnav.runner import load_run
+
+    opts, rest = split_args(argv, {"run_dir": "", "checkpoint": "latest", "out": ""})
+    if rest:
+        raise ConfigError(rest[0].split("=")[0], "unknown option (run_dir, checkpoint, out)")
+    if not opts["run_dir"]:
+        raise ConfigError("run_dir", "give the run directory: run_dir=runs/...")
+    cfg, env, algo, state = load_run(opts["run_dir"], opts["checkpoint"])
+    out = Path(opts["out"] or opts["run_dir"])
+    out.mkdir(parents=True, exist_ok=True)
+    name = "policy" if opts["checkpoint"] == "latest" else f"policy_{opts['checkpoint']}"
+    for path in export_seeds(out / name, cfg, env, algo, state):
+        print(f"wrote {path} and {path.with_suffix('.json')}")
+    return 0
+
+
+if __name__ == "__main__":
+    from jaxnav.cli import run_main
+
+    run_main(main)

@@ -23,8 +23,11 @@ def plot_learning_curves(run_dirs: Sequence[str | Path], out: str | Path) -> Pat
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 3, figsize=(15, 4))
-    panels = (("return", "episode return"), ("success", "success rate"),
-              ("collision", "collision rate"))
+    panels = (
+        ("return", "episode return"),
+        ("success", "success rate"),
+        ("collision", "collision rate"),
+    )
     for run in run_dirs:
         rows = read_metrics(run)
         seeds = sorted({r.get("seed", 0) for r in rows})
@@ -39,8 +42,12 @@ def plot_learning_curves(run_dirs: Sequence[str | Path], out: str | Path) -> Pat
                     (line,) = ax.plot(*zip(*pts), lw=1, label=label)
                 ept = [(r["env_steps"], r[f"eval/{key}"]) for r in ev if f"eval/{key}" in r]
                 if ept:
-                    ax.plot(*zip(*ept), "o", color=line.get_color() if line else None,
-                            label=f"{label} (eval)")
+                    ax.plot(
+                        *zip(*ept),
+                        "o",
+                        color=line.get_color() if line else None,
+                        label=f"{label} (eval)",
+                    )
                 ax.set_title(title)
                 ax.set_xlabel("env steps")
     axes[1].set_ylim(-0.02, 1.02)

@@ -14,12 +14,25 @@ from jaxnav.sim.raycast import beam_offsets
 from jaxnav.sim.types import EnvParams, EnvState
 from jaxnav.wrappers import innermost_state
 
-_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown",
-           "tab:pink", "tab:olive", "tab:cyan", "tab:gray")
+_COLORS = (
+    "tab:blue",
+    "tab:orange",
+    "tab:green",
+    "tab:red",
+    "tab:purple",
+    "tab:brown",
+    "tab:pink",
+    "tab:olive",
+    "tab:cyan",
+    "tab:gray",
+)
 
 
 def rollout(
-    env, params: EnvParams, policy: Callable[[jax.Array, jax.Array], jax.Array], key: jax.Array,
+    env,
+    params: EnvParams,
+    policy: Callable[[jax.Array, jax.Array], jax.Array],
+    key: jax.Array,
     steps: int,
 ) -> tuple[EnvState, dict]:
     """Run one world for ``steps`` steps under jit. ``policy(key, obs) -> action``.
@@ -45,8 +58,14 @@ def rollout(
     return run(key)
 
 
-def draw_state(ax, env: NavEnv, params: EnvParams, state: EnvState, trail: np.ndarray | None = None,
-               rays: bool = True) -> None:
+def draw_state(
+    ax,
+    env: NavEnv,
+    params: EnvParams,
+    state: EnvState,
+    trail: np.ndarray | None = None,
+    rays: bool = True,
+) -> None:
     """Draw one world: walls, pillars, robots (heading tick), goals, lidar rays, trails.
 
     ``state`` is a bare EnvState of one world (NumPy or JAX leaves); ``trail`` (T, N, 2).
@@ -83,8 +102,9 @@ def draw_state(ax, env: NavEnv, params: EnvParams, state: EnvState, trail: np.nd
         ax.plot([pos[i, 0], tip[0]], [pos[i, 1], tip[1]], color="white", lw=1.5)
         g = np.asarray(a.goal)[i]
         ax.plot(g[0], g[1], marker="*", color=col, markersize=12, markeredgecolor="black")
-    for p, r, m in zip(np.asarray(state.peds.pos), np.asarray(state.peds.radius),
-                       np.asarray(state.peds.mask)):
+    for p, r, m in zip(
+        np.asarray(state.peds.pos), np.asarray(state.peds.radius), np.asarray(state.peds.mask)
+    ):
         if m:
             ax.add_patch(mpatches.Circle(p, r, color="gold", alpha=0.8))
 
@@ -93,7 +113,9 @@ def _frame(states: EnvState, t: int) -> EnvState:
     return jax.tree_util.tree_map(lambda x: np.asarray(x[t]), states)
 
 
-def save_png(path: str | Path, env: NavEnv, params: EnvParams, states: EnvState, t: int = -1) -> None:
+def save_png(
+    path: str | Path, env: NavEnv, params: EnvParams, states: EnvState, t: int = -1
+) -> None:
     """PNG of step ``t`` of stacked states, with the trajectory so far."""
     import matplotlib
 
@@ -108,7 +130,9 @@ def save_png(path: str | Path, env: NavEnv, params: EnvParams, states: EnvState,
     plt.close(fig)
 
 
-def save_gif(path: str | Path, env: NavEnv, params: EnvParams, states: EnvState, fps: int = 10) -> None:
+def save_gif(
+    path: str | Path, env: NavEnv, params: EnvParams, states: EnvState, fps: int = 10
+) -> None:
     """Animated GIF of stacked states (one frame per step)."""
     import matplotlib
 

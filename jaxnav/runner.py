@@ -24,7 +24,7 @@ from jaxnav.algorithms import make_algorithm
 from jaxnav.checkpoint import CheckpointDir
 from jaxnav.config import Config, ConfigError, save_config
 from jaxnav.evaluate import eval_key, make_evaluate
-from jaxnav.export import export_policy
+from jaxnav.export import export_seeds
 from jaxnav.plots import plot_learning_curves
 
 EXIT_OK, EXIT_NONFINITE, EXIT_INTERRUPTED = 0, 1, 130
@@ -79,8 +79,11 @@ def _summaries(m: dict, seed: int, k: int) -> dict:
 
 
 def _finite(tree) -> bool:
-    return all(bool(jnp.all(jnp.isfinite(x))) for x in jax.tree_util.tree_leaves(tree)
-               if jnp.issubdtype(x.dtype, jnp.floating))
+    return all(
+        bool(jnp.all(jnp.isfinite(x)))
+        for x in jax.tree_util.tree_leaves(tree)
+        if jnp.issubdtype(x.dtype, jnp.floating)
+    )
 
 
 def run_training(cfg: Config, run_dir: Path, resume: bool = False) -> int:
@@ -94,8 +97,9 @@ def run_training(cfg: Config, run_dir: Path, resume: bool = False) -> int:
         try:
             from tensorboardX import SummaryWriter
         except ImportError:
-            raise ConfigError("train.tensorboard",
-                              "needs tensorboardX: pip install 'jaxnav[tensorboard]'") from None
+            raise ConfigError(
+                "train.tensorboard", "needs tensorboardX: pip install 'jaxnav[tensorboard]'"
+            ) from None
         tb = SummaryWriter(str(run_dir / "tensorboard"))
 
     env, env_params = jaxnav.make_env(cfg.env)
@@ -117,8 +121,10 @@ def run_training(cfg: Config, run_dir: Path, resume: bool = False) -> int:
     state = init(jnp.stack([jax.random.PRNGKey(s) for s in seeds]))
     if hasattr(algo, "buffer_bytes"):
         stored = "included in" if cfg.sac.checkpoint_buffer else "left out of"
-        print(f"replay buffer: {cfg.sac.buffer_size:,} transitions per seed, "
-              f"{algo.buffer_bytes(state) / 2**20:,.0f} MiB ({stored} checkpoints)")
+        print(
+            f"replay buffer: {cfg.sac.buffer_size:,} transitions per seed, "
+            f"{algo.buffer_bytes(state) / 2**20:,.0f} MiB ({stored} checkpoints)"
+        )
     ckpts = CheckpointDir(run_dir / "checkpoints", tc.keep_checkpoints)
     best = CheckpointDir(run_dir / "best", 1)
     metrics_path = run_dir / "metrics.jsonl"
@@ -133,8 +139,10 @@ def run_training(cfg: Config, run_dir: Path, resume: bool = False) -> int:
             # drop log lines written after the checkpoint: they will be written again
             rows = [r for r in _read(metrics_path) if r["update"] <= updates]
             metrics_path.write_text("".join(json.dumps(r) + "\n" for r in rows))
-            print(f"resumed {run_dir} at update {updates} "
-                  f"({updates * algo.steps_per_update:,} env steps)")
+            print(
+                f"resumed {run_dir} at update {updates} "
+                f"({updates * algo.steps_per_update:,} env steps)"
+            )
     elif metrics_path.exists():
         metrics_path.unlink()
 
@@ -147,22 +155,30 @@ def run_training(cfg: Config, run_dir: Path, resume: bool = False) -> int:
         return u * spu
 
     def save(to: CheckpointDir):
-        to.save(env_steps(updates), algo.checkpoint_state(state),
-                {"updates": updates, "best_success": best_success,
-                 "env_steps": env_steps(updates)})
+        to.save(
+            env_steps(updates),
+            algo.checkpoint_state(state),
+            {"updates": updates, "best_success": best_success, "env_steps": env_steps(updates)},
+        )
 
     def do_eval():
         nonlocal best_success
         res = jax.device_get(run_eval(state, eval_keys))
         for i, s in enumerate(seeds):
-            row = {"kind": "eval", "seed": s, "update": updates, "env_steps": env_steps(updates),
-                   **{f"eval/{key}": float(v[i]) for key, v in res.items()}}
+            row = {
+                "kind": "eval",
+                "seed": s,
+                "update": updates,
+                "env_steps": env_steps(updates),
+                **{f"eval/{key}": float(v[i]) for key, v in res.items()},
+            }
             log.write(json.dumps(row) + "\n")
             if tb is not None:
                 for key, v in row.items():
                     if key.startswith("eval/"):
-                        tb.add_scalar(f"{key}/seed{s}" if len(seeds) > 1 else key, v,
-                                      row["env_steps"])
+                        tb.add_scalar(
+                            f"{key}/seed{s}" if len(seeds) > 1 else key, v, row["env_steps"]
+                        )
         log.flush()
         success = float(np.mean(res["success"]))
         if success > best_success:
@@ -172,8 +188,15 @@ def run_training(cfg: Config, run_dir: Path, resume: bool = False) -> int:
 
     from tqdm import tqdm
 
-    bar = tqdm(total=total, initial=env_steps(updates), unit="step", unit_scale=True,
-               disable=not tc.progress, dynamic_ncols=True, file=sys.stdout)
+    bar = tqdm(
+        total=total,
+        initial=env_steps(updates),
+        unit="step",
+        unit_scale=True,
+        disable=not tc.progress,
+        dynamic_ncols=True,
+        file=sys.stdout,
+    )
     t_start, steps_start = time.perf_counter(), env_steps(updates)
     code = EXIT_OK
     with _Interrupt() as interrupt:
@@ -183,14 +206,23 @@ def run_training(cfg: Config, run_dir: Path, resume: bool = False) -> int:
             m = jax.device_get(m)
             bad = [key for key in ("loss",) if not np.isfinite(m[key]).all()]
             if bad or not _finite(new_state.params):
-                u = prev + 1 + int(np.argmax(~np.isfinite(m["loss"]).all(axis=0))) if bad else prev + k
+                u = (
+                    prev + 1 + int(np.argmax(~np.isfinite(m["loss"]).all(axis=0)))
+                    if bad
+                    else prev + k
+                )
                 bar.close()
                 kept = ckpts.steps()
-                where = (f"the last good checkpoint ({kept[-1]:,} env steps) is in {ckpts.dir}"
-                         if kept else "no checkpoint had been saved yet")
-                print(f"error: non-finite loss or parameters at update {u} (between env steps "
-                      f"{env_steps(prev):,} and {env_steps(prev + k):,}); stopped without saving "
-                      f"them; {where}")
+                where = (
+                    f"the last good checkpoint ({kept[-1]:,} env steps) is in {ckpts.dir}"
+                    if kept
+                    else "no checkpoint had been saved yet"
+                )
+                print(
+                    f"error: non-finite loss or parameters at update {u} (between env steps "
+                    f"{env_steps(prev):,} and {env_steps(prev + k):,}); stopped without saving "
+                    f"them; {where}"
+                )
                 code = EXIT_NONFINITE
                 break
             state, updates = new_state, prev + k
@@ -198,9 +230,14 @@ def run_training(cfg: Config, run_dir: Path, resume: bool = False) -> int:
             sps = (env_steps(updates) - steps_start) / max(elapsed, 1e-9)
             for i, s in enumerate(seeds):
                 for j in range(k):
-                    row = {"kind": "train", "seed": s, "update": prev + j + 1,
-                           "env_steps": env_steps(prev + j + 1), "sps": sps,
-                           **_summaries(m, i, j)}
+                    row = {
+                        "kind": "train",
+                        "seed": s,
+                        "update": prev + j + 1,
+                        "env_steps": env_steps(prev + j + 1),
+                        "sps": sps,
+                        **_summaries(m, i, j),
+                    }
                     log.write(json.dumps(row) + "\n")
                     if tb is not None and i == 0:
                         for key, v in row.items():
@@ -211,7 +248,8 @@ def run_training(cfg: Config, run_dir: Path, resume: bool = False) -> int:
             bar.update(env_steps(updates) - env_steps(prev))
             bar.set_postfix_str(
                 f"sps={sps:,.0f} ret={_fmt(last['return'])} succ={_fmt(last['success'])} "
-                f"coll={_fmt(last['collision'])}")
+                f"coll={_fmt(last['collision'])}"
+            )
             if env_steps(updates) // eval_every > env_steps(prev) // eval_every:
                 do_eval()
             if env_steps(updates) // tc.checkpoint_every > env_steps(prev) // tc.checkpoint_every:
@@ -220,24 +258,31 @@ def run_training(cfg: Config, run_dir: Path, resume: bool = False) -> int:
                 save(ckpts)
                 bar.close()
                 name = signal.Signals(interrupt.signal).name
-                print(f"{name}: saved a checkpoint at {env_steps(updates):,} env steps in "
-                      f"{ckpts.dir}; resume with: python -m jaxnav.train "
-                      f"train.run_dir={run_dir} train.resume=true")
+                print(
+                    f"{name}: saved a checkpoint at {env_steps(updates):,} env steps in "
+                    f"{ckpts.dir}; resume with: python -m jaxnav.train "
+                    f"train.run_dir={run_dir} train.resume=true"
+                )
                 code = EXIT_INTERRUPTED
                 break
         else:
             bar.close()
             res = do_eval()
             save(ckpts)
-            _export_all(cfg, env, algo, state, seeds, run_dir, best)
+            _export_all(cfg, env, algo, state, run_dir, best)
             wall = time.perf_counter() - t_start
-            summary = {"env_steps": env_steps(updates), "updates": updates,
-                       "wall_s_this_session": round(wall, 1),
-                       **{f"eval/{key}": float(np.mean(v)) for key, v in res.items()}}
+            summary = {
+                "env_steps": env_steps(updates),
+                "updates": updates,
+                "wall_s_this_session": round(wall, 1),
+                **{f"eval/{key}": float(np.mean(v)) for key, v in res.items()},
+            }
             (run_dir / "summary.json").write_text(json.dumps(summary, indent=1))
-            print(f"done: {env_steps(updates):,} env steps in {wall:.0f} s; "
-                  f"held-out success {float(np.mean(res['success'])):.3f}, collision "
-                  f"{float(np.mean(res['collision'])):.3f}; policy: {run_dir / 'policy.npz'}")
+            print(
+                f"done: {env_steps(updates):,} env steps in {wall:.0f} s; "
+                f"held-out success {float(np.mean(res['success'])):.3f}, collision "
+                f"{float(np.mean(res['collision'])):.3f}; policy: {run_dir / 'policy.npz'}"
+            )
     log.close()
     if tb is not None:
         tb.close()
@@ -247,34 +292,43 @@ def run_training(cfg: Config, run_dir: Path, resume: bool = False) -> int:
 
 
 def load_run(run_dir: str | Path, which: str = "latest"):
-    """(cfg, env, algo, state) of a run's latest (or best) checkpoint, seed axis kept."""
+    """(cfg, env, algo, state) of a run's checkpoint, seed axis kept.
+
+    ``which``: ``latest``, ``best`` (best held-out success) or a step number.
+    """
     run_dir = Path(run_dir)
+    if not (run_dir / "config.yaml").exists():
+        raise ConfigError("run_dir", f"{run_dir} is not a run directory (no config.yaml)")
     cfg = jaxnav.load_config(run_dir / "config.yaml")
     env, env_params = jaxnav.make_env(cfg.env)
     algo = make_algorithm(cfg, env, env_params)
     seeds = jnp.stack([jax.random.PRNGKey(cfg.train.seed + i) for i in range(cfg.train.num_seeds)])
     template = jax.jit(jax.vmap(algo.init))(seeds)
     ck = CheckpointDir(run_dir / ("best" if which == "best" else "checkpoints"), 1)
-    restored = ck.restore_latest(algo.checkpoint_state(template))
-    if restored is None:
-        raise ConfigError("run_dir", f"{run_dir} has no readable {which} checkpoint")
-    return cfg, env, algo, algo.from_checkpoint(template, restored[1])
+    stored = algo.checkpoint_state(template)
+    if which in ("latest", "best"):
+        restored = ck.restore_latest(stored)
+        if restored is None:
+            raise ConfigError("checkpoint", f"{run_dir} has no readable {which} checkpoint")
+        saved = restored[1]
+    else:
+        if not which.isdigit() or int(which) not in ck.steps():
+            raise ConfigError(
+                "checkpoint",
+                f"no checkpoint {which!r} in {ck.dir} (steps: {ck.steps()}; or use latest or best)",
+            )
+        saved = ck.restore(int(which), stored)[0]
+    return cfg, env, algo, algo.from_checkpoint(template, saved)
 
 
-def _export_all(cfg, env, algo, state, seeds, run_dir: Path, best: CheckpointDir) -> None:
-    """policy.npz/json (final) and policy_best.npz/json (best evaluation), seed 0;
-    further seeds get a _seed<N> suffix."""
-    snaps = {"policy": state}
+def _export_all(cfg, env, algo, state, run_dir: Path, best: CheckpointDir) -> None:
+    """policy.npz/json (final) and policy_best.npz/json (best held-out evaluation)."""
+    export_seeds(run_dir / "policy", cfg, env, algo, state)
     restored = best.restore_latest(algo.checkpoint_state(state))
     if restored is not None:
-        snaps["policy_best"] = algo.from_checkpoint(state, restored[1])
-    for name, st in snaps.items():
-        for i, s in enumerate(seeds):
-            one = jax.tree_util.tree_map(lambda x: x[i], st)
-            actor, stats = algo.policy_params(one)
-            suffix = "" if i == 0 else f"_seed{s}"
-            export_policy(run_dir / f"{name}{suffix}", actor, stats, algo.normalizes_obs,
-                          algo.policy_kind, cfg, env, cfg.algo)
+        export_seeds(
+            run_dir / "policy_best", cfg, env, algo, algo.from_checkpoint(state, restored[1])
+        )
 
 
 def _read(path: Path) -> list[dict]:

@@ -32,8 +32,11 @@ def resolve_run(argv: list[str]):
         if not run_dir:
             run_dir = f"runs/{cfg.algo}-{time.strftime('%Y%m%d-%H%M%S')}"
         elif (Path(run_dir) / "checkpoints").exists():
-            raise ConfigError("train.run_dir", f"{run_dir} already holds a run: add "
-                              "train.resume=true to continue it, or pick another directory")
+            raise ConfigError(
+                "train.run_dir",
+                f"{run_dir} already holds a run: add "
+                "train.resume=true to continue it, or pick another directory",
+            )
     return cfg, Path(run_dir), cfg.train.resume
 
 

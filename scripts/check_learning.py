@@ -37,8 +37,15 @@ def steps_to_success(rows: list[dict], level: float, window: int = 200) -> int |
 
 
 def main(argv: list[str]) -> int:
-    opts, overrides = split_args(argv, {"config": "sac.yaml", "eval_worlds": "1000",
-                                        "out": "benchmarks/learning.jsonl", "run_dir": ""})
+    opts, overrides = split_args(
+        argv,
+        {
+            "config": "sac.yaml",
+            "eval_worlds": "1000",
+            "out": "benchmarks/learning.jsonl",
+            "run_dir": "",
+        },
+    )
     import jax
 
     import jaxnav
@@ -50,8 +57,9 @@ def main(argv: list[str]) -> int:
         run_dir = Path(opts["run_dir"])
     else:
         run_dir = Path(f"runs/check-{Path(opts['config']).stem}-{time.strftime('%Y%m%d-%H%M%S')}")
-        cfg = jaxnav.load_config(opts["config"], [*overrides, f"train.run_dir={run_dir}",
-                                                  "train.progress=false"])
+        cfg = jaxnav.load_config(
+            opts["config"], [*overrides, f"train.run_dir={run_dir}", "train.progress=false"]
+        )
         code = run_training(cfg, run_dir)
         if code != 0:
             return code
@@ -68,10 +76,14 @@ def main(argv: list[str]) -> int:
     to90 = steps_to_success(read_metrics(run_dir), 0.9)
     row = {
         "config": opts["config"] if not opts["run_dir"] else str(run_dir / "config.yaml"),
-        "overrides": overrides, "run_dir": str(run_dir), "date": time.strftime("%Y-%m-%d"),
+        "overrides": overrides,
+        "run_dir": str(run_dir),
+        "date": time.strftime("%Y-%m-%d"),
         "machine": f"{platform.machine()} {jax.devices()[0].device_kind} x{len(jax.devices())}",
-        "jax": jax.__version__, "train_wall_s": summary["wall_s_this_session"],
-        "env_steps": summary["env_steps"], "held_out_worlds": n,
+        "jax": jax.__version__,
+        "train_wall_s": summary["wall_s_this_session"],
+        "env_steps": summary["env_steps"],
+        "held_out_worlds": n,
         "agents_per_world": cfg.env.num_agents,
         **{k: round(float(v), 4) for k, v in res.items()},
         "env_steps_to_90pct_train_success": to90,

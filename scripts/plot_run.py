@@ -1,11 +1,10 @@
 """Redraw learning curves of one run, or overlay several.
 
-    python scripts/plot_run.py RUN_DIR [RUN_DIR ...] [out=learning_curves.png]
+python scripts/plot_run.py RUN_DIR [RUN_DIR ...] [out=learning_curves.png]
 """
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 from jaxnav.cli import run_main

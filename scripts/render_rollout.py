@@ -6,7 +6,6 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 from jaxnav.cli import int_option, run_main, split_args
@@ -15,8 +14,8 @@ from jaxnav.config import ConfigError
 
 def main(argv: list[str]) -> int:
     opts, overrides = split_args(
-        argv, {"config": "ppo.yaml", "out": "rollout.gif", "policy": "greedy", "steps": "",
-               "seed": "0"}
+        argv,
+        {"config": "ppo.yaml", "out": "rollout.gif", "policy": "greedy", "steps": "", "seed": "0"},
     )
     if opts["policy"] not in ("greedy", "random"):
         raise ConfigError("policy", "choose greedy or random")
@@ -36,15 +35,18 @@ def main(argv: list[str]) -> int:
         policy = lambda k, obs: jax.random.uniform(k, (env.num_agents, 2), minval=-1, maxval=1)
     else:
         policy = lambda k, obs: jax.random.randint(k, (env.num_agents,), 0, env.num_actions)
-    states, infos = rollout(env, params, policy, jax.random.PRNGKey(int_option(opts, "seed")),
-                            steps)
+    states, infos = rollout(
+        env, params, policy, jax.random.PRNGKey(int_option(opts, "seed")), steps
+    )
     out = Path(opts["out"])
     out.parent.mkdir(parents=True, exist_ok=True)
     save_gif(out, env, params, states)
     save_png(out.with_suffix(".png"), env, params, states)
     a = jax.tree_util.tree_map(lambda x: x[-1], states.agents)
-    print(f"wrote {out} and {out.with_suffix('.png')}: success={a.success.tolist()} "
-          f"collision_kind={a.collision.tolist()}")
+    print(
+        f"wrote {out} and {out.with_suffix('.png')}: success={a.success.tolist()} "
+        f"collision_kind={a.collision.tolist()}"
+    )
     return 0
 
 

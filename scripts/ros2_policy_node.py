@@ -30,10 +30,20 @@ def main() -> None:
     class PolicyNode(Node):
         def __init__(self):
             super().__init__("jaxnav_policy")
-            p = {name: self.declare_parameter(name, default).value for name, default in (
-                ("policy", "policy.npz"), ("scan_topic", "scan"), ("odom_topic", "odom"),
-                ("goal_topic", "goal_pose"), ("cmd_topic", "cmd_vel"), ("stamped", False),
-                ("frame_id", "base_link"), ("stop_distance", 0.2), ("goal_tolerance", 0.2))}
+            p = {
+                name: self.declare_parameter(name, default).value
+                for name, default in (
+                    ("policy", "policy.npz"),
+                    ("scan_topic", "scan"),
+                    ("odom_topic", "odom"),
+                    ("goal_topic", "goal_pose"),
+                    ("cmd_topic", "cmd_vel"),
+                    ("stamped", False),
+                    ("frame_id", "base_link"),
+                    ("stop_distance", 0.2),
+                    ("goal_tolerance", 0.2),
+                )
+            }
             self.p = p
             self.policy = load_policy(p["policy"])
             self.builder = ObservationBuilder(self.policy.meta)
@@ -48,9 +58,9 @@ def main() -> None:
             self.ticks: list[float] = []
 
         def on_scan(self, m):
-            self.scan = self.builder.scan_from_laserscan(m.ranges, m.angle_min,
-                                                         m.angle_increment, m.range_min,
-                                                         m.range_max)
+            self.scan = self.builder.scan_from_laserscan(
+                m.ranges, m.angle_min, m.angle_increment, m.range_min, m.range_max
+            )
 
         def on_odom(self, m):
             q = m.pose.pose.orientation
@@ -79,8 +89,10 @@ def main() -> None:
             if len(self.ticks) == 20:
                 rate = 19 / (self.ticks[-1] - self.ticks[0])
                 if abs(rate * self.dt - 1.0) > 0.1:
-                    self.get_logger().warn(f"control rate {rate:.1f} Hz differs from the "
-                                           f"policy's {1 / self.dt:.1f} Hz by more than 10%")
+                    self.get_logger().warn(
+                        f"control rate {rate:.1f} Hz differs from the "
+                        f"policy's {1 / self.dt:.1f} Hz by more than 10%"
+                    )
             if self.scan is None or self.pose is None or self.goal is None:
                 return
             goal = self.builder.goal_in_robot_frame(self.pose, self.goal)
@@ -91,8 +103,16 @@ def main() -> None:
             v, w = self.policy.command(obs)
             self.builder.record_action(self.policy.raw_action(obs))
             r = self.policy.meta["robot"]
-            res = shield(v, w, self.scan, self.builder.beam_angles, r["min_v"], r["max_v"][1],
-                         r["max_w"], stop_distance=self.p["stop_distance"])
+            res = shield(
+                v,
+                w,
+                self.scan,
+                self.builder.beam_angles,
+                r["min_v"],
+                r["max_v"][1],
+                r["max_w"],
+                stop_distance=self.p["stop_distance"],
+            )
             if res.stopped:
                 self.get_logger().warn(res.reason)
             self.publish(res.v, res.w)

@@ -39,9 +39,16 @@ def wrapped_env(small_cfg):
 def multi_env():
     cfg = jaxnav.load_config(
         None,
-        ["env.num_agents=3", "env.dynamics=cadrl", "env.scenario.name=crossings",
-         "env.scenario.arena=[8,8]", "env.lidar.num_beams=8", "env.observation.num_neighbors=2",
-         "env.reward.preset=cadrl", "env.max_steps=40"],
+        [
+            "env.num_agents=3",
+            "env.dynamics=cadrl",
+            "env.scenario.name=crossings",
+            "env.scenario.arena=[8,8]",
+            "env.lidar.num_beams=8",
+            "env.observation.num_neighbors=2",
+            "env.reward.preset=cadrl",
+            "env.max_steps=40",
+        ],
     )
     env, params = jaxnav.make_env(cfg.env)
     return env, params, jax.jit(env.reset), jax.jit(env.step)

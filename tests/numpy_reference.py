@@ -69,5 +69,8 @@ def unicycle_ref(x, y, th, v, w, dt):
     if abs(w) < 1e-12:
         return x + v * dt * math.cos(th), y + v * dt * math.sin(th), th
     r = v / w
-    return (x + r * (math.sin(th + w * dt) - math.sin(th)),
-            y - r * (math.cos(th + w * dt) - math.cos(th)), th + w * dt)
+    return (
+        x + r * (math.sin(th + w * dt) - math.sin(th)),
+        y - r * (math.cos(th + w * dt) - math.cos(th)),
+        th + w * dt,
+    )

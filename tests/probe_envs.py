@@ -19,8 +19,7 @@ class ProbeEnv:
 
     num_agents = 1
 
-    def __init__(self, obs_fn, reward_fn, length=1, truncate=False, num_actions=None,
-                 obs_size=1):
+    def __init__(self, obs_fn, reward_fn, length=1, truncate=False, num_actions=None, obs_size=1):
         self.obs_fn, self.reward_fn = obs_fn, reward_fn
         self.length, self.truncate, self.num_actions = length, truncate, num_actions
         self.obs_size = obs_size
@@ -43,9 +42,14 @@ class ProbeEnv:
             "active": jnp.ones((1,), bool),
             "final_obs": next_obs,
             "reward_terms": {name: jnp.zeros((1,)) for name in TERMS},
-            "episode": {"done": end, "return": reward, "success": jnp.zeros((1,), bool),
-                        "collision": jnp.zeros((1,), bool), "timeout": trunc,
-                        "length": jnp.reshape(t, (1,))},
+            "episode": {
+                "done": end,
+                "return": reward,
+                "success": jnp.zeros((1,), bool),
+                "collision": jnp.zeros((1,), bool),
+                "timeout": trunc,
+                "length": jnp.reshape(t, (1,)),
+            },
         }
         obs_out = jnp.where(end, reset_obs, next_obs)
         return obs_out, (jnp.where(end, 0, t), obs_out), reward, term, trunc, info

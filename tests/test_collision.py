@@ -16,14 +16,26 @@ from jaxnav.sim.types import World
 def _world(segs=None, circs=None):
     segs = jnp.zeros((0, 4)) if segs is None else jnp.asarray(segs, jnp.float32)
     circs = jnp.zeros((0, 3)) if circs is None else jnp.asarray(circs, jnp.float32)
-    return World(segs, jnp.ones(segs.shape[0], bool), circs, jnp.ones(circs.shape[0], bool),
-                 jnp.array([-10.0, -10.0, 10.0, 10.0]))
+    return World(
+        segs,
+        jnp.ones(segs.shape[0], bool),
+        circs,
+        jnp.ones(circs.shape[0], bool),
+        jnp.array([-10.0, -10.0, 10.0, 10.0]),
+    )
 
 
 def _kinds(p0, p1, radius, world, ped=None):
     ped = ped or (jnp.zeros((0, 2)), jnp.zeros((0, 2)), jnp.zeros((0,)), jnp.zeros((0,), bool))
-    return np.asarray(swept_collision(jnp.asarray(p0, jnp.float32), jnp.asarray(p1, jnp.float32),
-                                      jnp.asarray(radius, jnp.float32), world, *ped))
+    return np.asarray(
+        swept_collision(
+            jnp.asarray(p0, jnp.float32),
+            jnp.asarray(p1, jnp.float32),
+            jnp.asarray(radius, jnp.float32),
+            world,
+            *ped,
+        )
+    )
 
 
 def test_fast_robot_cannot_tunnel_through_thin_wall():
@@ -55,8 +67,7 @@ def test_robots_swapping_through_each_other():
 
 def test_pedestrian_and_bounds():
     world = _world()
-    ped = (jnp.array([[1.0, 1.0]]), jnp.array([[1.0, -1.0]]), jnp.array([0.2]),
-           jnp.array([True]))
+    ped = (jnp.array([[1.0, 1.0]]), jnp.array([[1.0, -1.0]]), jnp.array([0.2]), jnp.array([True]))
     assert _kinds([[0.0, 0.0]], [[2.0, 0.0]], [0.1], world, ped)[0] == KIND_PEDESTRIAN
     masked = (*ped[:3], jnp.array([False]))
     assert _kinds([[0.0, 0.0]], [[2.0, 0.0]], [0.1], world, masked)[0] == KIND_NONE

@@ -18,29 +18,41 @@ def test_every_shipped_config_loads_and_builds():
 
 
 def test_overrides_and_types():
-    cfg = load_config("ppo.yaml", ["env.num_agents=4", "env.lidar.num_beams=64",
-                                   "env.robot.radius=[0.2,0.8]", "env.robot.max_v=0.5",
-                                   "env.reward.weights={step: -0.01}"])
+    cfg = load_config(
+        "ppo.yaml",
+        [
+            "env.num_agents=4",
+            "env.lidar.num_beams=64",
+            "env.robot.radius=[0.2,0.8]",
+            "env.robot.max_v=0.5",
+            "env.reward.weights={step: -0.01}",
+        ],
+    )
     assert cfg.env.num_agents == 4 and cfg.env.lidar.num_beams == 64
     assert cfg.env.robot.radius == (0.2, 0.8) and cfg.env.robot.max_v == (0.5, 0.5)
     assert cfg.env.reward.weights == {"step": -0.01}
     assert isinstance(cfg.env.lidar.max_range, float)
-    with pytest.raises(Exception):
+    import dataclasses
+
+    with pytest.raises(dataclasses.FrozenInstanceError):
         cfg.env.num_agents = 3  # frozen
 
 
-@pytest.mark.parametrize("override,key", [
-    ("env.num_agnts=2", "env.num_agnts"),
-    ("env.lidar.num_beams=abc", "env.lidar.num_beams"),
-    ("env.lidar.num_beams=0", "env.lidar.num_beams"),
-    ("env.lidar.num_beams=2.5", "env.lidar.num_beams"),
-    ("env.robot.radius=-0.1", "env.robot.radius"),
-    ("env.dynamics=roomba", "env.dynamics"),
-    ("env.autoreset=maybe", "env.autoreset"),
-    ("env.scenario.num_circles=[0,20]", "env.scenario.num_circles"),
-    ("env.reward.weights={speed: 1}", "env.reward.weights.speed"),
-    ("env.lidar.min_range=9", "env.lidar.min_range"),
-])
+@pytest.mark.parametrize(
+    "override,key",
+    [
+        ("env.num_agnts=2", "env.num_agnts"),
+        ("env.lidar.num_beams=abc", "env.lidar.num_beams"),
+        ("env.lidar.num_beams=0", "env.lidar.num_beams"),
+        ("env.lidar.num_beams=2.5", "env.lidar.num_beams"),
+        ("env.robot.radius=-0.1", "env.robot.radius"),
+        ("env.dynamics=roomba", "env.dynamics"),
+        ("env.autoreset=maybe", "env.autoreset"),
+        ("env.scenario.num_circles=[0,20]", "env.scenario.num_circles"),
+        ("env.reward.weights={speed: 1}", "env.reward.weights.speed"),
+        ("env.lidar.min_range=9", "env.lidar.min_range"),
+    ],
+)
 def test_bad_values_name_the_key(override, key):
     with pytest.raises(ConfigError) as e:
         load_config("ppo.yaml", [override])
@@ -63,8 +75,15 @@ def test_save_round_trip(tmp_path):
 
 def test_cli_bad_override_exit_2_one_line(tmp_path):
     root = Path(__file__).resolve().parents[1]
-    proc = subprocess.run([sys.executable, str(root / "scripts/render_rollout.py"),
-                           "env.lidar.num_beams=zero", f"out={tmp_path}/x.gif"],
-                          capture_output=True, text=True)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            str(root / "scripts/render_rollout.py"),
+            "env.lidar.num_beams=zero",
+            f"out={tmp_path}/x.gif",
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert proc.returncode == 2
     assert proc.stderr.strip() == ("error: env.lidar.num_beams: expected an integer, got 'zero'")

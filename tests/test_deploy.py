@@ -15,32 +15,39 @@ from jaxnav.export import export_policy
 
 
 def test_deploy_imports_no_jax():
-    code = ("import sys, jaxnav.deploy; bad = [m for m in ('jax', 'flax', 'optax', 'orbax') "
-            "if m in sys.modules]; assert not bad, bad")
+    code = (
+        "import sys, jaxnav.deploy; bad = [m for m in ('jax', 'flax', 'optax', 'orbax') "
+        "if m in sys.modules]; assert not bad, bad"
+    )
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
 def _export(tmp_path, overrides, seed=0):
-    cfg = jaxnav.load_config(None, ["env.lidar.num_beams=12", "network.hidden=[16,16]",
-                                    *overrides])
+    cfg = jaxnav.load_config(None, ["env.lidar.num_beams=12", "network.hidden=[16,16]", *overrides])
     env, params = jaxnav.make_env(cfg.env)
     algo = make_algorithm(cfg, env, params)
     state = jax.jit(algo.init)(jax.random.PRNGKey(seed))
     actor, stats = algo.policy_params(state)
     # non-trivial normalizer statistics
-    stats = stats.replace(mean=jnp.linspace(-0.5, 0.5, env.obs_size),
-                          var=jnp.linspace(0.5, 2.0, env.obs_size))
-    path = export_policy(tmp_path / "policy", actor, stats, True, algo.policy_kind, cfg, env,
-                         cfg.algo)
+    stats = stats.replace(
+        mean=jnp.linspace(-0.5, 0.5, env.obs_size), var=jnp.linspace(0.5, 2.0, env.obs_size)
+    )
+    path = export_policy(
+        tmp_path / "policy", actor, stats, True, algo.policy_kind, cfg, env, cfg.algo
+    )
     return algo, actor, stats, path, env
 
 
-@pytest.mark.parametrize("overrides", [
-    [],  # PPO continuous
-    ["env.actions=discrete5"],  # PPO categorical
-    ["algo=sac"],  # SAC tanh-Gaussian
-    ["network.lidar_encoder=conv", "env.observation.frame_stack=2"],  # circular conv encoder
-], ids=["ppo", "ppo-discrete", "sac", "ppo-conv"])
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        [],  # PPO continuous
+        ["env.actions=discrete5"],  # PPO categorical
+        ["algo=sac"],  # SAC tanh-Gaussian
+        ["network.lidar_encoder=conv", "env.observation.frame_stack=2"],  # circular conv encoder
+    ],
+    ids=["ppo", "ppo-discrete", "sac", "ppo-conv"],
+)
 def test_numpy_policy_matches_jax(tmp_path, overrides):
     algo, actor, stats, path, env = _export(tmp_path, overrides)
     obs = np.random.default_rng(1).normal(size=(32, env.obs_size)).astype(np.float32) * 2
@@ -87,11 +94,14 @@ def _brute_force(ranges, angles, beam_angles, inc, max_range, range_min):
     return out
 
 
-@pytest.mark.parametrize("n,angle_min,span", [
-    (360, 0.0, 2 * math.pi),  # LDS-01: 0..2pi counter-clockwise
-    (1080, -0.75 * math.pi, 1.5 * math.pi),  # Hokuyo UTM-30LX: 270 degrees
-    (720, math.pi, -2 * math.pi),  # a clockwise scanner: negative increment
-])
+@pytest.mark.parametrize(
+    "n,angle_min,span",
+    [
+        (360, 0.0, 2 * math.pi),  # LDS-01: 0..2pi counter-clockwise
+        (1080, -0.75 * math.pi, 1.5 * math.pi),  # Hokuyo UTM-30LX: 270 degrees
+        (720, math.pi, -2 * math.pi),  # a clockwise scanner: negative increment
+    ],
+)
 def test_laserscan_resampling_layouts(n, angle_min, span):
     rng = np.random.default_rng(n)
     ranges = rng.uniform(0.05, 5.0, n)
@@ -124,9 +134,11 @@ def test_observation_builder_reproduces_the_simulator(tmp_path):
     cfg_env = env.cfg
     bare, params = jaxnav.make_env(cfg_env, wrap=False)
     obs, state = bare.reset(jax.random.PRNGKey(3), params)
-    builder = ObservationBuilder(load_policy(path).meta,
-                                 radius=float(state.agents.radius[0]),
-                                 max_v=float(state.agents.max_v[0]))
+    builder = ObservationBuilder(
+        load_policy(path).meta,
+        radius=float(state.agents.radius[0]),
+        max_v=float(state.agents.max_v[0]),
+    )
     step = jax.jit(bare.step)
     for t in range(4):
         a = state.agents

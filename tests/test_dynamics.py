@@ -14,8 +14,9 @@ from jaxnav.sim.dynamics import (
 from tests.numpy_reference import unicycle_ref
 
 
-@pytest.mark.parametrize("v,w", [(0.22, 0.0), (0.22, 2.84), (0.2, -1.3), (-0.1, 0.5), (0.5, 1e-7),
-                                 (0.0, 2.0)])
+@pytest.mark.parametrize(
+    "v,w", [(0.22, 0.0), (0.22, 2.84), (0.2, -1.3), (-0.1, 0.5), (0.5, 1e-7), (0.0, 2.0)]
+)
 def test_arc_integration_matches_closed_form(v, w):
     pos, th = jnp.array([[1.0, -2.0]]), jnp.array([0.7])
     p1, th1 = integrate(pos, th, jnp.array([[v, w]]), "diff", jnp.float32(0.25))
@@ -34,8 +35,13 @@ def test_full_circle_returns_home():
 
 
 def test_holonomic_moves_in_body_frame():
-    p1, th1 = integrate(jnp.zeros((1, 2)), jnp.array([math.pi / 2]), jnp.array([[1.0, 0.0]]),
-                        "holonomic", jnp.float32(0.5))
+    p1, th1 = integrate(
+        jnp.zeros((1, 2)),
+        jnp.array([math.pi / 2]),
+        jnp.array([[1.0, 0.0]]),
+        "holonomic",
+        jnp.float32(0.5),
+    )
     np.testing.assert_allclose(np.asarray(p1[0]), [0.0, 0.5], atol=1e-6)
     assert float(th1[0]) == pytest.approx(math.pi / 2)
 
@@ -50,12 +56,16 @@ def test_continuous_mapping_is_affine_without_dead_zone():
 def test_discrete_tables():
     t5 = action_table("diff", "discrete5")
     norm = normalized_action(jnp.arange(5), "discrete5", t5)
-    cmd = np.asarray(command_from_action(norm, "diff", "discrete5", jnp.full(5, 0.2),
-                                         jnp.float32(-0.2), jnp.float32(2.0)))
+    cmd = np.asarray(
+        command_from_action(
+            norm, "diff", "discrete5", jnp.full(5, 0.2), jnp.float32(-0.2), jnp.float32(2.0)
+        )
+    )
     np.testing.assert_allclose(cmd, [[0, 0], [0.2, 0], [0, 2.0], [0, -2.0], [-0.2, 0]], atol=1e-6)
     # forward-only robots clip "backward" to a stop
-    cmd0 = command_from_action(norm, "diff", "discrete5", jnp.full(5, 0.2), jnp.float32(0.0),
-                               jnp.float32(2.0))
+    cmd0 = command_from_action(
+        norm, "diff", "discrete5", jnp.full(5, 0.2), jnp.float32(0.0), jnp.float32(2.0)
+    )
     assert float(cmd0[4, 0]) == 0.0
     assert action_table("diff", "discrete11").shape == (11, 2)
     h11 = np.asarray(action_table("holonomic", "discrete11"))
@@ -63,16 +73,29 @@ def test_discrete_tables():
 
 
 def test_holonomic_speed_capped_by_norm():
-    cmd = command_from_action(jnp.array([[1.0, 1.0]]), "holonomic", "continuous",
-                              jnp.array([1.5]), jnp.float32(0), jnp.float32(1))
+    cmd = command_from_action(
+        jnp.array([[1.0, 1.0]]),
+        "holonomic",
+        "continuous",
+        jnp.array([1.5]),
+        jnp.float32(0),
+        jnp.float32(1),
+    )
     assert float(jnp.linalg.norm(cmd)) == pytest.approx(1.5, rel=1e-5)
 
 
 def test_acceleration_limits():
     vel = jnp.array([[0.0, 0.0]])
-    got = limit_acceleration(vel, jnp.array([[1.0, -5.0]]), "diff", jnp.float32(0.1),
-                             jnp.float32(2.5), jnp.float32(3.2))
+    got = limit_acceleration(
+        vel, jnp.array([[1.0, -5.0]]), "diff", jnp.float32(0.1), jnp.float32(2.5), jnp.float32(3.2)
+    )
     np.testing.assert_allclose(np.asarray(got), [[0.25, -0.32]], atol=1e-6)
-    got_h = limit_acceleration(vel, jnp.array([[3.0, 4.0]]), "holonomic", jnp.float32(0.1),
-                               jnp.float32(10.0), jnp.float32(0.0))
+    got_h = limit_acceleration(
+        vel,
+        jnp.array([[3.0, 4.0]]),
+        "holonomic",
+        jnp.float32(0.1),
+        jnp.float32(10.0),
+        jnp.float32(0.0),
+    )
     np.testing.assert_allclose(np.asarray(got_h), [[0.6, 0.8]], atol=1e-6)

@@ -48,8 +48,9 @@ def _rollout(env, params, key, steps, worlds):
             obs, state = carry
             ka, ks = jax.random.split(k)
             act = jax.random.uniform(ka, (worlds, env.num_agents, 2), minval=-1, maxval=1)
-            out = jax.vmap(env.step, (0, 0, 0, None))(jax.random.split(ks, worlds), state, act,
-                                                       params)
+            out = jax.vmap(env.step, (0, 0, 0, None))(
+                jax.random.split(ks, worlds), state, act, params
+            )
             return (out[0], out[1]), (out[0], out[2], out[3], out[4], out[5])
 
         return jax.lax.scan(body, (obs, state), jax.random.split(key, steps))
@@ -94,15 +95,18 @@ def test_collision_terminates_and_freezes(small_cfg):
     params = env.default_params()
     _, state = env.reset(jax.random.PRNGKey(0), params)
     # a robot facing a wall 0.3 m ahead, driving at full speed
-    agents = state.agents.replace(pos=jnp.array([[0.4, 2.0]]), theta=jnp.array([jnp.pi]),
-                                  goal=jnp.array([[3.5, 2.0]]))
-    world = state.world.replace(circle_mask=jnp.zeros_like(state.world.circle_mask),
-                                segment_mask=jnp.arange(6) < 4)
+    agents = state.agents.replace(
+        pos=jnp.array([[0.4, 2.0]]), theta=jnp.array([jnp.pi]), goal=jnp.array([[3.5, 2.0]])
+    )
+    world = state.world.replace(
+        circle_mask=jnp.zeros_like(state.world.circle_mask), segment_mask=jnp.arange(6) < 4
+    )
     state = state.replace(agents=agents, world=world)
     step = jax.jit(env.step)
     for t in range(10):
-        _, state, r, term, trunc, info = step(jax.random.PRNGKey(t), state, jnp.ones((1, 2)) *
-                                              jnp.array([1.0, 0.0]), params)
+        _, state, r, term, trunc, info = step(
+            jax.random.PRNGKey(t), state, jnp.ones((1, 2)) * jnp.array([1.0, 0.0]), params
+        )
         if bool(term[0]):
             break
     assert int(info["collision_kind"][0]) == KIND_WALL and float(r[0]) < -4
@@ -113,15 +117,22 @@ def test_collision_terminates_and_freezes(small_cfg):
 
 
 def test_goal_reached_with_greedy_in_empty_arena():
-    cfg = jaxnav.load_config("ppo.yaml", ["env.scenario.num_circles=[0,0]",
-                                          "env.scenario.num_walls=[0,0]", "env.lidar.num_beams=8",
-                                          "env.max_steps=400"])
+    cfg = jaxnav.load_config(
+        "ppo.yaml",
+        [
+            "env.scenario.num_circles=[0,0]",
+            "env.scenario.num_walls=[0,0]",
+            "env.lidar.num_beams=8",
+            "env.max_steps=400",
+        ],
+    )
     from jaxnav.baselines import greedy_action
     from jaxnav.render import rollout
 
     env, params = jaxnav.make_env(cfg.env, wrap=False)
-    states, infos = rollout(env, params, lambda k, o: greedy_action(env, o),
-                            jax.random.PRNGKey(0), 400)
+    states, infos = rollout(
+        env, params, lambda k, o: greedy_action(env, o), jax.random.PRNGKey(0), 400
+    )
     assert bool(states.agents.success[-1, 0])
     assert float(jnp.sum(infos["reward_terms"]["goal"])) == 10.0
 
@@ -136,8 +147,9 @@ def test_multi_agent_per_agent_done(multi_env):
     assert (radius >= 0.2).all() and (radius <= 0.8).all()
     agents = innermost_state(state).agents
     # put agent 0 on its goal: it finishes alone; the others keep running
-    inner = innermost_state(state).replace(agents=agents.replace(
-        pos=agents.pos.at[0].set(agents.goal[0] - jnp.array([0.05, 0.0]))))
+    inner = innermost_state(state).replace(
+        agents=agents.replace(pos=agents.pos.at[0].set(agents.goal[0] - jnp.array([0.05, 0.0])))
+    )
     state = replace_innermost(state, inner)
     _, state, r, term, trunc, info = step(jax.random.PRNGKey(2), state, jnp.zeros((3, 2)), params)
     assert bool(term[0]) and bool(info["success"][0]) and float(r[0]) >= 1.0

@@ -12,9 +12,15 @@ from tests.probe_envs import ProbeEnv
 def test_gae_hand_computed_with_truncation_and_termination():
     # step 0 ordinary, step 1 truncated (bootstrap from its final_obs value 9.0),
     # step 2 terminated (no bootstrap)
-    adv, target = gae(jnp.array([1.0, 2.0, 3.0]), jnp.array([0.5, 0.6, 0.7]),
-                      jnp.array([0.6, 9.0, 0.8]), jnp.array([False, False, True]),
-                      jnp.array([False, True, True]), gamma=0.9, lam=0.8)
+    adv, target = gae(
+        jnp.array([1.0, 2.0, 3.0]),
+        jnp.array([0.5, 0.6, 0.7]),
+        jnp.array([0.6, 9.0, 0.8]),
+        jnp.array([False, False, True]),
+        jnp.array([False, True, True]),
+        gamma=0.9,
+        lam=0.8,
+    )
     # delta2 = 3 - 0.7; delta1 = 2 + 0.9*9 - 0.6; delta0 = 1 + 0.9*0.6 - 0.5
     # adv0 = delta0 + 0.9*0.8*adv1 (the recursion stops at the boundary after step 1)
     np.testing.assert_allclose(np.asarray(adv), [1.04 + 0.72 * 9.5, 9.5, 2.3], rtol=1e-6)
@@ -22,11 +28,18 @@ def test_gae_hand_computed_with_truncation_and_termination():
 
 
 def test_ppo_losses_on_a_tiny_batch():
-    args = dict(logp=jnp.log(jnp.array([1.5, 0.5])), old_logp=jnp.zeros(2),
-                advantages=jnp.array([1.0, -1.0]), values=jnp.array([1.0, 2.0]),
-                old_values=jnp.array([0.0, 2.0]), targets=jnp.array([0.5, 3.0]),
-                entropy=jnp.array([0.3, 0.1]), clip_eps=0.2, clip_value=True,
-                normalize_advantages=False)
+    args = dict(
+        logp=jnp.log(jnp.array([1.5, 0.5])),
+        old_logp=jnp.zeros(2),
+        advantages=jnp.array([1.0, -1.0]),
+        values=jnp.array([1.0, 2.0]),
+        old_values=jnp.array([0.0, 2.0]),
+        targets=jnp.array([0.5, 3.0]),
+        entropy=jnp.array([0.3, 0.1]),
+        clip_eps=0.2,
+        clip_value=True,
+        normalize_advantages=False,
+    )
     out = ppo_losses(mask=jnp.array([True, True]), **args)
     # surrogates: min(1.5, 1.2) = 1.2 and min(-0.5, -0.8) = -0.8
     assert float(out["policy_loss"]) == pytest.approx(-0.2, abs=1e-6)
@@ -42,9 +55,15 @@ def test_ppo_losses_on_a_tiny_batch():
     assert float(far["value_loss"]) == pytest.approx(0.5 * max(4.0, 0.64), abs=1e-6)
 
 
-PROBE_CFG = ["env.num_worlds=16", "ppo.num_steps=16", "ppo.num_minibatches=2",
-             "network.hidden=[32]", "ppo.learning_rate=3e-3", "ppo.anneal_lr=false",
-             "train.updates_per_chunk=10"]
+PROBE_CFG = [
+    "env.num_worlds=16",
+    "ppo.num_steps=16",
+    "ppo.num_minibatches=2",
+    "network.hidden=[32]",
+    "ppo.learning_rate=3e-3",
+    "ppo.anneal_lr=false",
+    "train.updates_per_chunk=10",
+]
 
 
 def _train_probe(env, extra=(), chunks=4):
@@ -76,8 +95,7 @@ def test_probe_truncation_bootstraps_from_final_obs():
 
 
 def test_probe_two_armed_bandit_picks_better_arm():
-    env = ProbeEnv(lambda k: jnp.ones(1), lambda o, a: jnp.where(a == 1, 1.0, 0.0),
-                   num_actions=2)
+    env = ProbeEnv(lambda k: jnp.ones(1), lambda o, a: jnp.where(a == 1, 1.0, 0.0), num_actions=2)
     ppo, state = _train_probe(env, ["ppo.ent_coef=0.0"])
     logits = ppo.actor.apply(state.params["actor"], ppo.normalize(state.obs_stats, jnp.ones(1)))
     assert float(jax.nn.softmax(logits)[1]) > 0.9

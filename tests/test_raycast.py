@@ -75,11 +75,13 @@ def test_masks_and_inside_circle_and_max_range():
     ang = jnp.array([0.0, 1.0, 2.0])
     inside = cast(jnp.zeros(2), ang, segs, circ, 10.0)
     np.testing.assert_allclose(np.asarray(inside), 0.0)
-    masked = cast(jnp.zeros(2), ang[:1], segs, circ, 10.0, jnp.array([False]),
-                  jnp.array([False, True]))
+    masked = cast(
+        jnp.zeros(2), ang[:1], segs, circ, 10.0, jnp.array([False]), jnp.array([False, True])
+    )
     np.testing.assert_allclose(np.asarray(masked), [2.5], atol=1e-6)
-    nothing = cast(jnp.zeros(2), ang[:1], segs, circ, 2.0, jnp.array([False]),
-                   jnp.array([False, True]))
+    nothing = cast(
+        jnp.zeros(2), ang[:1], segs, circ, 2.0, jnp.array([False]), jnp.array([False, True])
+    )
     np.testing.assert_allclose(np.asarray(nothing), [2.0])
 
 
@@ -92,8 +94,9 @@ def test_vmap_over_origins_and_scenes():
     angles = jnp.linspace(-math.pi, math.pi, 16)
     got = jax.jit(jax.vmap(cast_rays, (0, None, 0, 0, None)))(origins, angles, segs, circ, 5.0)
     for i in range(4):
-        want = cast_rays_ref(np.asarray(origins[i]), np.asarray(angles), scenes[i][0],
-                             scenes[i][1], 5.0)
+        want = cast_rays_ref(
+            np.asarray(origins[i]), np.asarray(angles), scenes[i][0], scenes[i][1], 5.0
+        )
         np.testing.assert_allclose(np.asarray(got[i]), want, atol=2e-5)
 
 

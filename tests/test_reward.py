@@ -7,8 +7,11 @@ from jaxnav.sim.reward import PRESETS, TERMS, preset_weights, reward_terms
 
 def _terms(reached=False, collided=False, prev=2.0, dist=1.9, omega=1.0, gap=1.0, active=True):
     a = lambda x: jnp.array([x])
-    return np.asarray(reward_terms(a(reached), a(collided), a(prev), a(dist), a(omega), a(gap),
-                                   a(active), jnp.float32(0.2)))[0]
+    return np.asarray(
+        reward_terms(
+            a(reached), a(collided), a(prev), a(dist), a(omega), a(gap), a(active), jnp.float32(0.2)
+        )
+    )[0]
 
 
 def _reward(preset, **kw):

@@ -22,8 +22,13 @@ def test_squashed_log_prob_matches_change_of_variables():
     rng = np.random.default_rng(0)
     mean, log_std = rng.normal(size=2), rng.normal(size=2) * 0.5
     u = rng.normal(size=(100, 2)) * 3
-    got = np.asarray(squashed_log_prob(jnp.asarray(u, jnp.float32), jnp.asarray(mean, jnp.float32),
-                                       jnp.asarray(log_std, jnp.float32)))
+    got = np.asarray(
+        squashed_log_prob(
+            jnp.asarray(u, jnp.float32),
+            jnp.asarray(mean, jnp.float32),
+            jnp.asarray(log_std, jnp.float32),
+        )
+    )
     std = np.exp(log_std)
     gauss = (-0.5 * ((u - mean) / std) ** 2 - np.log(std) - 0.5 * np.log(2 * np.pi)).sum(-1)
     want = gauss - np.log(1 - np.tanh(u) ** 2).sum(-1)
@@ -34,8 +39,9 @@ def test_squashed_density_integrates_to_one():
     # 1D: p(a) = exp(log pi(a)) over a in (-1, 1) must integrate to 1
     a = np.linspace(-1 + 1e-6, 1 - 1e-6, 200001)
     u = np.arctanh(a)
-    logp = np.asarray(squashed_log_prob(jnp.asarray(u[:, None]), jnp.array([0.3]),
-                                        jnp.array([-0.2])))
+    logp = np.asarray(
+        squashed_log_prob(jnp.asarray(u[:, None]), jnp.array([0.3]), jnp.array([-0.2]))
+    )
     assert np.trapezoid(np.exp(logp), a) == pytest.approx(1.0, abs=2e-3)
 
 
@@ -48,16 +54,23 @@ def test_log_prob_finite_at_the_bounds():
 
 
 def test_critic_target_with_and_without_termination():
-    y = critic_target(jnp.array([1.0, 1.0]), jnp.array([0.9, 0.9]), jnp.array([False, True]),
-                      jnp.array([2.0, 2.0]), jnp.array([3.0, 3.0]), jnp.array([-1.0, -1.0]),
-                      jnp.float32(0.5))
+    y = critic_target(
+        jnp.array([1.0, 1.0]),
+        jnp.array([0.9, 0.9]),
+        jnp.array([False, True]),
+        jnp.array([2.0, 2.0]),
+        jnp.array([3.0, 3.0]),
+        jnp.array([-1.0, -1.0]),
+        jnp.float32(0.5),
+    )
     # min(2, 3) - 0.5 * (-1) = 2.5; bootstrapped 1 + 0.9 * 2.5, terminal 1
     np.testing.assert_allclose(np.asarray(y), [1.0 + 0.9 * 2.5, 1.0], rtol=1e-6)
 
 
 def test_alpha_update_direction():
-    grad = lambda logp: float(jax.grad(alpha_loss)(jnp.float32(0.0), jnp.full(4, logp), -2.0,
-                                                   jnp.ones(4, bool)))
+    grad = lambda logp: float(
+        jax.grad(alpha_loss)(jnp.float32(0.0), jnp.full(4, logp), -2.0, jnp.ones(4, bool))
+    )
     # target entropy -2; entropy 4 (logp -4) is above it: alpha should fall (grad > 0)
     assert grad(-4.0) > 0
     # entropy -3 (logp 3) is below it: alpha should rise
@@ -81,9 +94,17 @@ def test_buffer_wraparound_and_sampling_from_filled_slots():
     np.testing.assert_array_equal(np.asarray(buf.data["x"]), [6.0, 7.0, 3.0, 4.0, 5.0])
 
 
-PROBE = ["algo=sac", "env.num_worlds=8", "sac.batch_size=64", "sac.warmup_steps=64",
-         "sac.gradient_steps=2", "sac.buffer_size=4096", "network.hidden=[32,32]",
-         "sac.learning_rate=3e-3", "train.updates_per_chunk=100"]
+PROBE = [
+    "algo=sac",
+    "env.num_worlds=8",
+    "sac.batch_size=64",
+    "sac.warmup_steps=64",
+    "sac.gradient_steps=2",
+    "sac.buffer_size=4096",
+    "network.hidden=[32,32]",
+    "sac.learning_rate=3e-3",
+    "train.updates_per_chunk=100",
+]
 
 
 def _train_probe(env, extra=(), chunks=5):
@@ -119,8 +140,15 @@ def test_actions_pinned_at_the_bounds_stay_finite():
 
 
 def test_sac_resume_with_buffer_reproduces_the_run(tmp_path):
-    common = ["algo=sac", "ppo.anneal_lr=false", "sac.warmup_steps=64", "sac.batch_size=32",
-              "sac.buffer_size=1024", "sac.checkpoint_buffer=true", "sac.n_step=2"]
+    common = [
+        "algo=sac",
+        "ppo.anneal_lr=false",
+        "sac.warmup_steps=64",
+        "sac.batch_size=32",
+        "sac.buffer_size=1024",
+        "sac.checkpoint_buffer=true",
+        "sac.n_step=2",
+    ]
     full, half = tmp_path / "full", tmp_path / "half"
     cfg = lambda run, *x: jaxnav.load_config("smoke.yaml", [*common, f"train.run_dir={run}", *x])
     assert run_training(cfg(full), full) == 0

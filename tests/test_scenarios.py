@@ -14,10 +14,17 @@ from jaxnav.sim import NavEnv
 from jaxnav.sim.geometry import point_segment_distance
 
 SCENARIOS = {
-    "random-obstacles": ["env.num_agents=2", "env.scenario.num_circles=[4,8]",
-                         "env.scenario.num_walls=[2,4]"],
-    "circle-swap": ["env.num_agents=6", "env.dynamics=cadrl", "env.scenario.arena=[10,10]",
-                    "env.scenario.swap_radius=4"],
+    "random-obstacles": [
+        "env.num_agents=2",
+        "env.scenario.num_circles=[4,8]",
+        "env.scenario.num_walls=[2,4]",
+    ],
+    "circle-swap": [
+        "env.num_agents=6",
+        "env.dynamics=cadrl",
+        "env.scenario.arena=[10,10]",
+        "env.scenario.swap_radius=4",
+    ],
     "crossings": ["env.num_agents=4", "env.dynamics=cadrl", "env.scenario.arena=[10,10]"],
 }
 
@@ -44,16 +51,18 @@ def test_generators_yield_valid_worlds(name):
     cfg = jaxnav.load_config(None, [f"env.scenario.name={name}", *SCENARIOS[name]])
     env = NavEnv(cfg.env)
     params = env.default_params()
-    worlds = jax.jit(jax.vmap(lambda k: env.generate(k, params)))(jax.random.split(
-        jax.random.PRNGKey(0), 64))
+    worlds = jax.jit(jax.vmap(lambda k: env.generate(k, params)))(
+        jax.random.split(jax.random.PRNGKey(0), 64)
+    )
     for w in range(64):
-        world, agents, _ = jax.tree_util.tree_map(lambda x: x[w], worlds)
+        world, agents, _ = jax.tree_util.tree_map(lambda x, w=w: x[w], worlds)
         _check_world(world, agents, clearance=0.0)
     if name == "circle-swap":  # antipodal goals
         a = jax.tree_util.tree_map(lambda x: x[0], worlds[1])
         centre = np.asarray(params.arena) / 2
-        np.testing.assert_allclose(np.asarray(a.pos) + np.asarray(a.goal), 2 * centre + 0 * a.pos,
-                                   atol=1e-4)
+        np.testing.assert_allclose(
+            np.asarray(a.pos) + np.asarray(a.goal), 2 * centre + 0 * a.pos, atol=1e-4
+        )
     if name == "random-obstacles":  # obstacle counts vary across worlds
         n = np.asarray(worlds[0].circle_mask).sum(-1)
         assert n.min() < n.max()
@@ -63,8 +72,10 @@ def test_bank_resets_draw_pregenerated_worlds():
     cfg = jaxnav.load_config(None, ["env.scenario.bank_size=4", "env.lidar.num_beams=4"])
     env, params = jaxnav.make_env(cfg.env, wrap=False)
     reset = jax.jit(env.reset)
-    starts = {tuple(np.round(np.asarray(reset(jax.random.PRNGKey(i), params)[1].agents.pos[0]),
-                             5)) for i in range(20)}
+    starts = {
+        tuple(np.round(np.asarray(reset(jax.random.PRNGKey(i), params)[1].agents.pos[0]), 5))
+        for i in range(20)
+    }
     bank = {tuple(np.round(p, 5)) for p in np.asarray(params.bank[1].pos[:, 0])}
     assert starts <= bank and len(starts) > 1
 
@@ -79,42 +90,66 @@ def test_yaml_round_trip(tmp_path):
     cfg = jaxnav.load_config(None, ["env.num_agents=2"])
     env = NavEnv(cfg.env)
     world, agents, _ = env.generate(jax.random.PRNGKey(5), env.default_params())
-    data = world_to_yaml_data(world.segments, world.segment_mask, world.circles,
-                              world.circle_mask, np.asarray(world.bounds)[2:], agents.pos,
-                              agents.goal, agents.theta, agents.radius, agents.max_v)
+    data = world_to_yaml_data(
+        world.segments,
+        world.segment_mask,
+        world.circles,
+        world.circle_mask,
+        np.asarray(world.bounds)[2:],
+        agents.pos,
+        agents.goal,
+        agents.theta,
+        agents.radius,
+        agents.max_v,
+    )
     path = _world_yaml(tmp_path, data)
-    cfg2 = jaxnav.load_config(None, ["env.num_agents=2", "env.scenario.name=file",
-                                     f"env.scenario.file={path}"])
+    cfg2 = jaxnav.load_config(
+        None, ["env.num_agents=2", "env.scenario.name=file", f"env.scenario.file={path}"]
+    )
     env2 = NavEnv(cfg2.env)
     world2, agents2, _ = env2.generate(jax.random.PRNGKey(0), env2.default_params())
     valid = lambda x, m: np.asarray(x)[np.asarray(m)]  # padding order is not kept
-    for a, b in ((valid(world.segments, world.segment_mask),
-                  valid(world2.segments, world2.segment_mask)),
-                 (valid(world.circles, world.circle_mask),
-                  valid(world2.circles, world2.circle_mask)),
-                 (agents.pos, agents2.pos), (agents.goal, agents2.goal),
-                 (agents.theta, agents2.theta), (agents.radius, agents2.radius),
-                 (world.bounds, world2.bounds)):
+    for a, b in (
+        (valid(world.segments, world.segment_mask), valid(world2.segments, world2.segment_mask)),
+        (valid(world.circles, world.circle_mask), valid(world2.circles, world2.circle_mask)),
+        (agents.pos, agents2.pos),
+        (agents.goal, agents2.goal),
+        (agents.theta, agents2.theta),
+        (agents.radius, agents2.radius),
+        (world.bounds, world2.bounds),
+    ):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), atol=1e-6)
 
 
-GOOD = {"arena": [4, 3], "walls": [[2, 0, 2, 1.5]], "pillars": [[3, 2, 0.3]],
-        "agents": [{"start": [0.5, 0.5], "goal": [3.5, 0.5]}]}
+GOOD = {
+    "arena": [4, 3],
+    "walls": [[2, 0, 2, 1.5]],
+    "pillars": [[3, 2, 0.3]],
+    "agents": [{"start": [0.5, 0.5], "goal": [3.5, 0.5]}],
+}
 
 
-@pytest.mark.parametrize("patch,needle", [
-    ({"agents": [{"goal": [3.5, 0.5]}]}, "agents[0].start: missing field"),
-    ({"arena": [4, float("nan")]}, "arena: non-finite"),
-    ({"agents": [{"start": [3.0, 2.1], "goal": [3.5, 0.5]}]}, "agents[0].start: inside pillars[0]"),
-    ({"agents": [{"start": [2.05, 0.5], "goal": [3.5, 0.5]}]}, "inside a wall"),
-    ({"pillars": [[1, 1, 0.1]] * 9}, "exceed env.scenario.max_circles=8"),
-    ({"walls": [[1, 1, 1, 2]] * 6}, "exceed env.scenario.max_segments=8"),
-    ({"pillars": [[3, 2, -0.3]]}, "pillars[0]: radius must be > 0"),
-    ({"agents": [{"start": [0.5, 0.5], "goal": [3.5, 0.5], "radius": -1}]},
-     "agents[0].radius: must be > 0"),
-    ({"agents": []}, "expected env.num_agents=1 agents"),
-    ({"wals": []}, "wals: unknown field"),
-])
+@pytest.mark.parametrize(
+    "patch,needle",
+    [
+        ({"agents": [{"goal": [3.5, 0.5]}]}, "agents[0].start: missing field"),
+        ({"arena": [4, float("nan")]}, "arena: non-finite"),
+        (
+            {"agents": [{"start": [3.0, 2.1], "goal": [3.5, 0.5]}]},
+            "agents[0].start: inside pillars[0]",
+        ),
+        ({"agents": [{"start": [2.05, 0.5], "goal": [3.5, 0.5]}]}, "inside a wall"),
+        ({"pillars": [[1, 1, 0.1]] * 9}, "exceed env.scenario.max_circles=8"),
+        ({"walls": [[1, 1, 1, 2]] * 6}, "exceed env.scenario.max_segments=8"),
+        ({"pillars": [[3, 2, -0.3]]}, "pillars[0]: radius must be > 0"),
+        (
+            {"agents": [{"start": [0.5, 0.5], "goal": [3.5, 0.5], "radius": -1}]},
+            "agents[0].radius: must be > 0",
+        ),
+        ({"agents": []}, "expected env.num_agents=1 agents"),
+        ({"wals": []}, "wals: unknown field"),
+    ],
+)
 def test_bad_world_files_fail_naming_field_and_file(tmp_path, patch, needle):
     path = _world_yaml(tmp_path, {**GOOD, **patch}, "bad.yaml")
     cfg = jaxnav.load_config(None, ["env.scenario.name=file", f"env.scenario.file={path}"])
@@ -137,9 +172,15 @@ def test_good_world_file_loads_and_faces_goal(tmp_path):
 def test_cli_bad_world_file_is_one_line_exit_2(tmp_path):
     path = _world_yaml(tmp_path, {**GOOD, "arena": [4, -1]}, "bad.yaml")
     proc = subprocess.run(
-        [sys.executable, "scripts/render_rollout.py", "env.scenario.name=file",
-         f"env.scenario.file={path}", f"out={tmp_path}/x.gif"],
-        capture_output=True, text=True,
+        [
+            sys.executable,
+            "scripts/render_rollout.py",
+            "env.scenario.name=file",
+            f"env.scenario.file={path}",
+            f"out={tmp_path}/x.gif",
+        ],
+        capture_output=True,
+        text=True,
     )
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()

@@ -26,8 +26,9 @@ ROOT = Path(__file__).resolve().parents[1]
 def _cfg(run_dir, *extra):
     # a constant learning rate: the annealing schedule depends on total_steps, which the
     # resume test changes between the two halves
-    return jaxnav.load_config("smoke.yaml", [f"train.run_dir={run_dir}", "ppo.anneal_lr=false",
-                                             *extra])
+    return jaxnav.load_config(
+        "smoke.yaml", [f"train.run_dir={run_dir}", "ppo.anneal_lr=false", *extra]
+    )
 
 
 def _train_rows(run_dir):
@@ -43,15 +44,24 @@ def full_run(tmp_path_factory):
 
 
 def test_run_dir_contents(full_run):
-    for name in ("config.yaml", "metrics.jsonl", "learning_curves.png", "policy.npz",
-                 "policy.json", "policy_best.npz"):
+    for name in (
+        "config.yaml",
+        "metrics.jsonl",
+        "learning_curves.png",
+        "policy.npz",
+        "policy.json",
+        "policy_best.npz",
+    ):
         assert (full_run / name).exists(), name
     assert jaxnav.load_config(full_run / "config.yaml") == _cfg(full_run)
     rows = _train_rows(full_run)
     assert [r["update"] for r in rows] == [1, 2, 3, 4]
     assert all(k in rows[0] for k in ("reward/progress", "loss", "sps", "env_steps"))
-    evals = [json.loads(x) for x in (full_run / "metrics.jsonl").read_text().splitlines()
-             if '"eval"' in x]
+    evals = [
+        json.loads(x)
+        for x in (full_run / "metrics.jsonl").read_text().splitlines()
+        if '"eval"' in x
+    ]
     assert evals and 0.0 <= evals[-1]["eval/success"] <= 1.0
     assert len(CheckpointDir(full_run / "checkpoints", 3).steps()) >= 1
 
@@ -59,8 +69,9 @@ def test_run_dir_contents(full_run):
 def test_resume_reproduces_the_uninterrupted_run(full_run, tmp_path):
     run = tmp_path / "half"
     assert run_training(_cfg(run, "train.total_steps=256"), run) == 0
-    assert run_training(_cfg(run, "train.total_steps=512", "train.resume=true"), run,
-                        resume=True) == 0
+    assert (
+        run_training(_cfg(run, "train.total_steps=512", "train.resume=true"), run, resume=True) == 0
+    )
     a, b = _train_rows(full_run), _train_rows(run)
     assert [r["update"] for r in b] == [1, 2, 3, 4]
     for ra, rb in zip(a, b):
@@ -116,17 +127,25 @@ def test_damaged_and_half_written_checkpoints_are_skipped(tmp_path):
 
 
 def _cli(*args, **kw):
-    return subprocess.run([sys.executable, "-m", "jaxnav.train", *args], capture_output=True,
-                          text=True, cwd=kw.get("cwd", ROOT), timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "jaxnav.train", *args],
+        capture_output=True,
+        text=True,
+        cwd=kw.get("cwd", ROOT),
+        timeout=300,
+    )
 
 
-@pytest.mark.parametrize("args,needle", [
-    (["config=smoke.yaml", "ppo.num_minibatches=3"], "ppo.num_minibatches: must divide"),
-    (["config=smoke.yaml", "ppo.lr=1"], "ppo.lr: unknown key"),
-    (["config=smoke.yaml", "train.total_steps=-5"], "train.total_steps: must be >= 1"),
-    (["config=nope.yaml"], "no such file"),
-    (["smoke.yaml"], "arguments look like key=value"),
-])
+@pytest.mark.parametrize(
+    "args,needle",
+    [
+        (["config=smoke.yaml", "ppo.num_minibatches=3"], "ppo.num_minibatches: must divide"),
+        (["config=smoke.yaml", "ppo.lr=1"], "ppo.lr: unknown key"),
+        (["config=smoke.yaml", "train.total_steps=-5"], "train.total_steps: must be >= 1"),
+        (["config=nope.yaml"], "no such file"),
+        (["smoke.yaml"], "arguments look like key=value"),
+    ],
+)
 def test_bad_command_lines_exit_2_with_one_line(args, needle):
     proc = _cli(*args)
     assert proc.returncode == 2, proc.stderr
@@ -143,9 +162,21 @@ def test_sigint_saves_a_checkpoint_and_resume_continues(tmp_path):
     run = tmp_path / "int"
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     proc = subprocess.Popen(
-        [sys.executable, "-m", "jaxnav.train", "config=smoke.yaml", f"train.run_dir={run}",
-         "train.total_steps=100000000", "train.checkpoint_every=100000000"],
-        cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+        [
+            sys.executable,
+            "-m",
+            "jaxnav.train",
+            "config=smoke.yaml",
+            f"train.run_dir={run}",
+            "train.total_steps=100000000",
+            "train.checkpoint_every=100000000",
+        ],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env=env,
+    )
     deadline = time.time() + 240
     while time.time() < deadline:
         m = run / "metrics.jsonl"
@@ -159,8 +190,12 @@ def test_sigint_saves_a_checkpoint_and_resume_continues(tmp_path):
     steps = CheckpointDir(run / "checkpoints", 3).steps()
     assert steps, out
     # the bare-name config resolves from any directory; resume picks the saved config
-    again = _cli(f"train.run_dir={run}", "train.resume=true",
-                 f"train.total_steps={steps[-1] + 256}", cwd=tmp_path)
+    again = _cli(
+        f"train.run_dir={run}",
+        "train.resume=true",
+        f"train.total_steps={steps[-1] + 256}",
+        cwd=tmp_path,
+    )
     assert again.returncode == 0, again.stdout + again.stderr
     assert "resumed" in again.stdout
     assert (run / "policy.npz").exists()

@@ -64,7 +64,8 @@ def resample_scan(
     else:
         inc = beam_angles[1] - beam_angles[0]
         k = np.floor((_wrap(ang - beam_angles[0] + math.pi) - math.pi + inc / 2) / inc).astype(
-            np.int64)
+            np.int64
+        )
         valid &= (k >= 0) & (k < b)
         k = np.clip(k, 0, b - 1)
     out = np.full(b, np.inf)
@@ -88,7 +89,8 @@ class ObservationBuilder:
         self.num_beams = int(o["num_beams"])
         self.min_range, self.max_range = float(o["lidar_min_range"]), float(o["lidar_max_range"])
         self.beam_angles = o["lidar_angle_min"] + o["lidar_angle_increment"] * np.arange(
-            self.num_beams)
+            self.num_beams
+        )
         self.full_circle = o["lidar_fov"] >= 2 * math.pi - 1e-6
         robot = meta["robot"]
         self.radius = float(radius if radius is not None else robot["radius"][1])
@@ -103,8 +105,16 @@ class ObservationBuilder:
 
     def scan_from_laserscan(self, ranges, angle_min, angle_increment, range_min, range_max):
         """A LaserScan's fields -> the policy's beams in metres (B,)."""
-        return resample_scan(ranges, angle_min, angle_increment, range_min, range_max,
-                             self.beam_angles, self.full_circle, self.max_range)
+        return resample_scan(
+            ranges,
+            angle_min,
+            angle_increment,
+            range_min,
+            range_max,
+            self.beam_angles,
+            self.full_circle,
+            self.max_range,
+        )
 
     @staticmethod
     def goal_in_robot_frame(pose_xy_yaw: Sequence[float], goal_xy: Sequence[float]) -> np.ndarray:
@@ -114,8 +124,9 @@ class ObservationBuilder:
         c, s = math.cos(yaw), math.sin(yaw)
         return np.array([c * dx + s * dy, -s * dx + c * dy])
 
-    def build(self, scan_m: np.ndarray, goal_robot: Sequence[float],
-              velocity: Sequence[float]) -> np.ndarray:
+    def build(
+        self, scan_m: np.ndarray, goal_robot: Sequence[float], velocity: Sequence[float]
+    ) -> np.ndarray:
         """The (obs_dim,) observation.
 
         Args:
@@ -126,12 +137,13 @@ class ObservationBuilder:
         """
         scan_m = np.asarray(scan_m, np.float32)
         if scan_m.shape != (self.num_beams,):
-            raise ValueError(f"scan has shape {scan_m.shape}, the policy expects "
-                             f"({self.num_beams},) beams")
+            raise ValueError(
+                f"scan has shape {scan_m.shape}, the policy expects ({self.num_beams},) beams"
+            )
         if not self._scans:
             self._scans = [scan_m] * self.frames  # like the simulator's reset
         else:
-            self._scans = (self._scans + [scan_m])[-self.frames:]
+            self._scans = (self._scans + [scan_m])[-self.frames :]
         obs = np.zeros(self.size, np.float32)
         lo, hi = self.slices["lidar"]
         lidar = np.clip(np.stack(self._scans), self.min_range, self.max_range) / self.max_range
@@ -139,16 +151,16 @@ class ObservationBuilder:
         gx, gy = float(goal_robot[0]), float(goal_robot[1])
         bearing = math.atan2(gy, gx)
         lo, _ = self.slices["goal"]
-        obs[lo:lo + 3] = (math.hypot(gx, gy), math.cos(bearing), math.sin(bearing))
+        obs[lo : lo + 3] = (math.hypot(gx, gy), math.cos(bearing), math.sin(bearing))
         lo, _ = self.slices["velocity"]
         if self.kind == "diff":
-            obs[lo:lo + 2] = (velocity[0] / self.max_v, velocity[1] / self.max_w)
+            obs[lo : lo + 2] = (velocity[0] / self.max_v, velocity[1] / self.max_w)
         else:
-            obs[lo:lo + 2] = (velocity[0] / self.max_v, velocity[1] / self.max_v)
+            obs[lo : lo + 2] = (velocity[0] / self.max_v, velocity[1] / self.max_v)
         lo, _ = self.slices["prev_action"]
-        obs[lo:lo + 2] = self.prev_action
+        obs[lo : lo + 2] = self.prev_action
         lo, _ = self.slices["self"]
-        obs[lo:lo + 2] = (self.radius, self.max_v)
+        obs[lo : lo + 2] = (self.radius, self.max_v)
         # neighbours stay zero (flagged invalid) unless a tracker fills them in
         return obs
 

@@ -58,15 +58,17 @@ class Policy:
             sl = self.meta["observation"]["slices"]["lidar"]
             frames = int(self.meta["observation"]["frame_stack"])
             beams = int(self.meta["observation"]["num_beams"])
-            h = x[:, sl[0]:sl[1]].reshape(-1, frames, beams).transpose(0, 2, 1)
+            h = x[:, sl[0] : sl[1]].reshape(-1, frames, beams).transpose(0, 2, 1)
             pad = self._kernel // 2
             for i in range(self._nconv):
                 k = self.w[f"actor/Encoder_0/Conv_{i}/kernel"]  # (kernel, in, out)
-                hp = np.concatenate([h[:, beams - pad:], h, h[:, :pad]], axis=1)
-                windows = np.stack([hp[:, j:j + beams] for j in range(self._kernel)], axis=2)
-                h = self._act(np.einsum("bwki,kio->bwo", windows, k)
-                              + self.w[f"actor/Encoder_0/Conv_{i}/bias"])
-            x = np.concatenate([h.reshape(h.shape[0], -1), x[:, :sl[0]], x[:, sl[1]:]], axis=1)
+                hp = np.concatenate([h[:, beams - pad :], h, h[:, :pad]], axis=1)
+                windows = np.stack([hp[:, j : j + beams] for j in range(self._kernel)], axis=2)
+                h = self._act(
+                    np.einsum("bwki,kio->bwo", windows, k)
+                    + self.w[f"actor/Encoder_0/Conv_{i}/bias"]
+                )
+            x = np.concatenate([h.reshape(h.shape[0], -1), x[:, : sl[0]], x[:, sl[1] :]], axis=1)
         for i in range(self._hidden):
             x = self._act(self._dense(x, f"Encoder_0/Dense_{i}"))
         return x
@@ -77,10 +79,15 @@ class Policy:
         single = obs.ndim == 1
         x = obs[None] if single else obs
         if x.shape[-1] != self.obs_dim:
-            raise ValueError(f"observation has {x.shape[-1]} values, the policy expects "
-                             f"{self.obs_dim} (see policy.json observation.slices)")
-        x = np.clip((x - self.w["obs_mean"]) / np.sqrt(self.w["obs_var"] + self._eps),
-                    -self._clip, self._clip)
+            raise ValueError(
+                f"observation has {x.shape[-1]} values, the policy expects "
+                f"{self.obs_dim} (see policy.json observation.slices)"
+            )
+        x = np.clip(
+            (x - self.w["obs_mean"]) / np.sqrt(self.w["obs_var"] + self._eps),
+            -self._clip,
+            self._clip,
+        )
         out = self._dense(self._encode(x), "Dense_0")
         kind = self.meta["network"]["policy"]
         if kind == "categorical":
@@ -121,14 +128,19 @@ def load_policy(path: str | Path) -> Policy:
     try:
         meta = json.loads(meta_path.read_text())
     except FileNotFoundError:
-        raise PolicyFileError(f"{meta_path}: missing (exported policies are an .npz and "
-                              "a .json side by side)") from None
+        raise PolicyFileError(
+            f"{meta_path}: missing (exported policies are an .npz and a .json side by side)"
+        ) from None
     if meta.get("format_version") not in SUPPORTED_FORMATS:
-        raise PolicyFileError(f"{meta_path}: format_version {meta.get('format_version')!r} "
-                              f"is not supported (supported: {SUPPORTED_FORMATS})")
+        raise PolicyFileError(
+            f"{meta_path}: format_version {meta.get('format_version')!r} "
+            f"is not supported (supported: {SUPPORTED_FORMATS})"
+        )
     with np.load(path, allow_pickle=False) as f:
         arrays = {k: f[k] for k in f.files}
     if _sha256(arrays) != meta.get("sha256"):
-        raise PolicyFileError(f"{path}: weights do not match the sha256 in {meta_path.name} "
-                              "(file modified or mismatched pair)")
+        raise PolicyFileError(
+            f"{path}: weights do not match the sha256 in {meta_path.name} "
+            "(file modified or mismatched pair)"
+        )
     return Policy(arrays, meta)

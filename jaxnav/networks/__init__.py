@@ -11,6 +11,13 @@ from jaxnav.networks.mlp import (
 )
 from jaxnav.networks.normalizer import RunningStats
 
-__all__ = ["CategoricalActor", "Critic", "Encoder", "GaussianActor", "QCritic", "RunningStats",
-           "TanhGaussianActor",
-           "encoder_kwargs"]
+__all__ = [
+    "CategoricalActor",
+    "Critic",
+    "Encoder",
+    "GaussianActor",
+    "QCritic",
+    "RunningStats",
+    "TanhGaussianActor",
+    "encoder_kwargs",
+]

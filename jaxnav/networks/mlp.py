@@ -40,9 +40,15 @@ class Encoder(nn.Module):
             h = jnp.swapaxes(scan, -1, -2)  # (..., beams, frames): frames are channels
             pad = self.conv_kernel // 2
             for c in self.conv_channels:
-                h = jnp.concatenate([h[..., beams - pad:, :], h, h[..., :pad, :]], axis=-2)
-                h = act(nn.Conv(c, (self.conv_kernel,), padding="VALID",
-                                kernel_init=orthogonal(math.sqrt(2)))(h))
+                h = jnp.concatenate([h[..., beams - pad :, :], h, h[..., :pad, :]], axis=-2)
+                h = act(
+                    nn.Conv(
+                        c,
+                        (self.conv_kernel,),
+                        padding="VALID",
+                        kernel_init=orthogonal(math.sqrt(2)),
+                    )(h)
+                )
             h = h.reshape(*x.shape[:-1], -1)
             x = jnp.concatenate([h, x[..., :start], x[..., stop:]], axis=-1)
         for width in self.hidden:
@@ -61,8 +67,9 @@ class GaussianActor(nn.Module):
     def __call__(self, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
         h = Encoder(**self.encoder)(obs)
         mean = nn.Dense(self.action_dim, kernel_init=orthogonal(0.01))(h)
-        log_std = self.param("log_std", nn.initializers.constant(self.init_log_std),
-                             (self.action_dim,))
+        log_std = self.param(
+            "log_std", nn.initializers.constant(self.init_log_std), (self.action_dim,)
+        )
         return mean, log_std
 
 
@@ -95,7 +102,9 @@ def encoder_kwargs(net_cfg, layout) -> dict:
     if net_cfg.lidar_encoder == "conv":
         lidar = (layout.slices["lidar"][0], layout.frame_stack, layout.num_beams)
     return {
-        "hidden": tuple(net_cfg.hidden), "activation": net_cfg.activation, "lidar": lidar,
+        "hidden": tuple(net_cfg.hidden),
+        "activation": net_cfg.activation,
+        "lidar": lidar,
         "conv_channels": tuple(net_cfg.conv_channels) if lidar else (),
         "conv_kernel": net_cfg.conv_kernel,
     }

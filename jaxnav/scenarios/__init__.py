@@ -35,18 +35,26 @@ def file_generator(wf: WorldFile) -> Generator:
         r = jnp.where(jnp.isnan(wf.radius), radius, wf.radius)
         v = jnp.where(jnp.isnan(wf.max_v), max_v, wf.max_v)
         world = World(
-            segments=jnp.asarray(wf.segments), segment_mask=jnp.asarray(wf.segment_mask),
-            circles=jnp.asarray(wf.circles), circle_mask=jnp.asarray(wf.circle_mask),
+            segments=jnp.asarray(wf.segments),
+            segment_mask=jnp.asarray(wf.segment_mask),
+            circles=jnp.asarray(wf.circles),
+            circle_mask=jnp.asarray(wf.circle_mask),
             bounds=jnp.array([0.0, 0.0, *wf.arena.tolist()], jnp.float32),
         )
-        agents = make_agents(jnp.asarray(wf.start), jnp.asarray(wf.heading),
-                             jnp.asarray(wf.goal), r, v)
+        agents = make_agents(
+            jnp.asarray(wf.start), jnp.asarray(wf.heading), jnp.asarray(wf.goal), r, v
+        )
         return world, agents, empty_pedestrians(spec.max_pedestrians)
 
     return generate
 
 
 __all__ = [
-    "GENERATORS", "SCENARIO_NAMES", "ScenarioSpec", "WorldFile", "WorldFileError",
-    "file_generator", "load_world_file",
+    "GENERATORS",
+    "SCENARIO_NAMES",
+    "ScenarioSpec",
+    "WorldFile",
+    "WorldFileError",
+    "file_generator",
+    "load_world_file",
 ]

@@ -51,7 +51,9 @@ def draw_agent_limits(key: jax.Array, n: int, params: EnvParams) -> tuple[jax.Ar
 
 def empty_pedestrians(m: int) -> Pedestrians:
     return Pedestrians(
-        pos=jnp.zeros((m, 2)), vel=jnp.zeros((m, 2)), radius=jnp.zeros((m,)),
+        pos=jnp.zeros((m, 2)),
+        vel=jnp.zeros((m, 2)),
+        radius=jnp.zeros((m,)),
         mask=jnp.zeros((m,), bool),
     )
 
@@ -61,10 +63,14 @@ def make_agents(
 ) -> Agents:
     n = pos.shape[0]
     return Agents(
-        pos=pos.astype(jnp.float32), theta=theta.astype(jnp.float32),
-        vel=jnp.zeros((n, 2)), radius=radius.astype(jnp.float32),
-        max_v=max_v.astype(jnp.float32), goal=goal.astype(jnp.float32),
-        done=jnp.zeros((n,), bool), success=jnp.zeros((n,), bool),
+        pos=pos.astype(jnp.float32),
+        theta=theta.astype(jnp.float32),
+        vel=jnp.zeros((n, 2)),
+        radius=radius.astype(jnp.float32),
+        max_v=max_v.astype(jnp.float32),
+        goal=goal.astype(jnp.float32),
+        done=jnp.zeros((n,), bool),
+        success=jnp.zeros((n,), bool),
         collision=jnp.zeros((n,), jnp.int32),
     )
 
@@ -149,11 +155,16 @@ def keep_clear(
 
 
 def world_of(
-    segments: jax.Array, seg_mask: jax.Array, circles: jax.Array, circ_mask: jax.Array,
+    segments: jax.Array,
+    seg_mask: jax.Array,
+    circles: jax.Array,
+    circ_mask: jax.Array,
     arena: jax.Array,
 ) -> World:
     return World(
-        segments=segments.astype(jnp.float32), segment_mask=seg_mask,
-        circles=circles.astype(jnp.float32), circle_mask=circ_mask,
+        segments=segments.astype(jnp.float32),
+        segment_mask=seg_mask,
+        circles=circles.astype(jnp.float32),
+        circle_mask=circ_mask,
         bounds=bounds_of(arena).astype(jnp.float32),
     )

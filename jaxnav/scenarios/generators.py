@@ -74,8 +74,10 @@ def random_obstacles(key: jax.Array, params: EnvParams, spec: ScenarioSpec):
     )
     segs, seg_mask = _padded_walls(jnp.concatenate([a, b], -1), wall_mask, params.arena, spec)
     world = world_of(segs, seg_mask, circles, circ_mask, params.arena)
-    return world, make_agents(starts, theta, goals, radius, max_v), empty_pedestrians(
-        spec.max_pedestrians
+    return (
+        world,
+        make_agents(starts, theta, goals, radius, max_v),
+        empty_pedestrians(spec.max_pedestrians),
     )
 
 
@@ -108,8 +110,14 @@ def crossings(key: jax.Array, params: EnvParams, spec: ScenarioSpec):
     k1, k2 = jax.random.split(key)
     radius, max_v = draw_agent_limits(k1, n, params)
     starts, goals = place_agents(
-        k2, radius, max_v, jnp.zeros(2), params.arena, params.min_goal_distance,
-        params.clearance, interact=True,
+        k2,
+        radius,
+        max_v,
+        jnp.zeros(2),
+        params.arena,
+        params.min_goal_distance,
+        params.clearance,
+        interact=True,
     )
     agents = make_agents(starts, heading_to(starts, goals), goals, radius, max_v)
     return _open_arena(params, spec), agents, empty_pedestrians(spec.max_pedestrians)

@@ -82,7 +82,11 @@ def _seg_dist(p: np.ndarray, s: np.ndarray) -> float:
 
 
 def parse_world(
-    data: Any, file: str | Path, num_agents: int, max_segments: int, max_circles: int,
+    data: Any,
+    file: str | Path,
+    num_agents: int,
+    max_segments: int,
+    max_circles: int,
     default_radius: float,
 ) -> WorldFile:
     """Validate parsed YAML ``data`` and pad it. Raises WorldFileError."""
@@ -101,11 +105,14 @@ def parse_world(
     w, h = arena
     walls = [_numbers(file, f"walls[{i}]", s, 4) for i, s in enumerate(data.get("walls") or [])]
     if data.get("arena_walls", True):
-        walls = [np.array(s, float) for s in
-                 ([0, 0, w, 0], [w, 0, w, h], [w, h, 0, h], [0, h, 0, 0])] + walls
+        walls = [
+            np.array(s, float) for s in ([0, 0, w, 0], [w, 0, w, h], [w, h, 0, h], [0, h, 0, 0])
+        ] + walls
     if len(walls) > max_segments:
         raise WorldFileError(
-            file, "walls", f"{len(walls)} segments (arena walls included) exceed "
+            file,
+            "walls",
+            f"{len(walls)} segments (arena walls included) exceed "
             f"env.scenario.max_segments={max_segments}; raise it",
         )
     pillars = []
@@ -116,13 +123,16 @@ def parse_world(
         pillars.append(c)
     if len(pillars) > max_circles:
         raise WorldFileError(
-            file, "pillars", f"{len(pillars)} pillars exceed env.scenario.max_circles="
-            f"{max_circles}; raise it",
+            file,
+            "pillars",
+            f"{len(pillars)} pillars exceed env.scenario.max_circles={max_circles}; raise it",
         )
     agents = data["agents"]
     if not isinstance(agents, list) or len(agents) != num_agents:
         got = len(agents) if isinstance(agents, list) else agents
-        raise WorldFileError(file, "agents", f"expected env.num_agents={num_agents} agents, got {got}")
+        raise WorldFileError(
+            file, "agents", f"expected env.num_agents={num_agents} agents, got {got}"
+        )
     start, goal, heading, radius, max_v = [], [], [], [], []
     for i, a in enumerate(agents):
         if not isinstance(a, dict):
@@ -137,8 +147,11 @@ def parse_world(
         g = _numbers(file, f"agents[{i}].goal", a["goal"], 2)
         r = _scalar(file, f"agents[{i}].radius", a["radius"], True) if "radius" in a else math.nan
         v = _scalar(file, f"agents[{i}].max_v", a["max_v"], True) if "max_v" in a else math.nan
-        hd = (_scalar(file, f"agents[{i}].heading", a["heading"]) if "heading" in a
-              else math.atan2(g[1] - s[1], g[0] - s[0]))
+        hd = (
+            _scalar(file, f"agents[{i}].heading", a["heading"])
+            if "heading" in a
+            else math.atan2(g[1] - s[1], g[0] - s[0])
+        )
         rr = default_radius if math.isnan(r) else r
         for k, p in (("start", s), ("goal", g)):
             if not (rr <= p[0] <= w - rr and rr <= p[1] <= h - rr):
@@ -155,11 +168,16 @@ def parse_world(
     circ = np.zeros((max_circles, 3), np.float32)
     circ[: len(pillars)] = pillars if pillars else circ[:0]
     return WorldFile(
-        segments=segs, segment_mask=np.arange(max_segments) < len(walls),
-        circles=circ, circle_mask=np.arange(max_circles) < len(pillars),
-        arena=arena.astype(np.float32), start=np.array(start, np.float32),
-        goal=np.array(goal, np.float32), heading=np.array(heading, np.float32),
-        radius=np.array(radius, np.float32), max_v=np.array(max_v, np.float32),
+        segments=segs,
+        segment_mask=np.arange(max_segments) < len(walls),
+        circles=circ,
+        circle_mask=np.arange(max_circles) < len(pillars),
+        arena=arena.astype(np.float32),
+        start=np.array(start, np.float32),
+        goal=np.array(goal, np.float32),
+        heading=np.array(heading, np.float32),
+        radius=np.array(radius, np.float32),
+        max_v=np.array(max_v, np.float32),
     )
 
 
@@ -179,9 +197,16 @@ def load_world_file(
 
 
 def world_to_yaml_data(
-    segments: np.ndarray, segment_mask: np.ndarray, circles: np.ndarray, circle_mask: np.ndarray,
-    arena: np.ndarray, start: np.ndarray, goal: np.ndarray, heading: np.ndarray,
-    radius: np.ndarray, max_v: np.ndarray,
+    segments: np.ndarray,
+    segment_mask: np.ndarray,
+    circles: np.ndarray,
+    circle_mask: np.ndarray,
+    arena: np.ndarray,
+    start: np.ndarray,
+    goal: np.ndarray,
+    heading: np.ndarray,
+    radius: np.ndarray,
+    max_v: np.ndarray,
 ) -> dict[str, Any]:
     """The YAML data of one world (walls written explicitly, arena_walls false)."""
     f = lambda a: [float(x) for x in np.asarray(a).reshape(-1)]
@@ -191,8 +216,13 @@ def world_to_yaml_data(
         "walls": [f(s) for s, m in zip(segments, segment_mask) if m],
         "pillars": [f(c) for c, m in zip(circles, circle_mask) if m],
         "agents": [
-            {"start": f(s), "goal": f(g), "heading": float(h), "radius": float(r),
-             "max_v": float(v)}
+            {
+                "start": f(s),
+                "goal": f(g),
+                "heading": float(h),
+                "radius": float(r),
+                "max_v": float(v),
+            }
             for s, g, h, r, v in zip(start, goal, heading, radius, max_v)
         ],
     }

@@ -15,6 +15,12 @@ def __getattr__(name: str):
 
 
 __all__ = [
-    "Agents", "EnvParams", "EnvState", "NavEnv", "Pedestrians", "World", "beam_offsets",
+    "Agents",
+    "EnvParams",
+    "EnvState",
+    "NavEnv",
+    "Pedestrians",
+    "World",
+    "beam_offsets",
     "cast_rays",
 ]

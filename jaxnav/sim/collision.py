@@ -20,9 +20,7 @@ KIND_NONE, KIND_WALL, KIND_PILLAR, KIND_AGENT, KIND_PEDESTRIAN, KIND_BOUNDS = ra
 KIND_NAMES = ("none", "wall", "pillar", "agent", "pedestrian", "bounds")
 
 
-def _min_pair_distance(
-    p0: jax.Array, p1: jax.Array, q0: jax.Array, q1: jax.Array
-) -> jax.Array:
+def _min_pair_distance(p0: jax.Array, p1: jax.Array, q0: jax.Array, q1: jax.Array) -> jax.Array:
     """Closest approach over the step of linearly moving points: (N,2) x (K,2) -> (N, K)."""
     d0 = p0[:, None, :] - q0[None, :, :]
     d1 = p1[:, None, :] - q1[None, :, :]

@@ -58,10 +58,14 @@ class NavEnv:
         self.num_beams = cfg.lidar.num_beams
         sc = cfg.scenario
         if sc.name not in SCENARIO_NAMES:
-            raise ConfigError("env.scenario.name", f"unknown scenario, choose from {SCENARIO_NAMES}")
+            raise ConfigError(
+                "env.scenario.name", f"unknown scenario, choose from {SCENARIO_NAMES}"
+            )
         if sc.max_segments < 4:
             raise ConfigError("env.scenario.max_segments", "must be >= 4 (the arena walls)")
-        self.spec = ScenarioSpec(cfg.num_agents, sc.max_segments, sc.max_circles, sc.max_pedestrians)
+        self.spec = ScenarioSpec(
+            cfg.num_agents, sc.max_segments, sc.max_circles, sc.max_pedestrians
+        )
         self.world_file = None
         if sc.name == "file":
             default_r = cfg.robot.radius[1] if cfg.robot.radius else preset.radius[1]
@@ -72,8 +76,9 @@ class NavEnv:
         else:
             self._generate = GENERATORS[sc.name]
         self.table = None if cfg.actions == "continuous" else action_table(self.kind, cfg.actions)
-        self.layout = ObsLayout(cfg.lidar.num_beams, cfg.observation.frame_stack,
-                                cfg.observation.num_neighbors)
+        self.layout = ObsLayout(
+            cfg.lidar.num_beams, cfg.observation.frame_stack, cfg.observation.num_neighbors
+        )
 
     # -- sizes --------------------------------------------------------------------
     @property
@@ -151,8 +156,15 @@ class NavEnv:
 
         def one(i, origin, theta):
             mask = jnp.concatenate([world.circle_mask, jnp.arange(n) != i, peds.mask])
-            return cast_rays(origin, theta + offsets, world.segments, circles,
-                             params.lidar_max_range, world.segment_mask, mask)
+            return cast_rays(
+                origin,
+                theta + offsets,
+                world.segments,
+                circles,
+                params.lidar_max_range,
+                world.segment_mask,
+                mask,
+            )
 
         return jax.vmap(one)(jnp.arange(n), agents.pos, agents.theta)
 
@@ -168,15 +180,34 @@ class NavEnv:
         other_mask = jnp.concatenate(
             [~jnp.eye(n, dtype=bool), jnp.broadcast_to(peds.mask[None], (n, m))], axis=1
         )
-        neigh, gap = neighbor_features(a.pos, a.theta, a.radius, vel_w, other_pos, other_vel,
-                                       other_r, other_mask, self.layout.num_neighbors)
+        neigh, gap = neighbor_features(
+            a.pos,
+            a.theta,
+            a.radius,
+            vel_w,
+            other_pos,
+            other_vel,
+            other_r,
+            other_mask,
+            self.layout.num_neighbors,
+        )
         if self.kind == "diff":
             vel_norm = a.vel / jnp.stack([a.max_v, jnp.broadcast_to(params.max_w, (n,))], -1)
         else:
             vel_norm = a.vel / a.max_v[:, None]
-        obs = build_observation(state.scans, params.lidar_min_range, params.lidar_max_range,
-                                a.pos, a.theta, a.goal, vel_norm, state.prev_action, a.radius,
-                                a.max_v, neigh)
+        obs = build_observation(
+            state.scans,
+            params.lidar_min_range,
+            params.lidar_max_range,
+            a.pos,
+            a.theta,
+            a.goal,
+            vel_norm,
+            state.prev_action,
+            a.radius,
+            a.max_v,
+            neigh,
+        )
         return obs, gap
 
     # -- gymnax API ---------------------------------------------------------------
@@ -185,8 +216,14 @@ class NavEnv:
         world, agents, peds = self.generate(key, params)
         ranges = self.scan(world, agents, peds, params)
         scans = jnp.repeat(ranges[:, None], self.layout.frame_stack, axis=1)
-        state = EnvState(world=world, agents=agents, peds=peds, time=jnp.zeros((), jnp.int32),
-                         prev_action=jnp.zeros((self.num_agents, 2)), scans=scans)
+        state = EnvState(
+            world=world,
+            agents=agents,
+            peds=peds,
+            time=jnp.zeros((), jnp.int32),
+            prev_action=jnp.zeros((self.num_agents, 2)),
+            scans=scans,
+        )
         obs, _ = self.observe(state, params)
         return obs, state
 
@@ -209,37 +246,51 @@ class NavEnv:
         a, world = state.agents, state.world
         active = ~a.done
         norm = jnp.where(active[:, None], normalized_action(action, self.actions, self.table), 0.0)
-        cmd = command_from_action(norm, self.kind, self.actions, a.max_v, params.min_v,
-                                  params.max_w)
-        vel = limit_acceleration(a.vel, cmd, self.kind, params.dt, params.max_acc_v,
-                                 params.max_acc_w)
+        cmd = command_from_action(
+            norm, self.kind, self.actions, a.max_v, params.min_v, params.max_w
+        )
+        vel = limit_acceleration(
+            a.vel, cmd, self.kind, params.dt, params.max_acc_v, params.max_acc_w
+        )
         vel = jnp.where(active[:, None], vel, 0.0)
         p1, th1 = integrate(a.pos, a.theta, vel, self.kind, params.dt)
         peds = move_pedestrians(state.peds, world.bounds, params.dt)
-        kind = swept_collision(a.pos, p1, a.radius, world, state.peds.pos, peds.pos,
-                               peds.radius, peds.mask)
+        kind = swept_collision(
+            a.pos, p1, a.radius, world, state.peds.pos, peds.pos, peds.radius, peds.mask
+        )
         collided = active & (kind != KIND_NONE)
-        reached = active & ~collided & (
-            point_segment_distance(a.goal, a.pos, p1) <= params.goal_tolerance
+        reached = (
+            active
+            & ~collided
+            & (point_segment_distance(a.goal, a.pos, p1) <= params.goal_tolerance)
         )
         # A collided robot stays where it was (it never passes through the obstacle).
         pos = jnp.where(collided[:, None], a.pos, p1)
         theta = jnp.where(collided, a.theta, th1)
         finished = collided | reached
         agents = a.replace(
-            pos=pos, theta=theta, vel=jnp.where(finished[:, None], 0.0, vel),
-            done=a.done | finished, success=a.success | reached,
+            pos=pos,
+            theta=theta,
+            vel=jnp.where(finished[:, None], 0.0, vel),
+            done=a.done | finished,
+            success=a.success | reached,
             collision=jnp.where(collided, kind, a.collision),
         )
         ranges = self.scan(world, agents, peds, params)
         scans = jnp.concatenate([state.scans[:, 1:], ranges[:, None]], axis=1)
-        new_state = state.replace(agents=agents, peds=peds, time=state.time + 1,
-                                  prev_action=norm, scans=scans)
+        new_state = state.replace(
+            agents=agents, peds=peds, time=state.time + 1, prev_action=norm, scans=scans
+        )
         obs, gap = self.observe(new_state, params)
         omega = vel[:, 1] if self.kind == "diff" else jnp.zeros_like(vel[:, 0])
         terms = reward_terms(
-            reached, collided, jnp.linalg.norm(a.goal - a.pos, axis=-1),
-            jnp.linalg.norm(agents.goal - agents.pos, axis=-1), omega, gap, active,
+            reached,
+            collided,
+            jnp.linalg.norm(a.goal - a.pos, axis=-1),
+            jnp.linalg.norm(agents.goal - agents.pos, axis=-1),
+            omega,
+            gap,
+            active,
             params.proximity_threshold,
         )
         weighted = terms * params.reward_weights[None, :]
@@ -254,8 +305,6 @@ class NavEnv:
             "reward_terms": {t: weighted[:, k] for k, t in enumerate(TERMS)},
         }
         return obs, new_state, reward, terminated, truncated, info
-
-
 
 
 __all__ = ["NavEnv", "move_pedestrians"]

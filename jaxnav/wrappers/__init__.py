@@ -24,5 +24,12 @@ def wrap(env, cfg: EnvConfig):
     return env
 
 
-__all__ = ["AutoReset", "EpisodeStats", "WRAPPER_ORDER", "Wrapper", "innermost_state", "replace_innermost",
-    "wrap",]
+__all__ = [
+    "AutoReset",
+    "EpisodeStats",
+    "WRAPPER_ORDER",
+    "Wrapper",
+    "innermost_state",
+    "replace_innermost",
+    "wrap",
+]

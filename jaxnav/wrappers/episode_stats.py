@@ -44,4 +44,3 @@ class EpisodeStats(Wrapper):
             "done": jnp.all(term | trunc),
         }
         return obs, EpisodeStatsState(inner, ret, length), reward, term, trunc, info
-

@@ -71,8 +71,9 @@ def ppo_losses(
         advantages = (advantages - mu) / (std + 1e-8)
     log_ratio = logp - old_logp
     ratio = jnp.exp(log_ratio)
-    surrogate = jnp.minimum(ratio * advantages,
-                            jnp.clip(ratio, 1 - clip_eps, 1 + clip_eps) * advantages)
+    surrogate = jnp.minimum(
+        ratio * advantages, jnp.clip(ratio, 1 - clip_eps, 1 + clip_eps) * advantages
+    )
     policy = -masked_mean(surrogate, mask)
     v_err = (values - targets) ** 2
     if clip_value:
@@ -83,6 +84,5 @@ def ppo_losses(
         "value_loss": 0.5 * masked_mean(v_err, mask),
         "entropy": masked_mean(entropy, mask),
         "approx_kl": masked_mean((ratio - 1.0) - log_ratio, mask),
-        "clip_fraction": masked_mean((jnp.abs(ratio - 1.0) > clip_eps).astype(jnp.float32),
-                                     mask),
+        "clip_fraction": masked_mean((jnp.abs(ratio - 1.0) > clip_eps).astype(jnp.float32), mask),
     }

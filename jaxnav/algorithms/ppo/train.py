@@ -67,9 +67,9 @@ class PPO:
         lr = p.learning_rate
         if p.anneal_lr:
             lr = optax.linear_schedule(
-                p.learning_rate, 0.0, self.num_updates * p.num_epochs * p.num_minibatches)
-        self.tx = optax.chain(optax.clip_by_global_norm(p.max_grad_norm),
-                              optax.adam(lr, eps=1e-5))
+                p.learning_rate, 0.0, self.num_updates * p.num_epochs * p.num_minibatches
+            )
+        self.tx = optax.chain(optax.clip_by_global_norm(p.max_grad_norm), optax.adam(lr, eps=1e-5))
         self._v_reset = jax.vmap(env.reset, (0, None))
         self._v_step = jax.vmap(env.step, (0, 0, 0, None))
 
@@ -125,9 +125,14 @@ class PPO:
         dummy = obs[0]
         params = {"actor": self.actor.init(k_a, dummy), "critic": self.critic.init(k_c, dummy)}
         return PPOState(
-            params=params, opt_state=self.tx.init(params),
-            obs_stats=RunningStats.create((obs.shape[-1],)), ret_stats=RunningStats.create(),
-            ret_acc=jnp.zeros(obs.shape[:2]), env_state=env_state, obs=obs, key=key,
+            params=params,
+            opt_state=self.tx.init(params),
+            obs_stats=RunningStats.create((obs.shape[-1],)),
+            ret_stats=RunningStats.create(),
+            ret_acc=jnp.zeros(obs.shape[:2]),
+            env_state=env_state,
+            obs=obs,
+            key=key,
             update=jnp.zeros((), jnp.int32),
         )
 
@@ -144,7 +149,8 @@ class PPO:
             value = self.critic.apply(st.params["critic"], obs_n)
             env_action = action if self.discrete else jnp.clip(action, -1.0, 1.0)
             obs, env_state, reward, term, trunc, info = self._v_step(
-                jax.random.split(k_env, w), st.env_state, env_action, self.env_params)
+                jax.random.split(k_env, w), st.env_state, env_action, self.env_params
+            )
             boundary = term | trunc
             active = info["active"]
             ret_stats, ret_acc, train_reward = st.ret_stats, st.ret_acc, reward
@@ -163,14 +169,26 @@ class PPO:
                 "timeout_sum": jnp.sum(done * ep["timeout"]),
                 "length_sum": jnp.sum(done * ep["length"]),
                 "active_steps": jnp.sum(active),
-                **{f"reward/{t}": jnp.sum(jnp.where(active, info["reward_terms"][t], 0.0))
-                   for t in TERMS},
+                **{
+                    f"reward/{t}": jnp.sum(jnp.where(active, info["reward_terms"][t], 0.0))
+                    for t in TERMS
+                },
             }
-            tr = {"obs": st.obs, "obs_n": obs_n, "action": action, "logp": logp, "value": value,
-                  "reward": train_reward, "term": term, "boundary": boundary, "active": active,
-                  "final_obs": info["final_obs"]}
-            st = st.replace(env_state=env_state, obs=obs, key=key, ret_stats=ret_stats,
-                            ret_acc=ret_acc)
+            tr = {
+                "obs": st.obs,
+                "obs_n": obs_n,
+                "action": action,
+                "logp": logp,
+                "value": value,
+                "reward": train_reward,
+                "term": term,
+                "boundary": boundary,
+                "active": active,
+                "final_obs": info["final_obs"],
+            }
+            st = st.replace(
+                env_state=env_state, obs=obs, key=key, ret_stats=ret_stats, ret_acc=ret_acc
+            )
             return st, (tr, stats)
 
         state, (traj, stats) = jax.lax.scan(step, state, None, length=p.num_steps)
@@ -180,10 +198,23 @@ class PPO:
         out = self._dist(params["actor"], mb["obs_n"])
         logp, entropy = self._log_prob_entropy(out, mb["action"])
         values = self.critic.apply(params["critic"], mb["obs_n"])
-        parts = ppo_losses(logp, mb["logp"], mb["adv"], values, mb["value"], mb["target"],
-                           entropy, mb["active"], self.p.clip_eps, self.p.clip_value)
-        loss = (parts["policy_loss"] + self.p.vf_coef * parts["value_loss"]
-                - self.p.ent_coef * parts["entropy"])
+        parts = ppo_losses(
+            logp,
+            mb["logp"],
+            mb["adv"],
+            values,
+            mb["value"],
+            mb["target"],
+            entropy,
+            mb["active"],
+            self.p.clip_eps,
+            self.p.clip_value,
+        )
+        loss = (
+            parts["policy_loss"]
+            + self.p.vf_coef * parts["value_loss"]
+            - self.p.ent_coef * parts["entropy"]
+        )
         return loss, dict(parts, loss=loss)
 
     def update(self, state: PPOState) -> tuple[PPOState, dict]:
@@ -191,10 +222,18 @@ class PPO:
         p = self.p
         obs_stats = state.obs_stats  # the normalization the rollout used
         state, traj, stats = self._rollout(state)
-        next_values = self.critic.apply(state.params["critic"],
-                                        self.normalize(obs_stats, traj["final_obs"]))
-        adv, target = gae(traj["reward"], traj["value"], next_values, traj["term"],
-                          traj["boundary"], p.gamma, p.gae_lambda)
+        next_values = self.critic.apply(
+            state.params["critic"], self.normalize(obs_stats, traj["final_obs"])
+        )
+        adv, target = gae(
+            traj["reward"],
+            traj["value"],
+            next_values,
+            traj["term"],
+            traj["boundary"],
+            p.gamma,
+            p.gae_lambda,
+        )
         batch = {k: traj[k] for k in ("obs_n", "action", "logp", "value", "active")}
         batch.update(adv=adv, target=target)
         b, m = self.batch_size, p.num_minibatches
@@ -211,19 +250,22 @@ class PPO:
             keep = lambda old, new: jnp.where(stopped, old, new)
             params = jax.tree_util.tree_map(keep, params, new_params)
             opt_state = jax.tree_util.tree_map(keep, opt_state, new_opt)
-            info["grad_norm"] = jnp.sqrt(sum(jnp.sum(g * g) for g in jax.tree_util.tree_leaves(grads)))
+            info["grad_norm"] = jnp.sqrt(
+                sum(jnp.sum(g * g) for g in jax.tree_util.tree_leaves(grads))
+            )
             return (params, opt_state, stopped), info
 
         def epoch(carry, key):
             perm = jax.random.permutation(key, b)
-            mbs = jax.tree_util.tree_map(lambda x: x[perm].reshape(m, b // m, *x.shape[1:]),
-                                         batch)
+            mbs = jax.tree_util.tree_map(lambda x: x[perm].reshape(m, b // m, *x.shape[1:]), batch)
             return jax.lax.scan(minibatch, carry, mbs)
 
         key, k_epochs = jax.random.split(state.key)
         (params, opt_state, stopped), infos = jax.lax.scan(
-            epoch, (state.params, state.opt_state, jnp.zeros((), bool)),
-            jax.random.split(k_epochs, p.num_epochs))
+            epoch,
+            (state.params, state.opt_state, jnp.zeros((), bool)),
+            jax.random.split(k_epochs, p.num_epochs),
+        )
         new_stats = obs_stats.update(traj["obs"], traj["active"])
         metrics = jax.tree_util.tree_map(jnp.mean, infos)
         metrics.update(stats)
@@ -231,14 +273,20 @@ class PPO:
         metrics["value_mean"] = masked_mean(traj["value"], traj["active"])
         if not self.discrete:
             metrics["action_std"] = jnp.mean(jnp.exp(params["actor"]["params"]["log_std"]))
-        state = state.replace(params=params, opt_state=opt_state, key=key, obs_stats=new_stats,
-                              update=state.update + 1)
+        state = state.replace(
+            params=params,
+            opt_state=opt_state,
+            key=key,
+            obs_stats=new_stats,
+            update=state.update + 1,
+        )
         return state, metrics
 
     def chunk(self, state: PPOState) -> tuple[PPOState, dict]:
         """``train.updates_per_chunk`` updates; metrics stacked over them."""
-        return jax.lax.scan(lambda s, _: self.update(s), state, None,
-                            length=self.cfg.train.updates_per_chunk)
+        return jax.lax.scan(
+            lambda s, _: self.update(s), state, None, length=self.cfg.train.updates_per_chunk
+        )
 
     def train(self, key: jax.Array) -> tuple[PPOState, dict]:
         """The whole run in one jittable function (metrics stacked per update)."""

@@ -22,7 +22,8 @@ class ReplayBuffer:
     def create(cls, capacity: int, example: dict) -> ReplayBuffer:
         """Empty buffer whose slots have the shapes/dtypes of one ``example`` transition."""
         data = jax.tree_util.tree_map(
-            lambda x: jnp.zeros((capacity, *jnp.shape(x)), jnp.asarray(x).dtype), example)
+            lambda x: jnp.zeros((capacity, *jnp.shape(x)), jnp.asarray(x).dtype), example
+        )
         return cls(data, jnp.zeros((), jnp.int32), jnp.zeros((), jnp.int32))
 
     @property

@@ -34,9 +34,15 @@ def squashed_log_prob(u: jax.Array, mean: jax.Array, log_std: jax.Array) -> jax.
     return gauss - log_det
 
 
-def critic_target(reward: jax.Array, discount: jax.Array, terminated: jax.Array,
-                  next_q1: jax.Array, next_q2: jax.Array, next_logp: jax.Array,
-                  alpha: jax.Array) -> jax.Array:
+def critic_target(
+    reward: jax.Array,
+    discount: jax.Array,
+    terminated: jax.Array,
+    next_q1: jax.Array,
+    next_q2: jax.Array,
+    next_logp: jax.Array,
+    alpha: jax.Array,
+) -> jax.Array:
     """y = r + discount * (1 - terminated) * (min(Q1', Q2') - alpha * log pi(a'|s')).
 
     ``discount`` is gamma**n for an n-step transition whose reward is already the
@@ -46,13 +52,15 @@ def critic_target(reward: jax.Array, discount: jax.Array, terminated: jax.Array,
     return reward + discount * (1.0 - terminated.astype(jnp.float32)) * soft_v
 
 
-def alpha_loss(log_alpha: jax.Array, logp: jax.Array, target_entropy: float,
-               mask: jax.Array) -> jax.Array:
+def alpha_loss(
+    log_alpha: jax.Array, logp: jax.Array, target_entropy: float, mask: jax.Array
+) -> jax.Array:
     """Temperature loss: its gradient raises alpha when the entropy (-logp) is below the
     target and lowers it when above."""
     m = mask.astype(jnp.float32)
     return -jnp.sum(log_alpha * jax.lax.stop_gradient(logp + target_entropy) * m) / jnp.maximum(
-        jnp.sum(m), 1.0)
+        jnp.sum(m), 1.0
+    )
 
 
 def piecewise_alpha(step: jax.Array, boundaries: tuple[int, ...], values: tuple[float, ...]):

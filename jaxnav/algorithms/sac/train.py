@@ -94,32 +94,59 @@ class SAC:
 
     # -- state ----------------------------------------------------------------------
     def _transition(self, obs, action, reward, term, boundary, next_obs, active):
-        return {"obs": obs, "action": action, "reward": reward, "term": term,
-                "boundary": boundary, "next_obs": next_obs, "active": active}
+        return {
+            "obs": obs,
+            "action": action,
+            "reward": reward,
+            "term": term,
+            "boundary": boundary,
+            "next_obs": next_obs,
+            "active": active,
+        }
 
     def init(self, key: jax.Array) -> SACState:
         k_a, k_1, k_2, k_env, key = jax.random.split(key, 5)
         obs, env_state = self._v_reset(jax.random.split(k_env, self.num_worlds), self.env_params)
         d = obs[0]
         a = jnp.zeros((self.num_agents, 2))
-        params = {"actor": self.actor.init(k_a, d), "q1": self.critic.init(k_1, d, a),
-                  "q2": self.critic.init(k_2, d, a),
-                  "log_alpha": jnp.asarray(math.log(self.s.init_alpha), jnp.float32)}
-        opt = {"actor": self.tx["actor"].init(params["actor"]),
-               "critic": self.tx["critic"].init({"q1": params["q1"], "q2": params["q2"]}),
-               "alpha": self.tx["alpha"].init(params["log_alpha"])}
+        params = {
+            "actor": self.actor.init(k_a, d),
+            "q1": self.critic.init(k_1, d, a),
+            "q2": self.critic.init(k_2, d, a),
+            "log_alpha": jnp.asarray(math.log(self.s.init_alpha), jnp.float32),
+        }
+        opt = {
+            "actor": self.tx["actor"].init(params["actor"]),
+            "critic": self.tx["critic"].init({"q1": params["q1"], "q2": params["q2"]}),
+            "alpha": self.tx["alpha"].init(params["log_alpha"]),
+        }
         m = self.num_worlds * self.num_agents
-        one = self._transition(d[0], a[0], jnp.zeros(()), jnp.zeros((), bool),
-                               jnp.zeros((), bool), d[0], jnp.zeros((), bool))
+        one = self._transition(
+            d[0],
+            a[0],
+            jnp.zeros(()),
+            jnp.zeros((), bool),
+            jnp.zeros((), bool),
+            d[0],
+            jnp.zeros((), bool),
+        )
         example = dict(one, discount=jnp.zeros(()))
         window = jax.tree_util.tree_map(
-            lambda x: jnp.zeros((self.s.n_step, m, *x.shape), x.dtype), one)
+            lambda x: jnp.zeros((self.s.n_step, m, *x.shape), x.dtype), one
+        )
         return SACState(
-            params=params, target={"q1": params["q1"], "q2": params["q2"]}, opt_state=opt,
+            params=params,
+            target={"q1": params["q1"], "q2": params["q2"]},
+            opt_state=opt,
             obs_stats=RunningStats.create((obs.shape[-1],)),
-            buffer=ReplayBuffer.create(self.s.buffer_size, example), window=window,
-            env_state=env_state, obs=obs, key=key, update=jnp.zeros((), jnp.int32),
-            env_steps=jnp.zeros((), jnp.int32))
+            buffer=ReplayBuffer.create(self.s.buffer_size, example),
+            window=window,
+            env_state=env_state,
+            obs=obs,
+            key=key,
+            update=jnp.zeros((), jnp.int32),
+            env_steps=jnp.zeros((), jnp.int32),
+        )
 
     def buffer_bytes(self, state: SACState) -> int:
         return sum(x.size * x.dtype.itemsize for x in jax.tree_util.tree_leaves(state.buffer))
@@ -146,12 +173,19 @@ class SAC:
             end = jnp.where(stop, k, end)
             found = found | stop
             alive = alive * (1.0 - window["boundary"][k].astype(jnp.float32))
-        pick = lambda x: jnp.take_along_axis(
-            x, end.reshape(1, -1, *([1] * (x.ndim - 2))), axis=0)[0]
-        return {"obs": window["obs"][0], "action": window["action"][0], "reward": ret,
-                "term": pick(window["term"]), "boundary": pick(window["boundary"]),
-                "next_obs": pick(window["next_obs"]), "active": window["active"][0],
-                "discount": g ** (end.astype(jnp.float32) + 1.0)}
+        pick = lambda x: jnp.take_along_axis(x, end.reshape(1, -1, *([1] * (x.ndim - 2))), axis=0)[
+            0
+        ]
+        return {
+            "obs": window["obs"][0],
+            "action": window["action"][0],
+            "reward": ret,
+            "term": pick(window["term"]),
+            "boundary": pick(window["boundary"]),
+            "next_obs": pick(window["next_obs"]),
+            "active": window["active"][0],
+            "discount": g ** (end.astype(jnp.float32) + 1.0),
+        }
 
     # -- one update -----------------------------------------------------------------
     def _collect(self, state: SACState):
@@ -164,13 +198,21 @@ class SAC:
             random = jax.random.uniform(k_rand, action.shape, minval=-1.0, maxval=1.0)
             action = jnp.where(st.env_steps < s.warmup_steps, random, action)
             obs, env_state, reward, term, trunc, info = self._v_step(
-                jax.random.split(k_env, w), st.env_state, action, self.env_params)
+                jax.random.split(k_env, w), st.env_state, action, self.env_params
+            )
             flat = lambda x: x.reshape(m, *x.shape[2:])
-            tr = self._transition(flat(st.obs), flat(action), flat(reward), flat(term),
-                                  flat(term | trunc), flat(info["final_obs"]),
-                                  flat(info["active"]))
-            window = jax.tree_util.tree_map(lambda win, x: jnp.concatenate([win[1:], x[None]]),
-                                            st.window, tr)
+            tr = self._transition(
+                flat(st.obs),
+                flat(action),
+                flat(reward),
+                flat(term),
+                flat(term | trunc),
+                flat(info["final_obs"]),
+                flat(info["active"]),
+            )
+            window = jax.tree_util.tree_map(
+                lambda win, x: jnp.concatenate([win[1:], x[None]]), st.window, tr
+            )
             out = self._nstep(window)
             # the window is full only after n_step - 1 steps of the whole run
             out["active"] = out["active"] & (st.env_steps >= (s.n_step - 1) * w)
@@ -184,12 +226,20 @@ class SAC:
                 "timeout_sum": jnp.sum(done * ep["timeout"]),
                 "length_sum": jnp.sum(done * ep["length"]),
                 "active_steps": jnp.sum(info["active"]),
-                **{f"reward/{t}": jnp.sum(jnp.where(info["active"], info["reward_terms"][t], 0.0))
-                   for t in TERMS},
+                **{
+                    f"reward/{t}": jnp.sum(jnp.where(info["active"], info["reward_terms"][t], 0.0))
+                    for t in TERMS
+                },
             }
-            st = st.replace(env_state=env_state, obs=obs, key=key, window=window,
-                            buffer=st.buffer.add(out), env_steps=st.env_steps + w,
-                            obs_stats=st.obs_stats.update(tr["obs"], tr["active"]))
+            st = st.replace(
+                env_state=env_state,
+                obs=obs,
+                key=key,
+                window=window,
+                buffer=st.buffer.add(out),
+                env_steps=st.env_steps + w,
+                obs_stats=st.obs_stats.update(tr["obs"], tr["active"]),
+            )
             return st, stats
 
         state, stats = jax.lax.scan(step, state, None, length=s.num_steps)
@@ -207,9 +257,15 @@ class SAC:
         alpha = self.alpha(params, state.env_steps)
 
         next_a, next_logp = self._policy(params["actor"], next_n, k_next)
-        y = critic_target(b["reward"], b["discount"], b["term"],
-                          self.critic.apply(state.target["q1"], next_n, next_a),
-                          self.critic.apply(state.target["q2"], next_n, next_a), next_logp, alpha)
+        y = critic_target(
+            b["reward"],
+            b["discount"],
+            b["term"],
+            self.critic.apply(state.target["q1"], next_n, next_a),
+            self.critic.apply(state.target["q2"], next_n, next_a),
+            next_logp,
+            alpha,
+        )
         y = jax.lax.stop_gradient(y)
 
         def critic_loss(qp):
@@ -224,8 +280,9 @@ class SAC:
 
         def actor_loss(ap):
             a, logp = self._policy(ap, obs_n, k_new)
-            q = jnp.minimum(self.critic.apply(qp["q1"], obs_n, a),
-                            self.critic.apply(qp["q2"], obs_n, a))
+            q = jnp.minimum(
+                self.critic.apply(qp["q1"], obs_n, a), self.critic.apply(qp["q2"], obs_n, a)
+            )
             return jnp.sum(mask * (alpha * logp - q)) / count, logp
 
         (a_loss, logp), a_grads = jax.value_and_grad(actor_loss, has_aux=True)(params["actor"])
@@ -235,24 +292,33 @@ class SAC:
         log_alpha, al_opt = params["log_alpha"], state.opt_state["alpha"]
         al_loss = jnp.zeros(())
         if s.alpha == "auto":
-            al_loss, al_grad = jax.value_and_grad(alpha_loss)(log_alpha, logp,
-                                                              self.target_entropy, b["active"])
+            al_loss, al_grad = jax.value_and_grad(alpha_loss)(
+                log_alpha, logp, self.target_entropy, b["active"]
+            )
             al_upd, al_opt = self.tx["alpha"].update(al_grad, al_opt, log_alpha)
             log_alpha = optax.apply_updates(log_alpha, al_upd)
 
         target = jax.tree_util.tree_map(lambda t, p: (1 - s.tau) * t + s.tau * p, state.target, qp)
-        learned = {"params": {"actor": actor, "q1": qp["q1"], "q2": qp["q2"],
-                              "log_alpha": log_alpha},
-                   "target": target, "opt_state": {"actor": a_opt, "critic": c_opt,
-                                                   "alpha": al_opt}}
-        info = {"critic_loss": c_loss, "actor_loss": a_loss, "alpha_loss": al_loss,
-                "alpha": alpha, "q_mean": jnp.sum(mask * q1) / count,
-                "entropy": -jnp.sum(mask * logp) / count}
+        learned = {
+            "params": {"actor": actor, "q1": qp["q1"], "q2": qp["q2"], "log_alpha": log_alpha},
+            "target": target,
+            "opt_state": {"actor": a_opt, "critic": c_opt, "alpha": al_opt},
+        }
+        info = {
+            "critic_loss": c_loss,
+            "actor_loss": a_loss,
+            "alpha_loss": al_loss,
+            "alpha": alpha,
+            "q_mean": jnp.sum(mask * q1) / count,
+            "entropy": -jnp.sum(mask * logp) / count,
+        }
         return learned, info
 
     def update(self, state: SACState) -> tuple[SACState, dict]:
         state, stats = self._collect(state)
-        learning = (state.env_steps >= self.s.warmup_steps) & (state.buffer.size >= self.s.batch_size)
+        learning = (state.env_steps >= self.s.warmup_steps) & (
+            state.buffer.size >= self.s.batch_size
+        )
         key, k_grad = jax.random.split(state.key)
 
         def grad(st, k):
@@ -262,10 +328,12 @@ class SAC:
             old = {"params": st.params, "target": st.target, "opt_state": st.opt_state}
             keep = jax.tree_util.tree_map(lambda a, b: jnp.where(learning, a, b), learned, old)
             return st.replace(**keep), jax.tree_util.tree_map(
-                lambda x: jnp.where(learning, x, 0.0), info)
+                lambda x: jnp.where(learning, x, 0.0), info
+            )
 
-        state, infos = jax.lax.scan(grad, state.replace(key=key),
-                                    jax.random.split(k_grad, self.s.gradient_steps))
+        state, infos = jax.lax.scan(
+            grad, state.replace(key=key), jax.random.split(k_grad, self.s.gradient_steps)
+        )
         metrics = jax.tree_util.tree_map(jnp.mean, infos)
         metrics["loss"] = metrics["critic_loss"] + metrics["actor_loss"]
         metrics["learning"] = learning.astype(jnp.float32)
@@ -274,8 +342,9 @@ class SAC:
         return state.replace(update=state.update + 1), metrics
 
     def chunk(self, state: SACState) -> tuple[SACState, dict]:
-        return jax.lax.scan(lambda st, _: self.update(st), state, None,
-                            length=self.cfg.train.updates_per_chunk)
+        return jax.lax.scan(
+            lambda st, _: self.update(st), state, None, length=self.cfg.train.updates_per_chunk
+        )
 
     def train(self, key: jax.Array) -> tuple[SACState, dict]:
         state = self.init(key)
