@@ -1,11 +1,14 @@
 """Simulator throughput: steady-state env-steps/s under jit(lax.scan(vmap(step))).
 
     python benchmarks/throughput.py --worlds 4096 --agents 1 --beams 64
-    python benchmarks/throughput.py --worlds 1024 --agents 8 --beams 64 --json out.json
+    python benchmarks/throughput.py --worlds 256 1024 4096 16384 --plot scaling.png
+    python benchmarks/throughput.py --worlds 4096 --numpy          # vs plain NumPy
+    python benchmarks/throughput.py --peers --worlds 1024          # vs JaxMARL's JaxNav
 
-Compile time (first call) is reported apart from the steady state (median of
+Compile time (lower + compile) is reported apart from the steady state (median of
 ``--repeats`` timed calls, each blocked on). ``--stack wrapped`` measures the training
-wrapper stack (episode statistics + autoreset) instead of the bare simulator.
+wrapper stack (episode statistics + autoreset) instead of the bare simulator. Memory is
+XLA's own account of the compiled call (arguments + outputs + temporaries).
 """
 
 from __future__ import annotations
@@ -13,12 +16,31 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+import sys
 import time
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 
 import jaxnav
+
+# JaxNav's matched work: 200 beams over 360 degrees, 6 m, an 11 x 11 m walled room
+# with 30% of its 1 m cells filled (for us: each filled cell's 4 edges as segments)
+MATCHED = [
+    "env.lidar.num_beams=200",
+    "env.lidar.max_range=6.0",
+    "env.scenario.name=grid",
+    "env.scenario.arena=[11,11]",
+    "env.scenario.grid_fill=0.3",
+    "env.scenario.max_segments=152",
+    "env.scenario.max_circles=0",
+    "env.scenario.num_circles=[0,0]",
+    "env.scenario.num_walls=[0,0]",
+    "env.dynamics=unicycle",
+    "env.robot.radius=0.3",
+    "env.max_steps=500",
+]
 
 
 def build(worlds: int, agents: int, beams: int, stack: str, steps: int, extra: list[str]):
@@ -61,20 +83,37 @@ def build(worlds: int, agents: int, beams: int, stack: str, steps: int, extra: l
     return env, init, run
 
 
-def measure(worlds, agents, beams, stack="bare", steps=100, repeats=5, extra=()):
-    env, init, run = build(worlds, agents, beams, stack, steps, list(extra))
-    carry = jax.block_until_ready(init(jax.random.PRNGKey(0)))
+def _compile(fn, *args):
+    """(compiled function, compile seconds, XLA's memory account in bytes or None)."""
     t0 = time.perf_counter()
-    carry, r = run(carry, jax.random.PRNGKey(1))
+    compiled = fn.lower(*args).compile()
+    seconds = time.perf_counter() - t0
+    try:
+        m = compiled.memory_analysis()
+        memory = int(m.argument_size_in_bytes + m.output_size_in_bytes + m.temp_size_in_bytes)
+    except Exception:  # not every backend reports it
+        memory = None
+    return compiled, seconds, memory
+
+
+def _time(run, carry, repeats):
+    """(compile seconds, median steady-state seconds, memory bytes, carry)."""
+    compiled, compile_s, memory = _compile(run, carry, jax.random.PRNGKey(1))
+    carry, r = compiled(carry, jax.random.PRNGKey(1))  # the first call: warm-up
     jax.block_until_ready(r)
-    compile_s = time.perf_counter() - t0
     times = []
     for i in range(repeats):
         t0 = time.perf_counter()
-        carry, r = run(carry, jax.random.PRNGKey(2 + i))
+        carry, r = compiled(carry, jax.random.PRNGKey(2 + i))
         jax.block_until_ready(r)
         times.append(time.perf_counter() - t0)
-    med = statistics.median(times)
+    return compile_s, statistics.median(times), memory, carry
+
+
+def measure(worlds, agents, beams, stack="bare", steps=100, repeats=5, extra=()):
+    env, init, run = build(worlds, agents, beams, stack, steps, list(extra))
+    carry = jax.block_until_ready(init(jax.random.PRNGKey(0)))
+    compile_s, med, memory, carry = _time(run, carry, repeats)
     sc = env.cfg.scenario
     prims = sc.max_segments + sc.max_circles + agents + sc.max_pedestrians
     return {
@@ -83,14 +122,134 @@ def measure(worlds, agents, beams, stack="bare", steps=100, repeats=5, extra=())
         "agents": agents,
         "beams": beams,
         "steps": steps,
-        "compile_plus_first_s": round(compile_s, 3),
+        "compile_s": round(compile_s, 3),
         "median_s": round(med, 4),
         "env_steps_per_s": worlds * steps / med,
         "agent_steps_per_s": worlds * agents * steps / med,
         "ray_primitive_tests_per_s": worlds * agents * steps * beams * prims / med,
+        "memory_bytes": memory,
         "device": jax.devices()[0].device_kind,
         "jax": jax.__version__,
     }
+
+
+def measure_numpy(worlds, agents, beams, steps=5, extra=()):
+    """The plain-NumPy step on the same worlds (checked against JAX first)."""
+    sys.path.insert(0, str(Path(__file__).parent))
+    import numpy as np
+    from numpy_sim import NumpySim, check_against_jax
+
+    from jaxnav.sim.raycast import beam_offsets
+
+    overrides = [f"env.num_agents={agents}", f"env.lidar.num_beams={beams}", *extra]
+    cfg = jaxnav.load_config("ppo.yaml", overrides)
+    env, params = jaxnav.make_env(cfg.env, wrap=False)
+    params = params.replace(max_steps=jnp.int32(1 << 30))
+    err = check_against_jax(env, params, worlds=8, steps=3)
+    keys = jax.random.split(jax.random.PRNGKey(0), worlds)
+    _, state = jax.vmap(env.reset, (0, None))(keys, params)
+    sim = NumpySim(jax.device_get(state), params, beam_offsets(beams, params.lidar_fov))
+    rng = np.random.default_rng(0)
+    acts = rng.uniform(-1, 1, (steps, worlds, agents, 2)).astype(np.float32)
+    sim.step(acts[0])  # warm-up
+    t0 = time.perf_counter()
+    for a in acts:
+        sim.step(a)
+    dt = (time.perf_counter() - t0) / steps
+    return {
+        "impl": "numpy",
+        "worlds": worlds,
+        "agents": agents,
+        "beams": beams,
+        "env_steps_per_s": worlds / dt,
+        "agent_steps_per_s": worlds * agents / dt,
+        "max_range_error_vs_jax_m": err,
+    }
+
+
+def measure_jaxnav(worlds, agents, steps=50, repeats=3):
+    """JaxMARL's JaxNav at the matched work (random actions, its own autoreset)."""
+    from jaxmarl.environments.jaxnav.jaxnav_env import JaxNav
+
+    env = JaxNav(num_agents=agents, lidar_num_beams=200, lidar_max_range=6.0)
+    names = env.agents
+
+    @jax.jit
+    def init(key):
+        return jax.vmap(env.reset)(jax.random.split(key, worlds))
+
+    @jax.jit
+    def run(carry, key):
+        def body(c, k):
+            obs, state = c
+            ka, ks = jax.random.split(k)
+            act = jax.random.uniform(ka, (agents, worlds, 2), minval=-1.0, maxval=1.0)
+            obs, state, rew, dones, _ = jax.vmap(env.step)(
+                jax.random.split(ks, worlds), state, {a: act[i] for i, a in enumerate(names)}
+            )
+            return (obs, state), sum(rew[a].sum() for a in names)
+
+        carry, r = jax.lax.scan(body, carry, jax.random.split(key, steps))
+        return carry, r.sum()
+
+    carry = jax.block_until_ready(init(jax.random.PRNGKey(0)))
+    first, med, _, _ = _time(run, carry, repeats)
+    return {
+        "impl": "jaxmarl.JaxNav",
+        "worlds": worlds,
+        "agents": agents,
+        "beams": 200,
+        "steps": steps,
+        "compile_s": round(first, 3),
+        "median_s": round(med, 4),
+        "env_steps_per_s": worlds * steps / med,
+        "agent_steps_per_s": worlds * agents * steps / med,
+    }
+
+
+def _print(row):
+    extra = ""
+    if "ray_primitive_tests_per_s" in row:
+        mem = row.get("memory_bytes")
+        extra = f"  ray-tests/s={row['ray_primitive_tests_per_s']:.3g}" + (
+            f"  mem={mem / 2**20:,.0f} MiB" if mem else ""
+        )
+    first = ""
+    if "compile_s" in row:
+        first = f"  compile={row['compile_s']:6.2f}s"
+    print(
+        f"{row.get('impl', 'jaxnav'):15s} {row.get('stack', ''):7s} worlds={row['worlds']:6d} "
+        f"agents={row['agents']:3d} beams={row['beams']:4d}{first}  "
+        f"env-steps/s={row['env_steps_per_s']:13,.0f}  "
+        f"agent-steps/s={row['agent_steps_per_s']:13,.0f}{extra}",
+        flush=True,
+    )
+
+
+def plot(rows, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    series = {}
+    for r in rows:
+        if r.get("impl", "jaxnav") == "jaxnav":
+            series.setdefault((r["agents"], r["beams"]), []).append(
+                (r["worlds"], r["agent_steps_per_s"])
+            )
+    for (a, b), pts in sorted(series.items()):
+        pts.sort()
+        ax.plot(*zip(*pts), "o-", label=f"{a} agent(s), {b} beams")
+    ax.set_xscale("log", base=2)
+    ax.set_yscale("log")
+    ax.set_xlabel("parallel worlds")
+    ax.set_ylabel("agent-steps/s")
+    ax.set_title(f"jaxnav simulator on {rows[0]['device']}")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
 
 
 def main() -> None:
@@ -101,26 +260,56 @@ def main() -> None:
     ap.add_argument("--stack", choices=["bare", "wrapped"], default="bare")
     ap.add_argument("--steps", type=int, default=100, help="steps per timed call")
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--numpy", action="store_true", help="also time the NumPy implementation")
+    ap.add_argument(
+        "--peers",
+        action="store_true",
+        help="JaxMARL JaxNav vs us at matched work, 1 and 4 robots (needs [peers])",
+    )
     ap.add_argument("--json", help="write the results to this file")
+    ap.add_argument("--plot", help="write a steps/s vs worlds plot to this PNG")
     ap.add_argument("overrides", nargs="*", help="extra config overrides (section.key=value)")
     args = ap.parse_args()
     rows = []
+    if args.peers:
+        try:
+            import jaxmarl  # noqa: F401
+        except ImportError:
+            print("note: jaxmarl is not installed (pip install 'jaxnav[peers]'); skipping peers")
+            args.peers = False
     for w in args.worlds:
+        if args.peers:
+            for a in (1, 4):
+                ours = measure(
+                    w, a, 200, "wrapped", args.steps, args.repeats, [*MATCHED, *args.overrides]
+                )
+                theirs = measure_jaxnav(w, a, args.steps, args.repeats)
+                for row in (ours, theirs):
+                    _print(row)
+                ours["matched"] = theirs["matched"] = "jaxnav-grid-11x11-200beams"
+                ratio = ours["agent_steps_per_s"] / theirs["agent_steps_per_s"]
+                print(f"  -> {ratio:.1f}x JaxNav's agent-steps/s ({a} robot(s), {w} worlds)")
+                rows += [ours, dict(theirs, ratio_ours_over_theirs=ratio)]
+            continue
         for a in args.agents:
             for b in args.beams:
                 row = measure(w, a, b, args.stack, args.steps, args.repeats, args.overrides)
                 rows.append(row)
-                print(
-                    f"{row['stack']:7s} worlds={w:6d} agents={a:3d} beams={b:4d}  "
-                    f"compile+first={row['compile_plus_first_s']:7.2f}s  "
-                    f"env-steps/s={row['env_steps_per_s']:12,.0f}  "
-                    f"agent-steps/s={row['agent_steps_per_s']:12,.0f}  "
-                    f"ray-tests/s={row['ray_primitive_tests_per_s']:.3g}",
-                    flush=True,
-                )
+                _print(row)
+                if args.numpy:
+                    npr = measure_numpy(w, a, b, extra=args.overrides)
+                    npr["ratio_jax_over_numpy"] = row["env_steps_per_s"] / npr["env_steps_per_s"]
+                    rows.append(npr)
+                    _print(npr)
+                    print(
+                        f"  -> {npr['ratio_jax_over_numpy']:.1f}x the NumPy step "
+                        f"(ranges agree within {npr['max_range_error_vs_jax_m']:.1e} m)"
+                    )
     if args.json:
         with open(args.json, "w") as f:
             json.dump(rows, f, indent=2)
+    if args.plot:
+        plot(rows, args.plot)
 
 
 if __name__ == "__main__":

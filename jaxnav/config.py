@@ -106,6 +106,8 @@ class ScenarioConfig:
     file: str = ""  # YAML world file, for name=file
     bank_size: int = 0  # > 0: resets draw from this many pre-generated worlds
     max_pedestrians: int = 0  # padded number of moving discs (realism issue)
+    grid_fill: float = 0.3  # grid: fraction of cells that are walled blocks
+    cell_size: float = 1.0  # grid: cell edge (m)
 
     def __post_init__(self) -> None:
         _require(self.arena[0] > 0 and self.arena[1] > 0, "arena", "must be positive (m)")
@@ -123,6 +125,8 @@ class ScenarioConfig:
         _require(self.swap_radius > 0, "swap_radius", "must be > 0 m")
         _require(self.bank_size >= 0, "bank_size", "must be >= 0")
         _require(self.max_pedestrians >= 0, "max_pedestrians", "must be >= 0")
+        _require(0 <= self.grid_fill < 1, "grid_fill", "must be in [0, 1)")
+        _require(self.cell_size > 0, "cell_size", "must be > 0 m")
         _require(
             self.name != "file" or bool(self.file), "file", "name=file needs scenario.file=PATH"
         )

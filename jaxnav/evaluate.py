@@ -29,6 +29,8 @@ def make_evaluate(
     (mean episode return), ``time_to_goal`` (mean seconds, successful agents) and
     ``collision/<kind>`` rates.
     """
+    # held-out worlds are always generated afresh, never drawn from a training bank
+    env_params = env_params.replace(bank=None)
     v_reset = jax.vmap(env.reset, (0, None))
     v_step = jax.vmap(env.step, (0, 0, 0, None))
 

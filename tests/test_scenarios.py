@@ -26,6 +26,8 @@ SCENARIOS = {
         "env.scenario.swap_radius=4",
     ],
     "crossings": ["env.num_agents=4", "env.dynamics=cadrl", "env.scenario.arena=[10,10]"],
+    "grid": ["env.num_agents=4", "env.dynamics=holonomic", "env.scenario.arena=[11,11]",
+             "env.scenario.max_segments=200"],
 }
 
 
@@ -63,6 +65,8 @@ def test_generators_yield_valid_worlds(name):
         np.testing.assert_allclose(
             np.asarray(a.pos) + np.asarray(a.goal), 2 * centre + 0 * a.pos, atol=1e-4
         )
+    if name == "grid":  # 36 of 121 cells are blocks: 4 edges each, plus the arena walls
+        assert (np.asarray(worlds[0].segment_mask).sum(-1) == 4 + 4 * 36).all()
     if name == "random-obstacles":  # obstacle counts vary across worlds
         n = np.asarray(worlds[0].circle_mask).sum(-1)
         assert n.min() < n.max()

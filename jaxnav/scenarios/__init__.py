@@ -1,7 +1,8 @@
 """Where worlds come from. ``GENERATORS[name](key, params, spec)`` makes one world.
 
 Names: ``random-obstacles`` (single-robot default), ``circle-swap``, ``crossings``,
-``file`` (a YAML world, see :mod:`jaxnav.scenarios.world_file`).
+``grid`` (JaxNav-style block rooms), ``file`` (a YAML world, see
+:mod:`jaxnav.scenarios.world_file`).
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import jax
 import jax.numpy as jnp
 
 from jaxnav.scenarios.common import ScenarioSpec, draw_agent_limits, empty_pedestrians, make_agents
-from jaxnav.scenarios.generators import circle_swap, crossings, random_obstacles
+from jaxnav.scenarios.generators import circle_swap, crossings, grid, random_obstacles
 from jaxnav.scenarios.world_file import WorldFile, WorldFileError, load_world_file
 from jaxnav.sim.types import EnvParams, World
 
@@ -22,6 +23,7 @@ GENERATORS: dict[str, Generator] = {
     "random-obstacles": random_obstacles,
     "circle-swap": circle_swap,
     "crossings": crossings,
+    "grid": grid,
 }
 SCENARIO_NAMES = (*GENERATORS, "file")
 

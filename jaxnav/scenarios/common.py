@@ -7,6 +7,7 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
+from jaxnav.sim.geometry import norm
 from jaxnav.sim.types import Agents, EnvParams, Pedestrians, World
 
 NUM_CANDIDATES = 32  # candidates per placement; the first valid one is taken
@@ -20,6 +21,9 @@ class ScenarioSpec:
     max_segments: int
     max_circles: int
     max_pedestrians: int
+    grid_cells: tuple[int, int] = (0, 0)  # grid scenario: cells along x and y
+    grid_blocks: int = 0  # grid scenario: filled cells
+    cell_size: float = 1.0
 
 
 def arena_walls(arena: jax.Array) -> jax.Array:
@@ -83,12 +87,12 @@ def heading_to(start: jax.Array, goal: jax.Array) -> jax.Array:
 def _closest_approach(s_a, g_a, v_a, s_b, g_b, v_b) -> jax.Array:
     """Minimum distance between two agents moving straight to their goals at speeds
     v_a, v_b from time 0 (each stops at its goal), sampled on a time grid."""
-    ta = jnp.linalg.norm(g_a - s_a) / v_a
-    tb = jnp.linalg.norm(g_b - s_b) / v_b
+    ta = norm(g_a - s_a) / v_a
+    tb = norm(g_b - s_b) / v_b
     t = jnp.linspace(0.0, 1.0, 33) * jnp.maximum(ta, tb)
     pa = s_a + jnp.clip(t / jnp.maximum(ta, 1e-6), 0, 1)[:, None] * (g_a - s_a)
     pb = s_b + jnp.clip(t / jnp.maximum(tb, 1e-6), 0, 1)[:, None] * (g_b - s_b)
-    return jnp.min(jnp.linalg.norm(pa - pb, axis=-1))
+    return jnp.min(norm(pa - pb))
 
 
 def place_agents(
@@ -121,10 +125,10 @@ def place_agents(
         cand_g = jax.random.uniform(k2, (NUM_CANDIDATES, 2), minval=lo + m, maxval=hi - m)
         earlier = jnp.arange(n) < i
         need = radius[i] + radius + clearance  # (N,)
-        ds = jnp.linalg.norm(cand_s[:, None] - starts[None], axis=-1) - need  # (K, N)
-        dg = jnp.linalg.norm(cand_g[:, None] - goals[None], axis=-1) - need
+        ds = norm(cand_s[:, None] - starts[None]) - need  # (K, N)
+        dg = norm(cand_g[:, None] - goals[None]) - need
         spacing = jnp.min(jnp.where(earlier[None], jnp.minimum(ds, dg), jnp.inf), axis=-1)
-        far = jnp.linalg.norm(cand_g - cand_s, axis=-1) >= min_goal_distance
+        far = norm(cand_g - cand_s) >= min_goal_distance
         ok = (spacing >= 0) & far
         if interact:
             cpa = jax.vmap(

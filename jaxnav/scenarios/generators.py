@@ -6,6 +6,9 @@
   the antipodal point (the classic ORCA/CADRL stress test); the ring's phase is random.
 * ``crossings``: CADRL-style random interacting cases: starts and goals resampled until
   each agent's straight path meets an earlier agent's path.
+* ``grid``: a walled room of square cells, ``grid_fill`` of them solid blocks (each
+  block's 4 edges are wall segments), starts and goals at the centres of distinct free
+  cells, as in JaxMARL's JaxNav ``Grid-Rand`` maps (reachability is not enforced).
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ from jaxnav.scenarios.common import (
     place_agents,
     world_of,
 )
-from jaxnav.sim.geometry import point_segment_distance
+from jaxnav.sim.geometry import norm, point_segment_distance
 from jaxnav.sim.types import EnvParams
 
 
@@ -54,7 +57,7 @@ def random_obstacles(key: jax.Array, params: EnvParams, spec: ScenarioSpec):
     )
     cc = jax.random.uniform(keys[4], (c, 2), minval=lo, maxval=hi)
     n_circ = jax.random.randint(keys[5], (), params.num_circles[0], params.num_circles[1] + 1)
-    dcirc = jnp.linalg.norm(cc[:, None] - points[None], axis=-1)
+    dcirc = norm(cc[:, None] - points[None])
     circ_mask = (jnp.arange(c) < n_circ) & keep_clear(dcirc, cr, point_r, params.clearance)
     circles = jnp.concatenate([cc, cr[:, None]], axis=-1)
 
@@ -121,3 +124,35 @@ def crossings(key: jax.Array, params: EnvParams, spec: ScenarioSpec):
     )
     agents = make_agents(starts, heading_to(starts, goals), goals, radius, max_v)
     return _open_arena(params, spec), agents, empty_pedestrians(spec.max_pedestrians)
+
+
+def grid(key: jax.Array, params: EnvParams, spec: ScenarioSpec):
+    n = spec.num_agents
+    nx, ny = spec.grid_cells
+    k_cells, k_lim, k_jit = jax.random.split(key, 3)
+    radius, max_v = draw_agent_limits(k_lim, n, params)
+    order = jax.random.permutation(k_cells, nx * ny)
+    blocks, free = order[: spec.grid_blocks], order[spec.grid_blocks : spec.grid_blocks + 2 * n]
+    c = spec.cell_size
+    lo = jnp.stack([blocks % nx, blocks // nx], -1).astype(jnp.float32) * c  # (K, 2)
+    x0, y0, x1, y1 = lo[:, 0], lo[:, 1], lo[:, 0] + c, lo[:, 1] + c
+    edges = jnp.stack(
+        [
+            jnp.stack([x0, y0, x1, y0], -1),
+            jnp.stack([x1, y0, x1, y1], -1),
+            jnp.stack([x1, y1, x0, y1], -1),
+            jnp.stack([x0, y1, x0, y0], -1),
+        ],
+        axis=1,
+    ).reshape(-1, 4)
+    pad = spec.max_segments - 4 - edges.shape[0]
+    inner = jnp.concatenate([edges, jnp.zeros((pad, 4))])
+    inner_mask = jnp.arange(inner.shape[0]) < edges.shape[0]
+    segs, seg_mask = _padded_walls(inner, inner_mask, params.arena, spec)
+    centres = (jnp.stack([free % nx, free // nx], -1).astype(jnp.float32) + 0.5) * c
+    starts, goals = centres[:n], centres[n:]
+    cm = spec.max_circles
+    world = world_of(segs, seg_mask, jnp.zeros((cm, 3)), jnp.zeros((cm,), bool), params.arena)
+    theta = jax.random.uniform(k_jit, (n,), minval=-jnp.pi, maxval=jnp.pi)
+    agents = make_agents(starts, theta, goals, radius, max_v)
+    return world, agents, empty_pedestrians(spec.max_pedestrians)

@@ -13,7 +13,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from jaxnav.sim.geometry import point_segment_distance, segment_segment_distance
+from jaxnav.sim.geometry import point_segment_distance_sq, segment_segment_distance_sq
 from jaxnav.sim.types import World
 
 KIND_NONE, KIND_WALL, KIND_PILLAR, KIND_AGENT, KIND_PEDESTRIAN, KIND_BOUNDS = range(6)
@@ -21,10 +21,11 @@ KIND_NAMES = ("none", "wall", "pillar", "agent", "pedestrian", "bounds")
 
 
 def _min_pair_distance(p0: jax.Array, p1: jax.Array, q0: jax.Array, q1: jax.Array) -> jax.Array:
-    """Closest approach over the step of linearly moving points: (N,2) x (K,2) -> (N, K)."""
+    """Squared closest approach over the step of linearly moving points: (N,2) x (K,2)
+    -> (N, K)."""
     d0 = p0[:, None, :] - q0[None, :, :]
     d1 = p1[:, None, :] - q1[None, :, :]
-    return point_segment_distance(jnp.zeros_like(d0), d0, d1)
+    return point_segment_distance_sq(jnp.zeros_like(d0), d0, d1)
 
 
 def swept_collision(
@@ -54,24 +55,26 @@ def swept_collision(
     r = radius[:, None]
     seg = world.segments
     if seg.shape[0] > 0:
-        dw = segment_segment_distance(
+        # squared distances throughout: no square roots on the hot path
+        dw = segment_segment_distance_sq(
             p0[:, None, :], p1[:, None, :], seg[None, :, 0:2], seg[None, :, 2:4]
         )
-        wall = jnp.any((dw < r) & world.segment_mask[None, :], axis=-1)
+        wall = jnp.any((dw < r * r) & world.segment_mask[None, :], axis=-1)
     else:
         wall = jnp.zeros((n,), bool)
     circ = world.circles
     if circ.shape[0] > 0:
-        dc = point_segment_distance(circ[None, :, 0:2], p0[:, None, :], p1[:, None, :])
-        pillar = jnp.any((dc < r + circ[None, :, 2]) & world.circle_mask[None, :], axis=-1)
+        dc = point_segment_distance_sq(circ[None, :, 0:2], p0[:, None, :], p1[:, None, :])
+        reach = r + circ[None, :, 2]
+        pillar = jnp.any((dc < reach * reach) & world.circle_mask[None, :], axis=-1)
     else:
         pillar = jnp.zeros((n,), bool)
     da = _min_pair_distance(p0, p1, p0, p1)
     not_self = ~jnp.eye(n, dtype=bool)
-    agent = jnp.any((da < r + radius[None, :]) & not_self, axis=-1)
+    agent = jnp.any((da < (r + radius[None, :]) ** 2) & not_self, axis=-1)
     if ped_p0.shape[0] > 0:
         dp = _min_pair_distance(p0, p1, ped_p0, ped_p1)
-        ped = jnp.any((dp < r + ped_radius[None, :]) & ped_mask[None, :], axis=-1)
+        ped = jnp.any((dp < (r + ped_radius[None, :]) ** 2) & ped_mask[None, :], axis=-1)
     else:
         ped = jnp.zeros((n,), bool)
     lo, hi = world.bounds[None, 0:2], world.bounds[None, 2:4]

@@ -19,7 +19,7 @@ import math
 import jax
 import jax.numpy as jnp
 
-from jaxnav.sim.geometry import rotate
+from jaxnav.sim.geometry import norm, rotate
 
 
 @dataclasses.dataclass(frozen=True)
@@ -100,7 +100,7 @@ def command_from_action(
 
 def clip_norm(v: jax.Array, max_norm: jax.Array) -> jax.Array:
     """Scale (N, 2) vectors down to at most ``max_norm`` (N,)."""
-    n = jnp.linalg.norm(v, axis=-1)
+    n = norm(v)
     scale = jnp.where(n > max_norm, max_norm / jnp.maximum(n, 1e-12), 1.0)
     return v * scale[:, None]
 

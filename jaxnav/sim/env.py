@@ -25,7 +25,7 @@ from jaxnav.sim.dynamics import (
     normalized_action,
     world_velocity,
 )
-from jaxnav.sim.geometry import point_segment_distance
+from jaxnav.sim.geometry import norm, point_segment_distance
 from jaxnav.sim.observation import ObsLayout, build_observation, neighbor_features
 from jaxnav.sim.raycast import beam_offsets, cast_rays
 from jaxnav.sim.reward import TERMS, preset_weights, reward_terms
@@ -63,9 +63,26 @@ class NavEnv:
             )
         if sc.max_segments < 4:
             raise ConfigError("env.scenario.max_segments", "must be >= 4 (the arena walls)")
+        cells = (int(sc.arena[0] // sc.cell_size), int(sc.arena[1] // sc.cell_size))
+        blocks = round(sc.grid_fill * cells[0] * cells[1]) if sc.name == "grid" else 0
         self.spec = ScenarioSpec(
-            cfg.num_agents, sc.max_segments, sc.max_circles, sc.max_pedestrians
+            cfg.num_agents,
+            sc.max_segments,
+            sc.max_circles,
+            sc.max_pedestrians,
+            cells,
+            blocks,
+            sc.cell_size,
         )
+        if sc.name == "grid":
+            if sc.max_segments < 4 + 4 * blocks:
+                raise ConfigError(
+                    "env.scenario.max_segments",
+                    f"grid with {blocks} blocks needs >= {4 + 4 * blocks}",
+                )
+            if blocks + 2 * cfg.num_agents > cells[0] * cells[1]:
+                raise ConfigError("env.scenario.grid_fill", "leaves too few free cells")
+
         self.world_file = None
         if sc.name == "file":
             default_r = cfg.robot.radius[1] if cfg.robot.radius else preset.radius[1]
@@ -245,9 +262,11 @@ class NavEnv:
         del key
         a, world = state.agents, state.world
         active = ~a.done
-        norm = jnp.where(active[:, None], normalized_action(action, self.actions, self.table), 0.0)
+        norm_act = jnp.where(
+            active[:, None], normalized_action(action, self.actions, self.table), 0.0
+        )
         cmd = command_from_action(
-            norm, self.kind, self.actions, a.max_v, params.min_v, params.max_w
+            norm_act, self.kind, self.actions, a.max_v, params.min_v, params.max_w
         )
         vel = limit_acceleration(
             a.vel, cmd, self.kind, params.dt, params.max_acc_v, params.max_acc_w
@@ -279,15 +298,15 @@ class NavEnv:
         ranges = self.scan(world, agents, peds, params)
         scans = jnp.concatenate([state.scans[:, 1:], ranges[:, None]], axis=1)
         new_state = state.replace(
-            agents=agents, peds=peds, time=state.time + 1, prev_action=norm, scans=scans
+            agents=agents, peds=peds, time=state.time + 1, prev_action=norm_act, scans=scans
         )
         obs, gap = self.observe(new_state, params)
         omega = vel[:, 1] if self.kind == "diff" else jnp.zeros_like(vel[:, 0])
         terms = reward_terms(
             reached,
             collided,
-            jnp.linalg.norm(a.goal - a.pos, axis=-1),
-            jnp.linalg.norm(agents.goal - agents.pos, axis=-1),
+            norm(a.goal - a.pos),
+            norm(agents.goal - agents.pos),
             omega,
             gap,
             active,

@@ -11,6 +11,12 @@ def cross(a: jax.Array, b: jax.Array) -> jax.Array:
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
+def norm(v: jax.Array) -> jax.Array:
+    """Euclidean norm over the last axis (..., 2) -> (...). Plain sqrt of the sum of
+    squares: on CPU several times cheaper than jnp.linalg.norm on the hot path."""
+    return jnp.sqrt(jnp.sum(v * v, axis=-1))
+
+
 def wrap_angle(a: jax.Array) -> jax.Array:
     """Angle wrapped to [-pi, pi)."""
     return (a + jnp.pi) % (2 * jnp.pi) - jnp.pi
@@ -27,14 +33,20 @@ def to_frame(v: jax.Array, angle: jax.Array) -> jax.Array:
     return rotate(v, -angle)
 
 
+def point_segment_distance_sq(p: jax.Array, a: jax.Array, b: jax.Array) -> jax.Array:
+    """Squared distance from points p to segments a-b. All (..., 2) -> (...)."""
+    abx, aby = b[..., 0] - a[..., 0], b[..., 1] - a[..., 1]
+    apx, apy = p[..., 0] - a[..., 0], p[..., 1] - a[..., 1]
+    denom = abx * abx + aby * aby
+    t = (apx * abx + apy * aby) / jnp.where(denom > 0, denom, 1.0)
+    t = jnp.clip(jnp.where(denom > 0, t, 0.0), 0.0, 1.0)
+    dx, dy = apx - t * abx, apy - t * aby
+    return dx * dx + dy * dy
+
+
 def point_segment_distance(p: jax.Array, a: jax.Array, b: jax.Array) -> jax.Array:
     """Distance from points p to segments a-b. All (..., 2) -> (...)."""
-    ab = b - a
-    denom = jnp.sum(ab * ab, axis=-1)
-    t = jnp.sum((p - a) * ab, axis=-1) / jnp.where(denom > 0, denom, 1.0)
-    t = jnp.clip(jnp.where(denom > 0, t, 0.0), 0.0, 1.0)
-    closest = a + t[..., None] * ab
-    return jnp.linalg.norm(p - closest, axis=-1)
+    return jnp.sqrt(point_segment_distance_sq(p, a, b))
 
 
 def segments_intersect(a0: jax.Array, a1: jax.Array, b0: jax.Array, b1: jax.Array) -> jax.Array:
@@ -48,12 +60,19 @@ def segments_intersect(a0: jax.Array, a1: jax.Array, b0: jax.Array, b1: jax.Arra
     return (denom != 0) & (t >= 0) & (t <= 1) & (u >= 0) & (u <= 1)
 
 
+def segment_segment_distance_sq(
+    a0: jax.Array, a1: jax.Array, b0: jax.Array, b1: jax.Array
+) -> jax.Array:
+    """Squared minimum distance between segments a0-a1 and b0-b1 (..., 2) -> (...)."""
+    d = jnp.minimum(
+        jnp.minimum(point_segment_distance_sq(a0, b0, b1), point_segment_distance_sq(a1, b0, b1)),
+        jnp.minimum(point_segment_distance_sq(b0, a0, a1), point_segment_distance_sq(b1, a0, a1)),
+    )
+    return jnp.where(segments_intersect(a0, a1, b0, b1), 0.0, d)
+
+
 def segment_segment_distance(
     a0: jax.Array, a1: jax.Array, b0: jax.Array, b1: jax.Array
 ) -> jax.Array:
     """Minimum distance between segments a0-a1 and b0-b1 (..., 2) -> (...)."""
-    d = jnp.minimum(
-        jnp.minimum(point_segment_distance(a0, b0, b1), point_segment_distance(a1, b0, b1)),
-        jnp.minimum(point_segment_distance(b0, a0, a1), point_segment_distance(b1, a0, a1)),
-    )
-    return jnp.where(segments_intersect(a0, a1, b0, b1), 0.0, d)
+    return jnp.sqrt(segment_segment_distance_sq(a0, a1, b0, b1))

@@ -22,7 +22,7 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
-from jaxnav.sim.geometry import to_frame
+from jaxnav.sim.geometry import norm, to_frame
 
 NEIGHBOR_FEATURES = 6
 
@@ -80,7 +80,7 @@ def neighbor_features(
         (inf when there is none).
     """
     rel = other_pos - pos[:, None, :]
-    gap = jnp.linalg.norm(rel, axis=-1) - radius[:, None] - other_radius
+    gap = norm(rel) - radius[:, None] - other_radius
     gap = jnp.where(other_mask, gap, jnp.inf)
     nearest_gap = jnp.min(gap, axis=-1) if gap.shape[1] > 0 else jnp.full(pos.shape[:1], jnp.inf)
     if k == 0:
@@ -121,7 +121,7 @@ def build_observation(
     n = pos.shape[0]
     lidar = jnp.clip(scans, min_range, max_range) / max_range
     rel = to_frame(goal - pos, theta)
-    dist = jnp.linalg.norm(rel, axis=-1)
+    dist = norm(rel)
     bearing = jnp.arctan2(rel[:, 1], rel[:, 0])
     goal_f = jnp.stack([dist, jnp.cos(bearing), jnp.sin(bearing)], axis=-1)
     return jnp.concatenate(

@@ -9,8 +9,6 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from jaxnav.sim.geometry import cross
-
 # Endpoint tolerance on the segment parameter: a ray through a vertex shared by two
 # walls must hit one of them despite float32 rounding ("watertight" joints).
 _SEG_EPS = 1e-5
@@ -31,35 +29,34 @@ def beam_offsets(num_beams: int, fov: jax.Array) -> jax.Array:
     return (-fov / 2 + k * inc).astype(jnp.float32)
 
 
-def _segment_hits(origin: jax.Array, dirs: jax.Array, segments: jax.Array) -> jax.Array:
-    """Distance along each ray to each segment, inf where missed. -> (R, S)."""
-    a = segments[None, :, 0:2] - origin  # (1, S, 2)
-    e = segments[None, :, 2:4] - segments[None, :, 0:2]  # (1, S, 2)
-    d = dirs[:, None, :]  # (R, 1, 2)
-    denom = cross(d, e)  # (R, S)
+def _segment_t(dx: jax.Array, dy: jax.Array, seg: jax.Array) -> jax.Array:
+    """Distance along rays (dx, dy) (R,) from the origin to one segment (4,) given
+    relative to the origin; inf where missed."""
+    ax, ay = seg[0], seg[1]
+    ex, ey = seg[2] - seg[0], seg[3] - seg[1]
+    denom = dx * ey - dy * ex  # cross(d, e)
     parallel = denom == 0
     safe = jnp.where(parallel, 1.0, denom)
-    t = cross(a, e) / safe
-    u = cross(a, d) / safe
+    t = (ax * ey - ay * ex) / safe  # cross(a, e) / cross(d, e)
+    u = (ax * dy - ay * dx) / safe  # cross(a, d) / cross(d, e)
     hit = (~parallel) & (t >= 0) & (u >= -_SEG_EPS) & (u <= 1 + _SEG_EPS)
     # A ray lying along a segment hits its nearest point (0 if the origin is on it).
-    ta = jnp.sum(a * d, axis=-1)
-    tb = jnp.sum((a + e) * d, axis=-1)
-    collinear = parallel & (cross(a, d) == 0) & (jnp.maximum(ta, tb) >= 0)
+    ta = ax * dx + ay * dy
+    tb = seg[2] * dx + seg[3] * dy
+    collinear = parallel & (ax * dy - ay * dx == 0) & (jnp.maximum(ta, tb) >= 0)
     t_col = jnp.maximum(jnp.minimum(ta, tb), 0.0)
     return jnp.where(hit, t, jnp.where(collinear, t_col, jnp.inf))
 
 
-def _circle_hits(origin: jax.Array, dirs: jax.Array, circles: jax.Array) -> jax.Array:
-    """Distance along each ray to each circle boundary, inf where missed. -> (R, C)."""
-    c = circles[None, :, 0:2] - origin  # (1, C, 2)
-    r = circles[None, :, 2]  # (1, C)
-    d = dirs[:, None, :]  # (R, 1, 2)
-    b = jnp.sum(c * d, axis=-1)  # (R, C) projection of the centre on the ray
-    perp = c - b[..., None] * d
-    h2 = r * r - jnp.sum(perp * perp, axis=-1)  # squared half-chord; < 0: the ray misses
+def _circle_t(dx: jax.Array, dy: jax.Array, circle: jax.Array) -> jax.Array:
+    """Distance along rays (R,) to one circle boundary (3,) centred relative to the
+    origin; 0 if the origin is inside, inf where missed."""
+    cx, cy, r = circle[0], circle[1], circle[2]
+    b = cx * dx + cy * dy  # projection of the centre on the ray
+    px, py = cx - b * dx, cy - b * dy
+    h2 = r * r - (px * px + py * py)  # squared half-chord; < 0: the ray misses
     t_near = b - jnp.sqrt(jnp.maximum(h2, 0.0))
-    inside = jnp.sum(c * c, axis=-1) <= r * r
+    inside = cx * cx + cy * cy <= r * r
     hit = (h2 >= 0) & (t_near >= 0)
     return jnp.where(inside, 0.0, jnp.where(hit, t_near, jnp.inf))
 
@@ -90,16 +87,28 @@ def cast_rays(
     """
     origin = jnp.asarray(origin, jnp.float32)
     angles = jnp.asarray(angles, jnp.float32)
-    dirs = jnp.stack([jnp.cos(angles), jnp.sin(angles)], axis=-1)
-    best = jnp.full(angles.shape, jnp.inf, jnp.float32)
+    dx, dy = jnp.cos(angles), jnp.sin(angles)
+    best = jnp.full(angles.shape, jnp.asarray(max_range, jnp.float32))
+    # A scan over primitives carrying the running minimum (R,): every step is one fused
+    # elementwise pass over the rays (and, under vmap, over all worlds), about 10x
+    # faster on CPU than materializing the (R, S) hit matrix and reducing it.
     if segments.shape[0] > 0:
-        ts = _segment_hits(origin, dirs, jnp.asarray(segments, jnp.float32))
-        if segment_mask is not None:
-            ts = jnp.where(segment_mask[None, :], ts, jnp.inf)
-        best = jnp.minimum(best, jnp.min(ts, axis=-1))
+        rel = jnp.asarray(segments, jnp.float32) - jnp.tile(origin, 2)
+        mask = jnp.ones(rel.shape[:1], bool) if segment_mask is None else segment_mask
+
+        def seg_body(best, x):
+            seg, m = x
+            return jnp.where(m, jnp.minimum(best, _segment_t(dx, dy, seg)), best), None
+
+        best, _ = jax.lax.scan(seg_body, best, (rel, mask))
     if circles.shape[0] > 0:
-        tc = _circle_hits(origin, dirs, jnp.asarray(circles, jnp.float32))
-        if circle_mask is not None:
-            tc = jnp.where(circle_mask[None, :], tc, jnp.inf)
-        best = jnp.minimum(best, jnp.min(tc, axis=-1))
-    return jnp.minimum(best, jnp.asarray(max_range, jnp.float32))
+        circ = jnp.asarray(circles, jnp.float32)
+        rel = jnp.concatenate([circ[:, :2] - origin, circ[:, 2:]], axis=-1)
+        mask = jnp.ones(rel.shape[:1], bool) if circle_mask is None else circle_mask
+
+        def circ_body(best, x):
+            c, m = x
+            return jnp.where(m, jnp.minimum(best, _circle_t(dx, dy, c)), best), None
+
+        best, _ = jax.lax.scan(circ_body, best, (rel, mask))
+    return best
