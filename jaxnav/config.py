@@ -162,6 +162,54 @@ class RewardConfig:
 
 
 @dataclass(frozen=True)
+class SensorConfig:
+    """Sensor and actuator realism (see :mod:`jaxnav.wrappers.realism`). Ranges
+    ``[lo, hi]`` are drawn uniformly per world at reset (a number means lo = hi)."""
+
+    range_noise: tuple[float, float] = (0.0, 0.0)  # (a, b): std = a + b * range (m)
+    range_scale: tuple[float, float] = (1.0, 1.0)  # range scale drift (e.g. 0.97)
+    angle_offset: tuple[float, float] = (0.0, 0.0)  # lidar mounting offset (rad)
+    dropout: float = 0.0  # probability a beam has no return
+    dropout_value: str = "max"  # max | inf | nan | zero: how a dropped beam is reported
+    obs_latency: tuple[float, float] = (0.0, 0.0)  # s, rounded up to whole steps
+    act_latency: tuple[float, float] = (0.0, 0.0)  # s, rounded up to whole steps
+    odom_noise: float = 0.0  # std of noise on own velocity (normalized) and goal (m, rad)
+
+    def __post_init__(self) -> None:
+        _require(min(self.range_noise) >= 0, "range_noise", "must be >= 0")
+        _require(
+            0 < self.range_scale[0] <= self.range_scale[1],
+            "range_scale",
+            "must be a range 0 < lo <= hi",
+        )
+        _require(_range_ok(self.angle_offset), "angle_offset", "must be a range lo <= hi")
+        _require(0 <= self.dropout < 1, "dropout", "must be in [0, 1)")
+        _require(
+            self.dropout_value in ("max", "inf", "nan", "zero"),
+            "dropout_value",
+            "choose max, inf, nan or zero",
+        )
+        for name in ("obs_latency", "act_latency"):
+            r = getattr(self, name)
+            _require(0 <= r[0] <= r[1], name, "must be a range 0 <= lo <= hi (s)")
+        _require(self.odom_noise >= 0, "odom_noise", "must be >= 0")
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """A last-line safety stop in the simulator (see :mod:`jaxnav.wrappers.realism`)."""
+
+    shield: bool = False
+    stop_distance: float = 0.2  # m: nearest return in the front arc that stops forward motion
+    front_arc: float = 0.5236  # rad: half-width of the front arc (30 degrees)
+    penalty: float = 0.0  # reward added per intervention (negative to penalize)
+
+    def __post_init__(self) -> None:
+        _require(self.stop_distance > 0, "stop_distance", "must be > 0 m")
+        _require(0 < self.front_arc <= math.pi, "front_arc", "must be in (0, pi] rad")
+
+
+@dataclass(frozen=True)
 class EnvConfig:
     """The simulator: robots, sensors, world source, observation and reward."""
 
@@ -178,9 +226,14 @@ class EnvConfig:
     scenario: ScenarioConfig = field(default_factory=ScenarioConfig)
     observation: ObservationConfig = field(default_factory=ObservationConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)
+    sensors: SensorConfig = field(default_factory=SensorConfig)
+    safety: SafetyConfig = field(default_factory=SafetyConfig)
+    # domain randomization: scalar EnvParams fields -> [lo, hi] drawn per world at reset
+    randomize: dict[str, tuple[float, float]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         from jaxnav.sim.dynamics import ACTION_TYPES, PRESETS
+        from jaxnav.wrappers.realism import RANDOMIZABLE
 
         _require(self.num_agents >= 1, "num_agents", f"must be >= 1, got {self.num_agents}")
         _require(self.num_worlds >= 1, "num_worlds", f"must be >= 1, got {self.num_worlds}")
@@ -191,6 +244,13 @@ class EnvConfig:
         _require(self.dt > 0, "dt", "must be > 0 s")
         _require(self.max_steps >= 1, "max_steps", "must be >= 1")
         _require(self.goal_tolerance > 0, "goal_tolerance", "must be > 0 m")
+        for k, r in self.randomize.items():
+            _require(
+                k in RANDOMIZABLE,
+                f"randomize.{k}",
+                f"not a randomizable field (choose from {sorted(RANDOMIZABLE)})",
+            )
+            _require(r[0] <= r[1], f"randomize.{k}", "must be a range lo <= hi")
 
 
 # ---------------------------------------------------------------------------------------

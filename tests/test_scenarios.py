@@ -26,8 +26,12 @@ SCENARIOS = {
         "env.scenario.swap_radius=4",
     ],
     "crossings": ["env.num_agents=4", "env.dynamics=cadrl", "env.scenario.arena=[10,10]"],
-    "grid": ["env.num_agents=4", "env.dynamics=holonomic", "env.scenario.arena=[11,11]",
-             "env.scenario.max_segments=200"],
+    "grid": [
+        "env.num_agents=4",
+        "env.dynamics=holonomic",
+        "env.scenario.arena=[11,11]",
+        "env.scenario.max_segments=200",
+    ],
 }
 
 

@@ -76,6 +76,8 @@ def make_agents(
         done=jnp.zeros((n,), bool),
         success=jnp.zeros((n,), bool),
         collision=jnp.zeros((n,), jnp.int32),
+        lidar_offset=jnp.zeros((n,)),
+        range_scale=jnp.ones((n,)),
     )
 
 

@@ -9,6 +9,8 @@ an obstacle for the others, and its later transitions are marked inactive
 
 from __future__ import annotations
 
+import math
+
 import jax
 import jax.numpy as jnp
 
@@ -142,6 +144,20 @@ class NavEnv:
             clearance=f(sc.clearance),
             min_goal_distance=f(sc.min_goal_distance),
             swap_radius=f(sc.swap_radius),
+            lidar_offset=f(c.sensors.angle_offset),
+            range_scale=f(c.sensors.range_scale),
+            range_noise=f(c.sensors.range_noise),
+            dropout=f(c.sensors.dropout),
+            obs_delay=jnp.asarray(
+                [math.ceil(t / c.dt - 1e-9) for t in c.sensors.obs_latency], jnp.int32
+            ),
+            act_delay=jnp.asarray(
+                [math.ceil(t / c.dt - 1e-9) for t in c.sensors.act_latency], jnp.int32
+            ),
+            odom_noise=f(c.sensors.odom_noise),
+            shield_distance=f(c.safety.stop_distance),
+            shield_arc=f(c.safety.front_arc),
+            shield_penalty=f(c.safety.penalty),
         )
 
     def make_bank(self, key: jax.Array, params: EnvParams, size: int) -> EnvParams:
@@ -175,7 +191,7 @@ class NavEnv:
             mask = jnp.concatenate([world.circle_mask, jnp.arange(n) != i, peds.mask])
             return cast_rays(
                 origin,
-                theta + offsets,
+                theta + agents.lidar_offset[i] + offsets,
                 world.segments,
                 circles,
                 params.lidar_max_range,
@@ -183,7 +199,9 @@ class NavEnv:
                 mask,
             )
 
-        return jax.vmap(one)(jnp.arange(n), agents.pos, agents.theta)
+        ranges = jax.vmap(one)(jnp.arange(n), agents.pos, agents.theta)
+        # a drifting range scale (a miscalibrated sensor): the reading is scale * truth
+        return jnp.minimum(ranges * agents.range_scale[:, None], params.lidar_max_range)
 
     def observe(self, state: EnvState, params: EnvParams) -> tuple[jax.Array, jax.Array]:
         """(N, obs_dim) observation and (N,) edge gap to the nearest other disc."""
@@ -230,7 +248,17 @@ class NavEnv:
     # -- gymnax API ---------------------------------------------------------------
     def reset(self, key: jax.Array, params: EnvParams) -> tuple[jax.Array, EnvState]:
         """Start an episode. Returns obs (N, obs_dim) and the state."""
-        world, agents, peds = self.generate(key, params)
+        k_world, k_off, k_scale = jax.random.split(key, 3)
+        world, agents, peds = self.generate(k_world, params)
+        n = self.num_agents
+        agents = agents.replace(  # per-robot sensor calibration for this episode
+            lidar_offset=jax.random.uniform(
+                k_off, (n,), minval=params.lidar_offset[0], maxval=params.lidar_offset[1]
+            ),
+            range_scale=jax.random.uniform(
+                k_scale, (n,), minval=params.range_scale[0], maxval=params.range_scale[1]
+            ),
+        )
         ranges = self.scan(world, agents, peds, params)
         scans = jnp.repeat(ranges[:, None], self.layout.frame_stack, axis=1)
         state = EnvState(

@@ -46,6 +46,8 @@ class Agents:
             and stays an obstacle for the others.
         success: (N,) bool, reached its goal.
         collision: (N,) int32 collision kind (``jaxnav.sim.collision.KIND_*``), 0 if none.
+        lidar_offset: (N,) lidar mounting offset (rad) and range_scale (N,) range drift of
+            each robot's sensor, drawn at reset (0 and 1 for a perfect sensor).
     """
 
     pos: jax.Array
@@ -57,6 +59,8 @@ class Agents:
     done: jax.Array
     success: jax.Array
     collision: jax.Array
+    lidar_offset: jax.Array
+    range_scale: jax.Array
 
 
 @struct.dataclass
@@ -122,4 +126,14 @@ class EnvParams:
     clearance: jax.Array  # m
     min_goal_distance: jax.Array  # m
     swap_radius: jax.Array  # m
+    lidar_offset: jax.Array  # (2,) rad, drawn per robot at reset
+    range_scale: jax.Array  # (2,) drawn per robot at reset
+    range_noise: jax.Array  # (2,) a (m), b: noise std = a + b * range
+    dropout: jax.Array  # probability of a beam without return
+    obs_delay: jax.Array  # (2,) int32 steps, drawn per world at reset
+    act_delay: jax.Array  # (2,) int32 steps, drawn per world at reset
+    odom_noise: jax.Array
+    shield_distance: jax.Array  # m
+    shield_arc: jax.Array  # rad
+    shield_penalty: jax.Array
     bank: tuple | None = None  # (World, Agents, Pedestrians) with a leading bank axis

@@ -1,0 +1,179 @@
+"""Sensor and actuator realism wrappers."""
+
+import math
+
+import chex
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxnav
+from jaxnav.sim import NavEnv, cast_rays
+from jaxnav.sim.raycast import beam_offsets
+from jaxnav.wrappers import innermost_state, replace_innermost
+from jaxnav.wrappers.realism import SensorNoise
+
+BASE = ["env.lidar.num_beams=16", "env.scenario.max_circles=4", "env.scenario.num_circles=[1,4]"]
+
+
+def _env(*extra, wrap=True):
+    cfg = jaxnav.load_config("ppo.yaml", [*BASE, *extra])
+    return jaxnav.make_env(cfg.env, wrap=wrap)
+
+
+def test_range_noise_statistics_per_range_bin():
+    env, params = _env("env.sensors.range_noise=[0.01,0.02]", wrap=False)
+    noise = SensorNoise(env)
+    clean = jnp.linspace(0.5, 3.0, 6)[None]  # (1, 6) ranges well inside the limits
+    keys = jax.random.split(jax.random.PRNGKey(0), 20000)
+    draws = jax.vmap(lambda k: noise._noisy_scan(k, clean, params))(keys)[:, 0] * 3.5
+    mean, std = np.asarray(draws.mean(0)), np.asarray(draws.std(0))
+    want = 0.01 + 0.02 * np.asarray(clean[0])
+    np.testing.assert_allclose(
+        mean, np.asarray(clean[0]), atol=3 * want.max() / math.sqrt(2e4) + 1e-3
+    )
+    np.testing.assert_allclose(std, want, rtol=0.05)
+
+
+@pytest.mark.parametrize("mode", ["max", "nan", "zero"])
+def test_dropout_rate_and_reporting(mode):
+    env, params = _env("env.sensors.dropout=0.2", f"env.sensors.dropout_value={mode}", wrap=False)
+    noise = SensorNoise(env, mode)
+    clean = jnp.full((1, 1000), 1.0)
+    out = np.asarray(noise._noisy_scan(jax.random.PRNGKey(1), clean, params))
+    dropped = {"max": out == 1.0, "nan": np.isnan(out), "zero": out == 0.0}[mode]
+    assert dropped.mean() == pytest.approx(0.2, abs=0.03)
+
+
+def test_drift_and_offset_applied_exactly():
+    env, params = _env("env.sensors.range_scale=0.97", "env.sensors.angle_offset=0.05", wrap=False)
+    _, state = env.reset(jax.random.PRNGKey(2), params)
+    a, w = state.agents, state.world
+    circles = jnp.concatenate([w.circles, jnp.zeros((1, 3))])  # no other robots
+    angles = a.theta[0] + 0.05 + beam_offsets(16, params.lidar_fov)
+    clean = cast_rays(
+        a.pos[0],
+        angles,
+        w.segments,
+        circles,
+        params.lidar_max_range,
+        w.segment_mask,
+        jnp.concatenate([w.circle_mask, jnp.array([False])]),
+    )
+    np.testing.assert_allclose(
+        np.asarray(state.scans[0, -1]), np.minimum(0.97 * np.asarray(clean), 3.5), atol=1e-6
+    )
+    assert float(a.lidar_offset[0]) == pytest.approx(0.05) and float(
+        a.range_scale[0]
+    ) == pytest.approx(0.97)
+
+
+def test_actuation_latency_takes_effect_exactly_k_steps_later():
+    # dt = 0.2 s, 0.4 s latency: the command issued at step t acts at step t + 2
+    env, params = _env(
+        "env.sensors.act_latency=0.4", "env.robot.max_acc_v=100", "env.robot.max_acc_w=100"
+    )
+    _, state = env.reset(jax.random.PRNGKey(3), params)
+    step = jax.jit(env.step)
+    cmds = [jnp.array([[1.0, 0.5 * t - 1.0]], jnp.float32) for t in range(6)]
+    omegas = []
+    for t, c in enumerate(cmds):
+        _, state, *_ = step(jax.random.PRNGKey(t), state, c, params)
+        omegas.append(float(innermost_state(state).agents.vel[0, 1]))
+    max_w = float(params.max_w)
+    assert omegas[:2] == [0.0, 0.0]
+    for t in range(2, 6):
+        assert omegas[t] == pytest.approx(float(cmds[t - 2][0, 1]) * max_w, abs=1e-5)
+
+
+def test_observation_latency_returns_the_observation_k_steps_old():
+    env, params = _env("env.sensors.obs_latency=0.4")
+    bare = env.unwrapped
+    obs, state = env.reset(jax.random.PRNGKey(4), params)
+    step = jax.jit(env.step)
+    true_obs = [bare.observe(innermost_state(state), params)[0]]
+    for t in range(5):
+        obs, state, *_ = step(jax.random.PRNGKey(t), state, jnp.full((1, 2), 0.5), params)
+        true_obs.append(bare.observe(innermost_state(state), params)[0])
+        want = true_obs[max(len(true_obs) - 1 - 2, 0)]
+        np.testing.assert_allclose(np.asarray(obs), np.asarray(want), atol=1e-6)
+
+
+def test_shield_stops_forward_motion_in_front_of_a_wall_and_allows_turning():
+    env, params = _env("env.safety.shield=true", "env.safety.penalty=-0.5")
+    _, state = env.reset(jax.random.PRNGKey(5), params)
+    sim = innermost_state(state)
+    bare = env.unwrapped
+    # 0.18 m from the wall (lidar range), the burger radius 0.105 m: no contact yet
+    agents = sim.agents.replace(pos=jnp.array([[0.18, 2.0]]), theta=jnp.array([jnp.pi]))
+    world = sim.world.replace(
+        circle_mask=jnp.zeros_like(sim.world.circle_mask),
+        segment_mask=jnp.arange(sim.world.segments.shape[0]) < 4,
+    )
+    sim = sim.replace(agents=agents, world=world)
+    sim = sim.replace(scans=bare.scan(world, agents, sim.peds, params)[:, None])
+    state = replace_innermost(state, sim)
+    step = jax.jit(env.step)
+    _, s1, r, term, _, info = step(jax.random.PRNGKey(0), state, jnp.array([[1.0, 0.0]]), params)
+    a1 = innermost_state(s1).agents
+    assert bool(info["shield"][0]) and not bool(term[0])
+    np.testing.assert_allclose(np.asarray(a1.pos), [[0.18, 2.0]], atol=1e-6)
+    assert float(info["reward_terms"]["shield"][0]) == pytest.approx(-0.5)
+    _, s2, *_ = step(jax.random.PRNGKey(1), state, jnp.array([[-1.0, 1.0]]), params)
+    assert float(innermost_state(s2).agents.theta[0]) > math.pi + 0.1  # turned
+
+
+def test_domain_randomization_within_ranges_and_differs_across_worlds():
+    env, params = _env("env.randomize={dt: [0.15, 0.25], max_w: [1.0, 2.0]}")
+    keys = jax.random.split(jax.random.PRNGKey(6), 64)
+    _, states = jax.vmap(env.reset, (0, None))(keys, params)
+    dr = states.inner  # EpisodeStats -> DomainRandomization
+    dt, mw = np.asarray(dr.params.dt), np.asarray(dr.params.max_w)
+    assert (dt >= 0.15).all() and (dt <= 0.25).all() and dt.std() > 0.01
+    assert (mw >= 1.0).all() and (mw <= 2.0).all() and mw.std() > 0.1
+
+
+def test_bad_randomize_field_is_rejected():
+    with pytest.raises(jaxnav.ConfigError, match="env.randomize.lidar_fov"):
+        jaxnav.load_config("ppo.yaml", ["env.randomize={lidar_fov: [1, 2]}"])
+
+
+ALL = [
+    "env.sensors.range_noise=[0.01,0.02]",
+    "env.sensors.dropout=0.05",
+    "env.sensors.obs_latency=[0,0.2]",
+    "env.sensors.act_latency=[0.08,0.2]",
+    "env.safety.shield=true",
+    "env.randomize={dt: [0.15, 0.25]}",
+    "env.sensors.range_scale=[0.97,1.0]",
+    "env.sensors.angle_offset=[-0.05,0.05]",
+    "env.sensors.odom_noise=0.01",
+    "env.max_steps=30",
+]
+
+
+def test_full_realism_stack_keeps_the_env_contract():
+    env, params = _env(*ALL)
+
+    @jax.jit
+    @chex.assert_max_traces(n=1)
+    def rollout(key):
+        keys = jax.random.split(key, 8)
+        obs, state = jax.vmap(env.reset, (0, None))(keys, params)
+
+        def body(c, k):
+            obs, state = c
+            act = jax.random.uniform(k, (8, 1, 2), minval=-1, maxval=1)
+            obs, state, r, *_ = jax.vmap(env.step, (0, 0, 0, None))(
+                jax.random.split(k, 8), state, act, params
+            )
+            return (obs, state), (obs, r)
+
+        return jax.lax.scan(body, (obs, state), jax.random.split(key, 80))[1]
+
+    obs1, r1 = rollout(jax.random.PRNGKey(0))
+    obs2, r2 = rollout(jax.random.PRNGKey(0))
+    assert np.isfinite(np.asarray(obs1)).all() and np.isfinite(np.asarray(r1)).all()
+    np.testing.assert_array_equal(np.asarray(obs1), np.asarray(obs2))
+    assert NavEnv  # the bare env stays importable next to the wrappers
