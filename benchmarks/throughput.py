@@ -44,19 +44,15 @@ MATCHED = [
 
 
 def build(worlds: int, agents: int, beams: int, stack: str, steps: int, extra: list[str]):
-    scenario = "random-obstacles" if agents == 1 else "crossings"
-    overrides = [
-        f"env.num_agents={agents}",
-        f"env.lidar.num_beams={beams}",
-        f"env.scenario.name={scenario}",
-        *extra,
-    ]
-    if agents > 1:
+    overrides = [f"env.num_agents={agents}", f"env.lidar.num_beams={beams}"]
+    if agents > 1 and "env.scenario.name=grid" not in extra:
         overrides += [
+            "env.scenario.name=crossings",
             "env.dynamics=cadrl",
             "env.scenario.arena=[12,12]",
             "env.observation.num_neighbors=4",
         ]
+    overrides += extra
     cfg = jaxnav.load_config("ppo.yaml", overrides)
     env, params = jaxnav.make_env(cfg.env, wrap=(stack == "wrapped"))
     if stack == "bare":  # the bare env never resets itself: keep episodes running

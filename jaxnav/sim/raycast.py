@@ -36,10 +36,14 @@ def _segment_t(dx: jax.Array, dy: jax.Array, seg: jax.Array) -> jax.Array:
     ex, ey = seg[2] - seg[0], seg[3] - seg[1]
     denom = dx * ey - dy * ex  # cross(d, e)
     parallel = denom == 0
-    safe = jnp.where(parallel, 1.0, denom)
-    t = (ax * ey - ay * ex) / safe  # cross(a, e) / cross(d, e)
-    u = (ax * dy - ay * dx) / safe  # cross(a, d) / cross(d, e)
-    hit = (~parallel) & (t >= 0) & (u >= -_SEG_EPS) & (u <= 1 + _SEG_EPS)
+    # t = cross(a, e) / denom, u = cross(a, d) / denom; the hit test runs on the
+    # numerators scaled by sign(denom), so only t costs a division
+    sign = jnp.where(denom < 0, -1.0, 1.0)
+    mag = denom * sign
+    tn = (ax * ey - ay * ex) * sign
+    un = (ax * dy - ay * dx) * sign
+    hit = (~parallel) & (tn >= 0) & (un >= -_SEG_EPS * mag) & (un <= (1 + _SEG_EPS) * mag)
+    t = tn / jnp.where(parallel, 1.0, mag)
     # A ray lying along a segment hits its nearest point (0 if the origin is on it).
     ta = ax * dx + ay * dy
     tb = seg[2] * dx + seg[3] * dy

@@ -1,0 +1,18 @@
+#!/usr/bin/env bash
+# The figures in RESULTS.md: one run on an otherwise idle machine.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+out=benchmarks/out
+python benchmarks/throughput.py --worlds 256 1024 4096 16384 --agents 1 --beams 64 --steps 50 \
+    --repeats 3 --json $out/scaling.json --plot $out/scaling.png
+python benchmarks/throughput.py --worlds 4096 --agents 1 --beams 64 --steps 50 --repeats 3 \
+    --numpy --json $out/numpy.json
+python benchmarks/throughput.py --worlds 1024 --agents 1 4 8 32 --beams 64 --steps 20 --repeats 3 \
+    --json $out/agents.json
+python benchmarks/throughput.py --worlds 4096 --agents 1 --beams 32 200 360 --steps 20 --repeats 3 \
+    --json $out/beams.json
+python benchmarks/throughput.py --worlds 4096 --stack wrapped --steps 50 --repeats 3 \
+    --json $out/wrapped.json
+python benchmarks/throughput.py --worlds 4096 --stack wrapped --steps 50 --repeats 3 \
+    --json $out/wrapped_bank.json env.scenario.bank_size=4096
+python benchmarks/throughput.py --peers --worlds 1024 --steps 20 --repeats 3 --json $out/peers.json
