@@ -16,7 +16,6 @@ The pair is everything :mod:`jaxnav.deploy` needs to run the policy with NumPy a
 
 from __future__ import annotations
 
-import hashlib
 import io
 import json
 from pathlib import Path
@@ -28,20 +27,11 @@ from flax import traverse_util
 
 import jaxnav
 from jaxnav.config import Config, to_dict
+from jaxnav.deploy.policy import weights_sha256  # one recipe, shared with the loader
 from jaxnav.networks.normalizer import CLIP, RunningStats
 from jaxnav.sim.raycast import beam_offsets
 
 FORMAT_VERSION = 1
-
-
-def weights_sha256(arrays: dict[str, np.ndarray]) -> str:
-    """sha256 over the arrays' names, dtypes, shapes and bytes, in sorted name order."""
-    h = hashlib.sha256()
-    for k in sorted(arrays):
-        a = np.ascontiguousarray(arrays[k])
-        h.update(f"{k}|{a.dtype.str}|{a.shape}|".encode())
-        h.update(a.tobytes())
-    return h.hexdigest()
 
 
 def policy_arrays(actor_params: Any, obs_stats: RunningStats, normalize: bool) -> dict:

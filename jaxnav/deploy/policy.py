@@ -22,8 +22,9 @@ class PolicyFileError(ValueError):
     """A policy file that cannot be trusted or understood."""
 
 
-def _sha256(arrays: dict[str, np.ndarray]) -> str:
-    # same recipe as jaxnav.export.weights_sha256 (kept here: deploy imports no jax)
+def weights_sha256(arrays: dict[str, np.ndarray]) -> str:
+    """sha256 over the arrays' names, dtypes, shapes and bytes, in sorted name order
+    (written into policy.json by jaxnav.export, checked by load_policy)."""
     h = hashlib.sha256()
     for k in sorted(arrays):
         a = np.ascontiguousarray(arrays[k])
@@ -138,7 +139,7 @@ def load_policy(path: str | Path) -> Policy:
         )
     with np.load(path, allow_pickle=False) as f:
         arrays = {k: f[k] for k in f.files}
-    if _sha256(arrays) != meta.get("sha256"):
+    if weights_sha256(arrays) != meta.get("sha256"):
         raise PolicyFileError(
             f"{path}: weights do not match the sha256 in {meta_path.name} "
             "(file modified or mismatched pair)"

@@ -18,6 +18,7 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
+from jaxnav.algorithms.base import Learner, step_stats
 from jaxnav.algorithms.ppo.losses import gae, masked_mean, ppo_losses
 from jaxnav.config import Config
 from jaxnav.networks import CategoricalActor, Critic, GaussianActor, RunningStats, encoder_kwargs
@@ -27,7 +28,6 @@ from jaxnav.networks.distributions import (
     gaussian_entropy,
     gaussian_log_prob,
 )
-from jaxnav.sim.reward import TERMS
 
 
 @struct.dataclass
@@ -43,7 +43,7 @@ class PPOState:
     update: jax.Array  # () int32 updates done
 
 
-class PPO:
+class PPO(Learner):
     """See the module docstring. ``cfg`` is the whole run's Config."""
 
     def __init__(self, cfg: Config, env, env_params):
@@ -159,21 +159,7 @@ class PPO:
                 ret_stats = ret_stats.update(ret_acc, active)
                 train_reward = reward / jnp.sqrt(ret_stats.var + 1e-8)
                 ret_acc = jnp.where(boundary, 0.0, ret_acc)
-            ep = info["episode"]
-            done = jnp.broadcast_to(ep["done"][:, None], reward.shape).astype(jnp.float32)
-            stats = {
-                "episodes": jnp.sum(done),
-                "return_sum": jnp.sum(done * ep["return"]),
-                "success_sum": jnp.sum(done * ep["success"]),
-                "collision_sum": jnp.sum(done * ep["collision"]),
-                "timeout_sum": jnp.sum(done * ep["timeout"]),
-                "length_sum": jnp.sum(done * ep["length"]),
-                "active_steps": jnp.sum(active),
-                **{
-                    f"reward/{t}": jnp.sum(jnp.where(active, info["reward_terms"][t], 0.0))
-                    for t in TERMS
-                },
-            }
+            stats = step_stats(info, reward)
             tr = {
                 "obs": st.obs,
                 "obs_n": obs_n,
@@ -281,14 +267,3 @@ class PPO:
             update=state.update + 1,
         )
         return state, metrics
-
-    def chunk(self, state: PPOState) -> tuple[PPOState, dict]:
-        """``train.updates_per_chunk`` updates; metrics stacked over them."""
-        return jax.lax.scan(
-            lambda s, _: self.update(s), state, None, length=self.cfg.train.updates_per_chunk
-        )
-
-    def train(self, key: jax.Array) -> tuple[PPOState, dict]:
-        """The whole run in one jittable function (metrics stacked per update)."""
-        state = self.init(key)
-        return jax.lax.scan(lambda s, _: self.update(s), state, None, length=self.num_updates)

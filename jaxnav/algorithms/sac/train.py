@@ -18,6 +18,7 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
+from jaxnav.algorithms.base import Learner, step_stats
 from jaxnav.algorithms.sac.buffer import ReplayBuffer
 from jaxnav.algorithms.sac.losses import (
     alpha_loss,
@@ -28,7 +29,6 @@ from jaxnav.algorithms.sac.losses import (
 )
 from jaxnav.config import Config
 from jaxnav.networks import QCritic, RunningStats, TanhGaussianActor, encoder_kwargs
-from jaxnav.sim.reward import TERMS
 
 
 @struct.dataclass
@@ -46,7 +46,7 @@ class SACState:
     env_steps: jax.Array  # () int32 world steps so far
 
 
-class SAC:
+class SAC(Learner):
     """See the module docstring. ``cfg`` is the whole run's Config."""
 
     policy_kind = "tanh_gaussian"
@@ -216,21 +216,7 @@ class SAC:
             out = self._nstep(window)
             # the window is full only after n_step - 1 steps of the whole run
             out["active"] = out["active"] & (st.env_steps >= (s.n_step - 1) * w)
-            ep = info["episode"]
-            done = jnp.broadcast_to(ep["done"][:, None], reward.shape).astype(jnp.float32)
-            stats = {
-                "episodes": jnp.sum(done),
-                "return_sum": jnp.sum(done * ep["return"]),
-                "success_sum": jnp.sum(done * ep["success"]),
-                "collision_sum": jnp.sum(done * ep["collision"]),
-                "timeout_sum": jnp.sum(done * ep["timeout"]),
-                "length_sum": jnp.sum(done * ep["length"]),
-                "active_steps": jnp.sum(info["active"]),
-                **{
-                    f"reward/{t}": jnp.sum(jnp.where(info["active"], info["reward_terms"][t], 0.0))
-                    for t in TERMS
-                },
-            }
+            stats = step_stats(info, reward)
             st = st.replace(
                 env_state=env_state,
                 obs=obs,
@@ -340,12 +326,3 @@ class SAC:
         metrics["buffer_size"] = state.buffer.size.astype(jnp.float32)
         metrics.update(stats)
         return state.replace(update=state.update + 1), metrics
-
-    def chunk(self, state: SACState) -> tuple[SACState, dict]:
-        return jax.lax.scan(
-            lambda st, _: self.update(st), state, None, length=self.cfg.train.updates_per_chunk
-        )
-
-    def train(self, key: jax.Array) -> tuple[SACState, dict]:
-        state = self.init(key)
-        return jax.lax.scan(lambda st, _: self.update(st), state, None, length=self.num_updates)
