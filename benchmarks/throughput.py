@@ -203,6 +203,43 @@ def measure_jaxnav(worlds, agents, steps=50, repeats=3):
     }
 
 
+def measure_training(algo: str, repeats=3, extra=()):
+    """Training throughput of a shipped config: env-steps/s of the jitted chunk (rollout
+    and updates together), compile time apart."""
+    from jaxnav.algorithms import make_algorithm
+
+    cfg = jaxnav.load_config(f"{algo}.yaml", list(extra))
+    env, params = jaxnav.make_env(cfg.env)
+    learner = make_algorithm(cfg, env, params)
+    state = jax.jit(learner.init)(jax.random.PRNGKey(0))
+    chunk = jax.jit(learner.chunk, donate_argnums=0)
+    t0 = time.perf_counter()
+    compiled = chunk.lower(state).compile()
+    compile_s = time.perf_counter() - t0
+    state, m = compiled(state)  # warm-up (and past SAC's random-action warm-up)
+    jax.block_until_ready(m)
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        state, m = compiled(state)
+        jax.block_until_ready(m)
+        times.append(time.perf_counter() - t0)
+    med = statistics.median(times)
+    steps = learner.steps_per_update * cfg.train.updates_per_chunk
+    return {
+        "impl": f"train-{algo}",
+        "worlds": cfg.env.num_worlds,
+        "agents": env.num_agents,
+        "beams": env.num_beams,
+        "compile_s": round(compile_s, 3),
+        "median_s": round(med, 4),
+        "env_steps_per_s": steps / med,
+        "agent_steps_per_s": steps * env.num_agents / med,
+        "device": jax.devices()[0].device_kind,
+        "jax": jax.__version__,
+    }
+
+
 def _print(row):
     extra = ""
     if "ray_primitive_tests_per_s" in row:
@@ -262,11 +299,23 @@ def main() -> None:
         action="store_true",
         help="JaxMARL JaxNav vs us at matched work, 1 and 4 robots (needs [peers])",
     )
+    ap.add_argument(
+        "--train",
+        nargs="*",
+        choices=["ppo", "sac"],
+        help="time training chunks of the shipped ppo.yaml / sac.yaml instead",
+    )
     ap.add_argument("--json", help="write the results to this file")
     ap.add_argument("--plot", help="write a steps/s vs worlds plot to this PNG")
     ap.add_argument("overrides", nargs="*", help="extra config overrides (section.key=value)")
     args = ap.parse_args()
     rows = []
+    for algo in args.train or []:
+        row = measure_training(algo, args.repeats, args.overrides)
+        rows.append(row)
+        _print(row)
+    if args.train:
+        args.worlds = []
     if args.peers:
         try:
             import jaxmarl  # noqa: F401

@@ -104,7 +104,7 @@ def run_training(cfg: Config, run_dir: Path, resume: bool = False) -> int:
 
     env, env_params = jaxnav.make_env(cfg.env)
     algo = make_algorithm(cfg, env, env_params)
-    bare, _ = jaxnav.make_env(cfg.env, wrap=False)
+    bare = env.unwrapped  # evaluation runs the bare simulator: one episode, no resets
     seeds = [tc.seed + i for i in range(tc.num_seeds)]
     init = jax.jit(jax.vmap(algo.init))
     # the state is donated: the replay buffer is updated in place
