@@ -105,7 +105,10 @@ class ScenarioConfig:
     swap_radius: float = 2.0  # m, circle-swap ring radius
     file: str = ""  # YAML world file, for name=file
     bank_size: int = 0  # > 0: resets draw from this many pre-generated worlds
-    max_pedestrians: int = 0  # padded number of moving discs (realism issue)
+    max_pedestrians: int = 0  # padded number of moving discs
+    num_pedestrians: tuple[int, int] = (0, 0)  # drawn per world (<= max_pedestrians)
+    pedestrian_speed: tuple[float, float] = (0.3, 1.0)  # m/s, constant velocity
+    pedestrian_radius: tuple[float, float] = (0.2, 0.3)  # m
     grid_fill: float = 0.3  # grid: fraction of cells that are walled blocks
     cell_size: float = 1.0  # grid: cell edge (m)
 
@@ -125,6 +128,23 @@ class ScenarioConfig:
         _require(self.swap_radius > 0, "swap_radius", "must be > 0 m")
         _require(self.bank_size >= 0, "bank_size", "must be >= 0")
         _require(self.max_pedestrians >= 0, "max_pedestrians", "must be >= 0")
+        lo, hi = self.num_pedestrians
+        _require(0 <= lo <= hi, "num_pedestrians", "must be a range 0 <= lo <= hi")
+        _require(
+            hi <= self.max_pedestrians,
+            "num_pedestrians",
+            f"upper bound {hi} exceeds max_pedestrians={self.max_pedestrians}",
+        )
+        _require(
+            0 <= self.pedestrian_speed[0] <= self.pedestrian_speed[1],
+            "pedestrian_speed",
+            "must be a range 0 <= lo <= hi (m/s)",
+        )
+        _require(
+            0 < self.pedestrian_radius[0] <= self.pedestrian_radius[1],
+            "pedestrian_radius",
+            "must be a range 0 < lo <= hi (m)",
+        )
         _require(0 <= self.grid_fill < 1, "grid_fill", "must be in [0, 1)")
         _require(self.cell_size > 0, "cell_size", "must be > 0 m")
         _require(

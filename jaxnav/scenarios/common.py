@@ -62,6 +62,38 @@ def empty_pedestrians(m: int) -> Pedestrians:
     )
 
 
+def spawn_pedestrians(
+    key: jax.Array, m: int, params: EnvParams, bounds: jax.Array, agents: Agents
+) -> Pedestrians:
+    """Up to ``m`` constant-velocity discs (count drawn from ``params.num_pedestrians``),
+    placed in the arena clear of every agent's start and goal, moving in a random
+    direction at a speed drawn from ``params.pedestrian_speed``."""
+    k_n, k_r, k_v, k_dir, k_pos = jax.random.split(key, 5)
+    count = jax.random.randint(k_n, (), params.num_pedestrians[0], params.num_pedestrians[1] + 1)
+    radius = jax.random.uniform(
+        k_r, (m,), minval=params.pedestrian_radius[0], maxval=params.pedestrian_radius[1]
+    )
+    speed = jax.random.uniform(
+        k_v, (m,), minval=params.pedestrian_speed[0], maxval=params.pedestrian_speed[1]
+    )
+    ang = jax.random.uniform(k_dir, (m,), minval=-jnp.pi, maxval=jnp.pi)
+    lo, hi = bounds[0:2], bounds[2:4]
+    cand = jax.random.uniform(
+        k_pos,
+        (m, NUM_CANDIDATES, 2),
+        minval=lo + radius[:, None, None],
+        maxval=hi - radius[:, None, None],
+    )
+    points = jnp.concatenate([agents.pos, agents.goal])  # (2N, 2)
+    point_r = jnp.concatenate([agents.radius, agents.radius])
+    gap = norm(cand[:, :, None] - points[None, None]) - radius[:, None, None] - point_r
+    ok = jnp.all(gap > params.clearance, axis=-1)  # (M, K)
+    pick = jnp.argmax(ok, axis=-1)  # the first clear candidate (else the first one)
+    pos = jnp.take_along_axis(cand, pick[:, None, None], axis=1)[:, 0]
+    vel = speed[:, None] * jnp.stack([jnp.cos(ang), jnp.sin(ang)], axis=-1)
+    return Pedestrians(pos=pos, vel=vel, radius=radius, mask=jnp.arange(m) < count)
+
+
 def make_agents(
     pos: jax.Array, theta: jax.Array, goal: jax.Array, radius: jax.Array, max_v: jax.Array
 ) -> Agents:

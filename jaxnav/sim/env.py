@@ -16,6 +16,7 @@ import jax.numpy as jnp
 
 from jaxnav.config import ConfigError, EnvConfig
 from jaxnav.scenarios import GENERATORS, SCENARIO_NAMES, ScenarioSpec, file_generator
+from jaxnav.scenarios.common import spawn_pedestrians
 from jaxnav.scenarios.world_file import load_world_file
 from jaxnav.sim.collision import KIND_NONE, swept_collision
 from jaxnav.sim.dynamics import (
@@ -158,6 +159,9 @@ class NavEnv:
             shield_distance=f(c.safety.stop_distance),
             shield_arc=f(c.safety.front_arc),
             shield_penalty=f(c.safety.penalty),
+            num_pedestrians=jnp.asarray(sc.num_pedestrians, jnp.int32),
+            pedestrian_speed=f(sc.pedestrian_speed),
+            pedestrian_radius=f(sc.pedestrian_radius),
         )
 
     def make_bank(self, key: jax.Array, params: EnvParams, size: int) -> EnvParams:
@@ -248,8 +252,12 @@ class NavEnv:
     # -- gymnax API ---------------------------------------------------------------
     def reset(self, key: jax.Array, params: EnvParams) -> tuple[jax.Array, EnvState]:
         """Start an episode. Returns obs (N, obs_dim) and the state."""
-        k_world, k_off, k_scale = jax.random.split(key, 3)
+        k_world, k_off, k_scale, k_peds = jax.random.split(key, 4)
         world, agents, peds = self.generate(k_world, params)
+        if self.spec.max_pedestrians > 0:
+            peds = spawn_pedestrians(
+                k_peds, self.spec.max_pedestrians, params, world.bounds, agents
+            )
         n = self.num_agents
         agents = agents.replace(  # per-robot sensor calibration for this episode
             lidar_offset=jax.random.uniform(

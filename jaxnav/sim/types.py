@@ -136,4 +136,7 @@ class EnvParams:
     shield_distance: jax.Array  # m
     shield_arc: jax.Array  # rad
     shield_penalty: jax.Array
+    num_pedestrians: jax.Array  # (2,) int32 drawn per world
+    pedestrian_speed: jax.Array  # (2,) m/s
+    pedestrian_radius: jax.Array  # (2,) m
     bank: tuple | None = None  # (World, Agents, Pedestrians) with a leading bank axis
