@@ -1,6 +1,6 @@
 """Trained policy -> ``policy.npz`` (flat named weights) + ``policy.json`` (metadata).
 
-    python -m jaxnav.export run_dir=RUN [checkpoint=best|latest|STEP] [out=DIR]
+    python -m jaxnav.export run_dir=RUN [checkpoint=best|latest|STEP] [out=DIR] [onnx=true]
 
 (also run automatically at the end of training).
 
@@ -147,9 +147,13 @@ def main(argv: list[str]) -> int:
     from jaxnav.config import ConfigError
     from jaxnav.runner import load_run
 
-    opts, rest = split_args(argv, {"run_dir": "", "checkpoint": "latest", "out": ""})
+    opts, rest = split_args(
+        argv, {"run_dir": "", "checkpoint": "latest", "out": "", "onnx": "false"}
+    )
     if rest:
-        raise ConfigError(rest[0].split("=")[0], "unknown option (run_dir, checkpoint, out)")
+        raise ConfigError(rest[0].split("=")[0], "unknown option (run_dir, checkpoint, out, onnx)")
+    if opts["onnx"] not in ("true", "false"):
+        raise ConfigError("onnx", "expected true or false")
     if not opts["run_dir"]:
         raise ConfigError("run_dir", "give the run directory: run_dir=runs/...")
     cfg, env, algo, state = load_run(opts["run_dir"], opts["checkpoint"])
@@ -158,6 +162,10 @@ def main(argv: list[str]) -> int:
     name = "policy" if opts["checkpoint"] == "latest" else f"policy_{opts['checkpoint']}"
     for path in export_seeds(out / name, cfg, env, algo, state):
         print(f"wrote {path} and {path.with_suffix('.json')}")
+        if opts["onnx"] == "true":
+            from jaxnav.onnx_export import to_onnx
+
+            print(f"wrote {to_onnx(path)}")
     return 0
 
 

@@ -162,3 +162,26 @@ def test_shield_stops_forward_but_allows_turning():
     ranges = np.full(36, 3.0)
     ranges[0] = 0.1  # behind: no stop
     assert not shield(0.2, 0.0, ranges, beams, 0.0, 0.22, 2.84).stopped
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [[], ["env.actions=discrete5"], ["algo=sac"], ["network.activation=silu"]],
+    ids=["ppo", "ppo-discrete", "sac", "silu"],
+)
+def test_onnx_parity(tmp_path, overrides):
+    ort = pytest.importorskip("onnxruntime")
+    pytest.importorskip("onnx")
+    from jaxnav.onnx_export import to_onnx
+
+    _, _, _, path, env = _export(tmp_path, overrides)
+    model = to_onnx(path)
+    sess = ort.InferenceSession(str(model), providers=["CPUExecutionProvider"])
+    for batch in (1, 7):  # the batch dimension is dynamic
+        obs = np.random.default_rng(batch).normal(size=(batch, env.obs_size)).astype(np.float32)
+        (got,) = sess.run(None, {"obs": obs})
+        want = load_policy(path).act(obs)
+        if env.num_actions is None:
+            np.testing.assert_allclose(got, want, atol=1e-5)
+        else:
+            np.testing.assert_array_equal(got, want)

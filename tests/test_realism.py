@@ -180,8 +180,12 @@ def test_full_realism_stack_keeps_the_env_contract():
 
 
 def test_pedestrians_move_at_constant_velocity_bounce_and_are_seen():
-    env, params = _env("env.scenario.max_pedestrians=2", "env.scenario.num_pedestrians=2",
-                       "env.scenario.pedestrian_speed=0.5", wrap=False)
+    env, params = _env(
+        "env.scenario.max_pedestrians=2",
+        "env.scenario.num_pedestrians=2",
+        "env.scenario.pedestrian_speed=0.5",
+        wrap=False,
+    )
     _, state = env.reset(jax.random.PRNGKey(7), params)
     peds = state.peds
     assert bool(peds.mask.all())
@@ -191,20 +195,24 @@ def test_pedestrians_move_at_constant_velocity_bounce_and_are_seen():
     assert (gaps > np.asarray(peds.radius)[:, None] + np.asarray(a.radius)[None]).all()
     # constant velocity between bounces
     _, s1, *_ = jax.jit(env.step)(jax.random.PRNGKey(0), state, jnp.full((1, 2), -1.0), params)
-    np.testing.assert_allclose(np.asarray(s1.peds.pos),
-                               np.asarray(peds.pos + peds.vel * params.dt), atol=1e-5)
+    np.testing.assert_allclose(
+        np.asarray(s1.peds.pos), np.asarray(peds.pos + peds.vel * params.dt), atol=1e-5
+    )
     # a pedestrian about to leave the arena turns back
-    wall = state.peds.replace(pos=jnp.array([[3.85, 2.0], [2.0, 2.0]]),
-                              vel=jnp.array([[0.5, 0.0], [0.0, 0.5]]),
-                              radius=jnp.array([0.2, 0.2]))
-    _, s2, *_ = env.step(jax.random.PRNGKey(0), state.replace(peds=wall), jnp.zeros((1, 2)),
-                         params)
+    wall = state.peds.replace(
+        pos=jnp.array([[3.85, 2.0], [2.0, 2.0]]),
+        vel=jnp.array([[0.5, 0.0], [0.0, 0.5]]),
+        radius=jnp.array([0.2, 0.2]),
+    )
+    _, s2, *_ = env.step(jax.random.PRNGKey(0), state.replace(peds=wall), jnp.zeros((1, 2)), params)
     assert float(s2.peds.vel[0, 0]) == -0.5 and float(s2.peds.pos[0, 0]) <= 3.8 + 1e-6
     # and the lidar sees them: put one 1 m straight ahead of the robot
     ahead = state.agents.pos[0] + jnp.array([jnp.cos(a.theta[0]), jnp.sin(a.theta[0])])
     seen = state.peds.replace(pos=state.peds.pos.at[0].set(ahead), radius=jnp.array([0.3, 0.3]))
-    world = state.world.replace(circle_mask=jnp.zeros_like(state.world.circle_mask),
-                                segment_mask=jnp.zeros_like(state.world.segment_mask))
+    world = state.world.replace(
+        circle_mask=jnp.zeros_like(state.world.circle_mask),
+        segment_mask=jnp.zeros_like(state.world.segment_mask),
+    )
     ranges = env.scan(world, a, seen, params)
     front = int(np.argmin(np.abs(np.asarray(beam_offsets(16, params.lidar_fov)))))
     assert float(ranges[0, front]) == pytest.approx(0.7 * float(a.range_scale[0]), abs=1e-4)
