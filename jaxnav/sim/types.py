@@ -109,7 +109,7 @@ class EnvParams:
     goal_tolerance: jax.Array  # m
     radius: jax.Array  # (2,) m
     max_v: jax.Array  # (2,) m/s
-    min_v: jax.Array  # m/s, as a fraction-free absolute value (<= 0 allows reversing)
+    min_v: jax.Array  # m/s, lowest linear speed (< 0 allows reversing)
     max_w: jax.Array  # rad/s
     max_acc_v: jax.Array  # m/s^2
     max_acc_w: jax.Array  # rad/s^2
