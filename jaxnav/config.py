@@ -109,6 +109,9 @@ class ScenarioConfig:
     num_pedestrians: tuple[int, int] = (0, 0)  # drawn per world (<= max_pedestrians)
     pedestrian_speed: tuple[float, float] = (0.3, 1.0)  # m/s, constant velocity
     pedestrian_radius: tuple[float, float] = (0.2, 0.3)  # m
+    pedestrian_motion: str = "constant"  # constant (bounce) | waypoints (loop) | replay (CSV)
+    num_waypoints: int = 4  # waypoints per pedestrian loop
+    pedestrian_file: str = ""  # CSV of t, id, x, y rows for pedestrian_motion=replay
     grid_fill: float = 0.3  # grid: fraction of cells that are walled blocks
     cell_size: float = 1.0  # grid: cell edge (m)
 

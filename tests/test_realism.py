@@ -216,3 +216,71 @@ def test_pedestrians_move_at_constant_velocity_bounce_and_are_seen():
     ranges = env.scan(world, a, seen, params)
     front = int(np.argmin(np.abs(np.asarray(beam_offsets(16, params.lidar_fov)))))
     assert float(ranges[0, front]) == pytest.approx(0.7 * float(a.range_scale[0]), abs=1e-4)
+
+
+def test_pedestrians_follow_waypoint_loops():
+    env, params = _env(
+        "env.scenario.max_pedestrians=1",
+        "env.scenario.num_pedestrians=1",
+        "env.scenario.pedestrian_motion=waypoints",
+        "env.scenario.num_waypoints=2",
+        wrap=False,
+    )
+    _, state = env.reset(jax.random.PRNGKey(8), params)
+    peds = state.peds.replace(
+        pos=jnp.array([[1.0, 1.0]]),
+        speed=jnp.array([0.5]),
+        waypoints=jnp.array([[[1.25, 1.0], [1.25, 1.25]]]),
+        wp_index=jnp.zeros((1,), jnp.int32),
+    )
+    state = state.replace(peds=peds)
+    step = jax.jit(env.step)
+    path = []
+    for t in range(6):  # 0.1 m per step: reach (1.25, 1) after 3 steps, then turn up
+        _, state, *_ = step(jax.random.PRNGKey(t), state, jnp.full((1, 2), -1.0), params)
+        path.append(np.asarray(state.peds.pos[0]))
+    want = [[1.1, 1.0], [1.2, 1.0], [1.25, 1.0], [1.25, 1.1], [1.25, 1.2], [1.25, 1.25]]
+    np.testing.assert_allclose(np.stack(path), want, atol=1e-6)
+    assert int(state.peds.wp_index[0]) == 0  # the loop starts over
+
+
+def test_csv_replay_reproduces_the_file(tmp_path):
+    f = tmp_path / "crowd.csv"
+    f.write_text(
+        "t,id,x,y\n0.0,a,1.0,1.0\n1.0,a,2.0,1.0\n2.0,a,2.0,2.0\n0.4,b,3.0,3.0\n0.8,b,3.0,2.6\n"
+    )
+    env, params = _env(
+        "env.scenario.max_pedestrians=3",
+        "env.scenario.pedestrian_motion=replay",
+        f"env.scenario.pedestrian_file={f}",
+        wrap=False,
+    )
+    _, state = env.reset(jax.random.PRNGKey(9), params)
+    step = jax.jit(env.step)
+    seen = {0: (np.asarray(state.peds.pos), np.asarray(state.peds.mask))}
+    for t in range(1, 11):  # dt = 0.2 s: the file's timestamps fall on steps 0, 2, 4, 5, 10
+        _, state, *_ = step(jax.random.PRNGKey(t), state, jnp.full((1, 2), -1.0), params)
+        seen[t] = (np.asarray(state.peds.pos), np.asarray(state.peds.mask))
+    np.testing.assert_allclose(seen[0][0][0], [1.0, 1.0], atol=1e-6)
+    np.testing.assert_allclose(seen[5][0][0], [2.0, 1.0], atol=1e-6)
+    np.testing.assert_allclose(seen[10][0][0], [2.0, 2.0], atol=1e-6)
+    np.testing.assert_allclose(seen[2][0][1], [3.0, 3.0], atol=1e-6)
+    np.testing.assert_allclose(seen[4][0][1], [3.0, 2.6], atol=1e-6)
+    np.testing.assert_allclose(seen[3][0][1], [3.0, 2.8], atol=1e-6)  # interpolated
+    assert [bool(seen[t][1][1]) for t in (1, 2, 4, 5)] == [False, True, True, False]
+    assert not seen[0][1][2]  # padding never appears
+
+
+def test_bad_pedestrian_csv_names_file_and_row(tmp_path):
+    f = tmp_path / "bad.csv"
+    f.write_text("t,id,x,y\n0.0,a,1.0,1.0\n0.5,a,oops,1.0\n")
+    cfg = jaxnav.load_config(
+        "ppo.yaml",
+        [
+            "env.scenario.max_pedestrians=2",
+            "env.scenario.pedestrian_motion=replay",
+            f"env.scenario.pedestrian_file={f}",
+        ],
+    )
+    with pytest.raises(jaxnav.ConfigError, match=r"bad.csv: row 3: t, x, y must be numbers"):
+        NavEnv(cfg.env)

@@ -53,22 +53,26 @@ def draw_agent_limits(key: jax.Array, n: int, params: EnvParams) -> tuple[jax.Ar
     return radius, max_v
 
 
-def empty_pedestrians(m: int) -> Pedestrians:
+def empty_pedestrians(m: int, k: int = 0) -> Pedestrians:
     return Pedestrians(
         pos=jnp.zeros((m, 2)),
         vel=jnp.zeros((m, 2)),
         radius=jnp.zeros((m,)),
         mask=jnp.zeros((m,), bool),
+        waypoints=jnp.zeros((m, k, 2)),
+        wp_index=jnp.zeros((m,), jnp.int32),
+        speed=jnp.zeros((m,)),
     )
 
 
 def spawn_pedestrians(
-    key: jax.Array, m: int, params: EnvParams, bounds: jax.Array, agents: Agents
+    key: jax.Array, m: int, params: EnvParams, bounds: jax.Array, agents: Agents, k: int = 0
 ) -> Pedestrians:
-    """Up to ``m`` constant-velocity discs (count drawn from ``params.num_pedestrians``),
-    placed in the arena clear of every agent's start and goal, moving in a random
-    direction at a speed drawn from ``params.pedestrian_speed``."""
-    k_n, k_r, k_v, k_dir, k_pos = jax.random.split(key, 5)
+    """Up to ``m`` discs (count drawn from ``params.num_pedestrians``), placed in the arena
+    clear of every agent's start and goal, moving in a random direction at a speed drawn
+    from ``params.pedestrian_speed``; with ``k > 0`` each also gets a loop of ``k``
+    waypoints drawn uniformly in the arena."""
+    k_n, k_r, k_v, k_dir, k_pos, k_wp = jax.random.split(key, 6)
     count = jax.random.randint(k_n, (), params.num_pedestrians[0], params.num_pedestrians[1] + 1)
     radius = jax.random.uniform(
         k_r, (m,), minval=params.pedestrian_radius[0], maxval=params.pedestrian_radius[1]
@@ -91,7 +95,18 @@ def spawn_pedestrians(
     pick = jnp.argmax(ok, axis=-1)  # the first clear candidate (else the first one)
     pos = jnp.take_along_axis(cand, pick[:, None, None], axis=1)[:, 0]
     vel = speed[:, None] * jnp.stack([jnp.cos(ang), jnp.sin(ang)], axis=-1)
-    return Pedestrians(pos=pos, vel=vel, radius=radius, mask=jnp.arange(m) < count)
+    wps = jax.random.uniform(
+        k_wp, (m, k, 2), minval=lo + radius[:, None, None], maxval=hi - radius[:, None, None]
+    )
+    return Pedestrians(
+        pos=pos,
+        vel=vel,
+        radius=radius,
+        mask=jnp.arange(m) < count,
+        waypoints=wps,
+        wp_index=jnp.zeros((m,), jnp.int32),
+        speed=speed,
+    )
 
 
 def make_agents(

@@ -16,7 +16,8 @@ import jax.numpy as jnp
 
 from jaxnav.config import ConfigError, EnvConfig
 from jaxnav.scenarios import GENERATORS, SCENARIO_NAMES, ScenarioSpec, file_generator
-from jaxnav.scenarios.common import spawn_pedestrians
+from jaxnav.scenarios.common import empty_pedestrians, spawn_pedestrians
+from jaxnav.scenarios.pedestrian_file import load_pedestrian_csv
 from jaxnav.scenarios.world_file import load_world_file
 from jaxnav.sim.collision import KIND_NONE, swept_collision
 from jaxnav.sim.dynamics import (
@@ -42,6 +43,31 @@ def move_pedestrians(peds: Pedestrians, bounds: jax.Array, dt: jax.Array) -> Ped
     hi = bounds[None, 2:4] - peds.radius[:, None]
     vel = jnp.where(pos < lo, jnp.abs(peds.vel), jnp.where(pos > hi, -jnp.abs(peds.vel), peds.vel))
     return peds.replace(pos=jnp.clip(pos, lo, hi), vel=vel)
+
+
+def follow_waypoints(peds: Pedestrians, dt: jax.Array) -> Pedestrians:
+    """Each disc walks at its speed towards its current waypoint, moving on to the next
+    (cyclically) when it gets there within the step."""
+    k = peds.waypoints.shape[1]
+    target = jnp.take_along_axis(peds.waypoints, peds.wp_index[:, None, None], axis=1)[:, 0]
+    d = target - peds.pos
+    dist = norm(d)
+    reach = peds.speed * dt
+    arrived = dist <= reach
+    step = d * (reach / jnp.maximum(dist, 1e-9))[:, None]
+    pos = jnp.where(arrived[:, None], target, peds.pos + step)
+    index = jnp.where(arrived, (peds.wp_index + 1) % k, peds.wp_index)
+    return peds.replace(pos=pos, vel=(pos - peds.pos) / dt, wp_index=index)
+
+
+def replay_track(track: tuple, t: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """(M, 2) positions at time ``t`` (s) interpolated from recorded tracks
+    ``(times (M, T), xy (M, T, 2), t_start (M,), t_end (M,))``, and (M,) whether each
+    pedestrian is present (between its first and last timestamp)."""
+    times, xy, t_start, t_end = track
+    interp = jax.vmap(lambda ts, v: jnp.interp(t, ts, v), (0, 0))
+    pos = jnp.stack([interp(times, xy[..., 0]), interp(times, xy[..., 1])], axis=-1)
+    return pos, (t >= t_start) & (t <= t_end)
 
 
 class NavEnv:
@@ -86,6 +112,10 @@ class NavEnv:
             if blocks + 2 * cfg.num_agents > cells[0] * cells[1]:
                 raise ConfigError("env.scenario.grid_fill", "leaves too few free cells")
 
+        self.ped_motion = sc.pedestrian_motion
+        self.ped_track = None
+        if sc.pedestrian_motion == "replay":
+            self.ped_track = load_pedestrian_csv(sc.pedestrian_file, max(sc.max_pedestrians, 1))
         self.world_file = None
         if sc.name == "file":
             default_r = cfg.robot.radius[1] if cfg.robot.radius else preset.radius[1]
@@ -162,6 +192,9 @@ class NavEnv:
             num_pedestrians=jnp.asarray(sc.num_pedestrians, jnp.int32),
             pedestrian_speed=f(sc.pedestrian_speed),
             pedestrian_radius=f(sc.pedestrian_radius),
+            ped_track=None
+            if self.ped_track is None
+            else tuple(jnp.asarray(a) for a in self.ped_track),
         )
 
     def make_bank(self, key: jax.Array, params: EnvParams, size: int) -> EnvParams:
@@ -249,14 +282,37 @@ class NavEnv:
         )
         return obs, gap
 
+    # -- pedestrians ----------------------------------------------------------------
+    def _replayed(self, peds: Pedestrians, params: EnvParams, t: jax.Array, key=None):
+        """Pedestrians placed on their recorded tracks at time t (s)."""
+        pos, alive = replay_track(params.ped_track, t)
+        m = pos.shape[0]
+        if key is not None:  # at reset: fresh discs, radii drawn once per episode
+            radius = jax.random.uniform(
+                key, (m,), minval=params.pedestrian_radius[0], maxval=params.pedestrian_radius[1]
+            )
+            return empty_pedestrians(m).replace(pos=pos, radius=radius, mask=alive)
+        return peds.replace(pos=pos, vel=(pos - peds.pos) / params.dt, mask=alive)
+
+    def move_pedestrians(self, state: EnvState, params: EnvParams) -> Pedestrians:
+        """The pedestrians one step later, by the configured motion model."""
+        if self.ped_motion == "waypoints":
+            return follow_waypoints(state.peds, params.dt)
+        if self.ped_motion == "replay":
+            return self._replayed(state.peds, params, (state.time + 1) * params.dt)
+        return move_pedestrians(state.peds, state.world.bounds, params.dt)
+
     # -- gymnax API ---------------------------------------------------------------
     def reset(self, key: jax.Array, params: EnvParams) -> tuple[jax.Array, EnvState]:
         """Start an episode. Returns obs (N, obs_dim) and the state."""
         k_world, k_off, k_scale, k_peds = jax.random.split(key, 4)
         world, agents, peds = self.generate(k_world, params)
-        if self.spec.max_pedestrians > 0:
+        if self.ped_motion == "replay":
+            peds = self._replayed(peds, params, jnp.zeros(()), k_peds)
+        elif self.spec.max_pedestrians > 0:
+            k = self.cfg.scenario.num_waypoints if self.ped_motion == "waypoints" else 0
             peds = spawn_pedestrians(
-                k_peds, self.spec.max_pedestrians, params, world.bounds, agents
+                k_peds, self.spec.max_pedestrians, params, world.bounds, agents, k
             )
         n = self.num_agents
         agents = agents.replace(  # per-robot sensor calibration for this episode
@@ -309,7 +365,7 @@ class NavEnv:
         )
         vel = jnp.where(active[:, None], vel, 0.0)
         p1, th1 = integrate(a.pos, a.theta, vel, self.kind, params.dt)
-        peds = move_pedestrians(state.peds, world.bounds, params.dt)
+        peds = self.move_pedestrians(state, params)
         kind = swept_collision(
             a.pos, p1, a.radius, world, state.peds.pos, peds.pos, peds.radius, peds.mask
         )

@@ -69,12 +69,17 @@ class Pedestrians:
 
     Attributes:
         pos: (M, 2). vel: (M, 2) world-frame velocity. radius: (M,). mask: (M,) bool.
+        waypoints: (M, K, 2) loop of targets (K = 0 unless the motion is ``waypoints``).
+        wp_index: (M,) int32 current target. speed: (M,) m/s along the loop.
     """
 
     pos: jax.Array
     vel: jax.Array
     radius: jax.Array
     mask: jax.Array
+    waypoints: jax.Array
+    wp_index: jax.Array
+    speed: jax.Array
 
 
 @struct.dataclass
@@ -140,3 +145,4 @@ class EnvParams:
     pedestrian_speed: jax.Array  # (2,) m/s
     pedestrian_radius: jax.Array  # (2,) m
     bank: tuple | None = None  # (World, Agents, Pedestrians) with a leading bank axis
+    ped_track: tuple | None = None  # replayed pedestrians: times (M, T) s, xy (M, T, 2) m
