@@ -14,4 +14,4 @@ env:
   reward: {preset: progress, weights: {proximity: -1.0}}
 network: {hidden: [256, 256]}
 ppo: {num_steps: 64, num_epochs: 4, num_minibatches: 4}
-train: {total_steps: 2000000, eval_every: 250000, checkpoint_every: 250000, eval_worlds: 128}
+train: {total_steps: 3000000, eval_every: 250000, checkpoint_every: 250000, eval_worlds: 128}
