@@ -25,7 +25,7 @@ from jaxnav.checkpoint import CheckpointDir
 from jaxnav.config import Config, ConfigError, save_config
 from jaxnav.evaluate import eval_key, make_evaluate
 from jaxnav.export import export_seeds
-from jaxnav.plots import plot_learning_curves
+from jaxnav.plots import plot_learning_curves, read_metrics
 
 EXIT_OK, EXIT_NONFINITE, EXIT_INTERRUPTED = 0, 1, 130
 
@@ -137,7 +137,7 @@ def run_training(cfg: Config, run_dir: Path, resume: bool = False) -> int:
             state, meta = algo.from_checkpoint(state, restored[1]), restored[2]
             updates, best_success = meta["updates"], meta["best_success"]
             # drop log lines written after the checkpoint: they will be written again
-            rows = [r for r in _read(metrics_path) if r["update"] <= updates]
+            rows = [r for r in read_metrics(run_dir) if r["update"] <= updates]
             metrics_path.write_text("".join(json.dumps(r) + "\n" for r in rows))
             print(
                 f"resumed {run_dir} at update {updates} "
@@ -286,7 +286,7 @@ def run_training(cfg: Config, run_dir: Path, resume: bool = False) -> int:
     log.close()
     if tb is not None:
         tb.close()
-    if _read(metrics_path):
+    if read_metrics(run_dir):
         plot_learning_curves([run_dir], run_dir / "learning_curves.png")
     return code
 
@@ -329,12 +329,6 @@ def _export_all(cfg, env, algo, state, run_dir: Path, best: CheckpointDir) -> No
         export_seeds(
             run_dir / "policy_best", cfg, env, algo, algo.from_checkpoint(state, restored[1])
         )
-
-
-def _read(path: Path) -> list[dict]:
-    if not path.exists():
-        return []
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
 
 
 def _fmt(x) -> str:

@@ -64,12 +64,11 @@ def main(argv: list[str]) -> int:
         if code != 0:
             return code
     summary = json.loads((run_dir / "summary.json").read_text())
-    cfg, _, algo, state = load_run(run_dir)
+    cfg, env, algo, state = load_run(run_dir)
     state = jax.tree_util.tree_map(lambda x: x[0], state)  # seed 0
     actor, stats = algo.policy_params(state)
-    bare, params = jaxnav.make_env(cfg.env, wrap=False)
     n = int_option(opts, "eval_worlds")
-    evaluate = make_evaluate(bare, params, n, cfg.env.max_steps)
+    evaluate = make_evaluate(env.unwrapped, algo.env_params, n, cfg.env.max_steps)
     # a key stream apart from both training and the periodic evaluations
     run = jax.jit(lambda key: evaluate(lambda obs: algo.act(actor, stats, obs), key))
     res = jax.device_get(run(jax.random.fold_in(eval_key(cfg.train.seed), 7)))

@@ -5,6 +5,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from jaxnav.sim.dynamics import speed_to_action
 from jaxnav.sim.env import NavEnv
 
 
@@ -25,7 +26,5 @@ def greedy_action(env: NavEnv, obs: jax.Array, gain: float = 2.0) -> jax.Array:
     p = env.preset
     min_v = env.cfg.robot.min_v if env.cfg.robot.min_v is not None else p.min_v
     max_v = p.max_v[1]
-    # invert the affine speed mapping of continuous diff-drive actions
-    v = v_frac * max_v
-    a0 = 2.0 * (v - min_v) / (max_v - min_v) - 1.0
+    a0 = speed_to_action(v_frac * max_v, min_v, max_v)
     return jnp.stack([jnp.clip(a0, -1, 1), jnp.clip(gain * bearing, -1.0, 1.0)], axis=-1)

@@ -98,6 +98,12 @@ def command_from_action(
     return clip_norm(vel, max_v)
 
 
+def speed_to_action(v: jax.Array, min_v: jax.Array, max_v: jax.Array) -> jax.Array:
+    """The continuous diff-drive action a0 that commands speed ``v`` (the inverse of the
+    affine map in :func:`command_from_action`)."""
+    return 2.0 * (v - min_v) / jnp.maximum(max_v - min_v, 1e-9) - 1.0
+
+
 def clip_norm(v: jax.Array, max_norm: jax.Array) -> jax.Array:
     """Scale (N, 2) vectors down to at most ``max_norm`` (N,)."""
     n = norm(v)

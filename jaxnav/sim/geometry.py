@@ -69,10 +69,3 @@ def segment_segment_distance_sq(
         jnp.minimum(point_segment_distance_sq(b0, a0, a1), point_segment_distance_sq(b1, a0, a1)),
     )
     return jnp.where(segments_intersect(a0, a1, b0, b1), 0.0, d)
-
-
-def segment_segment_distance(
-    a0: jax.Array, a1: jax.Array, b0: jax.Array, b1: jax.Array
-) -> jax.Array:
-    """Minimum distance between segments a0-a1 and b0-b1 (..., 2) -> (...)."""
-    return jnp.sqrt(segment_segment_distance_sq(a0, a1, b0, b1))

@@ -24,6 +24,7 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
+from jaxnav.sim.dynamics import speed_to_action
 from jaxnav.sim.raycast import beam_offsets
 from jaxnav.wrappers.base import Wrapper, innermost_state
 
@@ -98,8 +99,7 @@ class SafetyShield(Wrapper):
         if env.actions == "continuous":
             a = jnp.clip(action, -1.0, 1.0)
             if env.kind == "diff":
-                max_v, min_v = sim.agents.max_v, params.min_v
-                stop = 2.0 * (0.0 - min_v) / jnp.maximum(max_v - min_v, 1e-9) - 1.0
+                stop = speed_to_action(0.0, params.min_v, sim.agents.max_v)
                 forward = a[:, 0] > stop
                 new0 = jnp.where(blocked & forward, stop, a[:, 0])
             else:
@@ -157,7 +157,7 @@ class ActuationLatency(Wrapper):
         stop = jnp.zeros((env.num_agents, 2))
         if env.kind == "diff":  # the normalized command meaning v = 0
             p = env.default_params()
-            v0 = 2.0 * (0.0 - p.min_v) / jnp.maximum(p.max_v[1] - p.min_v, 1e-9) - 1.0
+            v0 = speed_to_action(0.0, p.min_v, p.max_v[1])
             stop = stop.at[:, 0].set(v0)
         return stop
 
