@@ -8,7 +8,7 @@ from jaxnav.config import Config, ConfigError, EnvConfig, load_config
 __version__ = "0.1.0"
 
 
-def make_env(cfg: EnvConfig, wrap: bool = True, bank_key=None):
+def make_env(cfg: EnvConfig, wrap: bool = True, bank_key=None, pedestrian_policy=None):
     """Build the env and its default params from an ``EnvConfig``.
 
     Args:
@@ -17,6 +17,9 @@ def make_env(cfg: EnvConfig, wrap: bool = True, bank_key=None):
             returns the bare :class:`jaxnav.sim.NavEnv`.
         bank_key: PRNG key for the world bank when ``cfg.scenario.bank_size > 0``
             (default: key 0).
+        pedestrian_policy: for ``scenario.pedestrian_motion=policy``, a pure function
+            ``(key, state, params) -> (M, 2)`` desired pedestrian velocities (m/s); see
+            :data:`jaxnav.sim.env.PedestrianPolicy`.
 
     Returns:
         (env, params).
@@ -26,7 +29,7 @@ def make_env(cfg: EnvConfig, wrap: bool = True, bank_key=None):
     from jaxnav.sim.env import NavEnv
     from jaxnav.wrappers import wrap as wrap_env
 
-    env = NavEnv(cfg)
+    env = NavEnv(cfg, pedestrian_policy)
     params = env.default_params()
     if cfg.scenario.bank_size > 0:
         key = jax.random.PRNGKey(0) if bank_key is None else bank_key

@@ -109,11 +109,16 @@ class ScenarioConfig:
     num_pedestrians: tuple[int, int] = (0, 0)  # drawn per world (<= max_pedestrians)
     pedestrian_speed: tuple[float, float] = (0.3, 1.0)  # m/s, constant velocity
     pedestrian_radius: tuple[float, float] = (0.2, 0.3)  # m
-    pedestrian_motion: str = "constant"  # constant (bounce) | waypoints (loop) | replay (CSV)
+    # constant (bounce off walls) | waypoints (loop) | replay (CSV) | policy (a function
+    # given to make_env(..., pedestrian_policy=f), see jaxnav.sim.env.PedestrianPolicy)
+    pedestrian_motion: str = "constant"
     num_waypoints: int = 4  # waypoints per pedestrian loop
     pedestrian_file: str = ""  # CSV of t, id, x, y rows for pedestrian_motion=replay
     grid_fill: float = 0.3  # grid: fraction of cells that are walled blocks
     cell_size: float = 1.0  # grid: cell edge (m)
+    rooms: tuple[int, int] = (2, 2)  # rooms: rooms along x and y; corridor: rooms per side
+    door_width: float = 0.9  # m, rooms / corridor / stage5 doorways
+    corridor_width: float = 1.2  # m
 
     def __post_init__(self) -> None:
         _require(self.arena[0] > 0 and self.arena[1] > 0, "arena", "must be positive (m)")
@@ -150,6 +155,11 @@ class ScenarioConfig:
         )
         _require(0 <= self.grid_fill < 1, "grid_fill", "must be in [0, 1)")
         _require(self.cell_size > 0, "cell_size", "must be > 0 m")
+        _require(self.rooms[0] >= 1 and self.rooms[1] >= 1, "rooms", "must be >= 1 each")
+        _require(self.door_width > 0, "door_width", "must be > 0 m")
+        _require(self.corridor_width > 0, "corridor_width", "must be > 0 m")
+        motions = ("constant", "waypoints", "replay", "policy")
+        _require(self.pedestrian_motion in motions, "pedestrian_motion", f"choose from {motions}")
         _require(
             self.name != "file" or bool(self.file), "file", "name=file needs scenario.file=PATH"
         )
@@ -364,6 +374,9 @@ class TrainConfig:
     progress: bool = True
     tensorboard: bool = False  # needs the [tensorboard] extra
     compile_cache: str = "~/.cache/jaxnav/xla"  # persistent XLA cache; "" disables
+    # env overrides (a nested mapping merged onto `env`) for the held-out evaluation, e.g.
+    # train on random crossings, evaluate on circle swap: {scenario: {name: circle-swap}}
+    eval_env: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         _require(self.total_steps >= 1, "total_steps", "must be >= 1")
@@ -434,6 +447,7 @@ class Config:
 
     def __post_init__(self) -> None:
         _require(self.algo in ALGOS, "algo", f"choose from {list(ALGOS)}")
+        self.eval_env_config()  # fail at load time, naming train.eval_env.<key>
         if self.algo == "ppo":
             batch = self.ppo.num_steps * self.env.num_worlds * self.env.num_agents
             _require(
@@ -453,6 +467,20 @@ class Config:
                 "sac.buffer_size",
                 f"must hold at least one update's transitions ({per_update})",
             )
+
+    def eval_env_config(self) -> EnvConfig:
+        """The env of held-out evaluation: ``env`` with ``train.eval_env`` merged in."""
+        if not self.train.eval_env:
+            return self.env
+
+        def merge(base: dict, over: dict) -> dict:
+            out = dict(base)
+            for k, v in over.items():
+                both = isinstance(v, dict) and isinstance(base.get(k), dict)
+                out[k] = merge(base[k], v) if both and k != "randomize" else v
+            return out
+
+        return from_dict(EnvConfig, merge(to_dict(self.env), self.train.eval_env), "train.eval_env")
 
 
 # ---------------------------------------------------------------------------------------
@@ -534,6 +562,8 @@ def from_dict(cls: type, data: Any, prefix: str = "") -> Any:
 
 
 def _convert(tp: Any, value: Any, key: str) -> Any:
+    if tp is Any:  # checked later by whoever reads it (e.g. Config.eval_env_config)
+        return value
     origin = typing.get_origin(tp)
     args = typing.get_args(tp)
     if dataclasses.is_dataclass(tp):

@@ -19,6 +19,33 @@ def eval_key(seed: int) -> jax.Array:
     return jax.random.PRNGKey(EVAL_KEY_OFFSET + seed)
 
 
+def held_out_env(cfg, env: NavEnv, env_params: EnvParams) -> tuple[NavEnv, EnvParams]:
+    """The bare env and params of held-out evaluation for ``cfg`` (a :class:`Config`).
+
+    Without ``train.eval_env`` that is the training env itself; with it, a new env whose
+    observations and actions must match the training env's, so the same policy runs there.
+    """
+    if not cfg.train.eval_env:
+        return env, env_params
+    from jaxnav.config import ConfigError
+
+    try:
+        other = NavEnv(cfg.eval_env_config())
+    except ConfigError as e:  # NavEnv names env.<key>; the user wrote train.eval_env.<key>
+        key = e.key.removeprefix("env.")
+        raise ConfigError(f"train.eval_env.{key}", e.message) from None
+    for what, a, b in (
+        ("observation size", other.obs_size, env.obs_size),
+        ("actions", (other.actions, other.num_actions), (env.actions, env.num_actions)),
+    ):
+        if a != b:
+            raise ConfigError(
+                "train.eval_env",
+                f"{what} {a} differs from training's {b}; keep lidar, observation and actions",
+            )
+    return other, other.default_params()
+
+
 def make_evaluate(
     env: NavEnv, env_params: EnvParams, num_worlds: int, max_steps: int
 ) -> Callable[[Callable[[jax.Array], jax.Array], jax.Array], dict]:

@@ -23,7 +23,7 @@ import jaxnav
 from jaxnav.algorithms import make_algorithm
 from jaxnav.checkpoint import CheckpointDir
 from jaxnav.config import Config, ConfigError, save_config
-from jaxnav.evaluate import eval_key, make_evaluate
+from jaxnav.evaluate import eval_key, held_out_env, make_evaluate
 from jaxnav.export import export_seeds
 from jaxnav.plots import plot_learning_curves, read_metrics
 
@@ -104,12 +104,13 @@ def run_training(cfg: Config, run_dir: Path, resume: bool = False) -> int:
 
     env, env_params = jaxnav.make_env(cfg.env)
     algo = make_algorithm(cfg, env, env_params)
-    bare = env.unwrapped  # evaluation runs the bare simulator: one episode, no resets
+    # evaluation runs the bare simulator (one episode, no resets), maybe in other worlds
+    bare, bare_params = held_out_env(cfg, env.unwrapped, env_params)
     seeds = [tc.seed + i for i in range(tc.num_seeds)]
     init = jax.jit(jax.vmap(algo.init))
     # the state is donated: the replay buffer is updated in place
     chunk = jax.jit(jax.vmap(algo.chunk), donate_argnums=0)
-    evaluate = make_evaluate(bare, env_params, tc.eval_worlds, cfg.env.max_steps)
+    evaluate = make_evaluate(bare, bare_params, tc.eval_worlds, bare.cfg.max_steps)
     eval_keys = jnp.stack([eval_key(s) for s in seeds])
 
     @jax.jit

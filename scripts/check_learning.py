@@ -49,7 +49,7 @@ def main(argv: list[str]) -> int:
     import jax
 
     import jaxnav
-    from jaxnav.evaluate import eval_key, make_evaluate
+    from jaxnav.evaluate import eval_key, held_out_env, make_evaluate
     from jaxnav.plots import read_metrics
     from jaxnav.runner import load_run, run_training
 
@@ -68,7 +68,8 @@ def main(argv: list[str]) -> int:
     state = jax.tree_util.tree_map(lambda x: x[0], state)  # seed 0
     actor, stats = algo.policy_params(state)
     n = int_option(opts, "eval_worlds")
-    evaluate = make_evaluate(env.unwrapped, algo.env_params, n, cfg.env.max_steps)
+    bare, bare_params = held_out_env(cfg, env.unwrapped, algo.env_params)
+    evaluate = make_evaluate(bare, bare_params, n, bare.cfg.max_steps)
     # a key stream apart from both training and the periodic evaluations
     run = jax.jit(lambda key: evaluate(lambda obs: algo.act(actor, stats, obs), key))
     res = jax.device_get(run(jax.random.fold_in(eval_key(cfg.train.seed), 7)))
@@ -83,7 +84,8 @@ def main(argv: list[str]) -> int:
         "train_wall_s": summary["wall_s_this_session"],
         "env_steps": summary["env_steps"],
         "held_out_worlds": n,
-        "agents_per_world": cfg.env.num_agents,
+        "agents_per_world": bare.num_agents,
+        "eval_scenario": bare.cfg.scenario.name,
         **{k: round(float(v), 4) for k, v in res.items()},
         "env_steps_to_90pct_train_success": to90,
     }

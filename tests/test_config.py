@@ -87,3 +87,25 @@ def test_cli_bad_override_exit_2_one_line(tmp_path):
     )
     assert proc.returncode == 2
     assert proc.stderr.strip() == ("error: env.lidar.num_beams: expected an integer, got 'zero'")
+
+
+def test_eval_env_merges_onto_env_and_checks_spaces():
+    from jaxnav.evaluate import held_out_env
+    from jaxnav.sim import NavEnv
+
+    cfg = load_config("ppo_circle_swap.yaml")
+    assert (cfg.env.num_agents, cfg.env.scenario.name) == (4, "crossings")
+    ev = cfg.eval_env_config()
+    assert (ev.num_agents, ev.scenario.name, ev.scenario.swap_radius) == (6, "circle-swap", 3.0)
+    assert ev.lidar == cfg.env.lidar and ev.scenario.arena == cfg.env.scenario.arena
+    env = NavEnv(cfg.env)
+    other, params = held_out_env(cfg, env, env.default_params())
+    assert other.num_agents == 6 and other.obs_size == env.obs_size
+    with pytest.raises(ConfigError, match="train.eval_env.bogus"):
+        load_config("ppo_circle_swap.yaml", ["train.eval_env.bogus=1"])
+    for bad, key in (
+        ("train.eval_env.scenario.name=mazes", "train.eval_env.scenario.name"),
+        ("train.eval_env.lidar.num_beams=8", "train.eval_env: observation size"),
+    ):
+        with pytest.raises(ConfigError, match=key):
+            held_out_env(load_config("ppo_circle_swap.yaml", [bad]), env, None)

@@ -218,6 +218,64 @@ def test_pedestrians_move_at_constant_velocity_bounce_and_are_seen():
     assert float(ranges[0, front]) == pytest.approx(0.7 * float(a.range_scale[0]), abs=1e-4)
 
 
+def test_pedestrians_bounce_off_inner_walls_and_pillars():
+    peds = ["env.scenario.max_pedestrians=2", "env.scenario.num_pedestrians=2"]
+    env, params = _env(*peds, wrap=False)
+    _, state = env.reset(jax.random.PRNGKey(7), params)
+    w = state.world
+    # one vertical wall at x = 2 and one pillar of radius 0.3 at (2, 3.2); nothing else
+    world = w.replace(
+        segments=w.segments.at[0].set(jnp.array([2.0, 0.5, 2.0, 2.5])),
+        segment_mask=jnp.zeros_like(w.segment_mask).at[0].set(True),
+        circles=w.circles.at[0].set(jnp.array([2.0, 3.2, 0.3])),
+        circle_mask=jnp.zeros_like(w.circle_mask).at[0].set(True),
+    )
+    peds = state.peds.replace(
+        pos=jnp.array([[1.6, 1.5], [1.2, 3.2]]),
+        vel=jnp.array([[0.6, 0.3], [1.0, 0.0]]),
+        radius=jnp.array([0.25, 0.2]),
+    )
+    state = state.replace(world=world, peds=peds)
+    step = jax.jit(env.step)
+    xs = []
+    for t in range(5):  # each bounces once (by step 2) and is still heading back
+        _, state, *_ = step(jax.random.PRNGKey(t), state, jnp.zeros((1, 2)), params)
+        xs.append(np.asarray(state.peds.pos))
+    xs = np.stack(xs)
+    assert (xs[:, 0, 0] < 2.0 - 0.25 + 1e-6).all()  # never through the wall
+    gap = np.linalg.norm(xs[:, 1] - np.array([2.0, 3.2]), axis=-1)
+    assert (gap > 0.3 + 0.2 - 1e-6).all()  # never into the pillar
+    # reflected about the contact normals: x flips, y kept (wall); head-on: straight back
+    np.testing.assert_allclose(np.asarray(state.peds.vel), [[-0.6, 0.3], [-1.0, 0.0]], atol=1e-6)
+
+
+def test_policy_driven_pedestrians_follow_the_policy_capped_at_their_speed():
+    def towards_robot(key, state, params):  # asks for 10 m/s straight at robot 0
+        d = state.agents.pos[0] - state.peds.pos
+        return 10.0 * d / jnp.linalg.norm(d, axis=-1, keepdims=True)
+
+    cfg = jaxnav.load_config(
+        "ppo.yaml",
+        [
+            *BASE,
+            "env.scenario.max_pedestrians=2",
+            "env.scenario.num_pedestrians=2",
+            "env.scenario.pedestrian_speed=0.4",
+            "env.scenario.pedestrian_motion=policy",
+            "env.scenario.num_circles=[0,0]",
+            "env.scenario.num_walls=[0,0]",
+        ],
+    )
+    env, params = jaxnav.make_env(cfg.env, wrap=False, pedestrian_policy=towards_robot)
+    _, state = env.reset(jax.random.PRNGKey(3), params)
+    _, s1, *_ = jax.jit(env.step)(jax.random.PRNGKey(0), state, jnp.zeros((1, 2)), params)
+    d = state.agents.pos[0] - state.peds.pos
+    want = state.peds.pos + 0.4 * params.dt * d / jnp.linalg.norm(d, axis=-1, keepdims=True)
+    np.testing.assert_allclose(np.asarray(s1.peds.pos), np.asarray(want), atol=1e-5)
+    with pytest.raises(jaxnav.ConfigError, match="pedestrian_motion"):
+        jaxnav.make_env(jaxnav.load_config("ppo.yaml").env, pedestrian_policy=towards_robot)
+
+
 def test_pedestrians_follow_waypoint_loops():
     env, params = _env(
         "env.scenario.max_pedestrians=1",

@@ -33,6 +33,17 @@ SCENARIOS = {
         "env.scenario.max_segments=200",
     ],
 }
+STRUCTURED = {
+    "rooms": ["env.num_agents=3", "env.scenario.arena=[6,6]", "env.scenario.rooms=[3,2]"],
+    "corridor": ["env.num_agents=3", "env.scenario.arena=[6,5]", "env.scenario.rooms=[3,1]"],
+    "turtlebot3-world": ["env.num_agents=2", "env.scenario.max_circles=9"],
+    "stage1": [],
+    "stage2": [],
+    "stage3": [],
+    "stage4": ["env.scenario.max_pedestrians=3", "env.scenario.num_pedestrians=[3,3]"],
+    "stage5": ["env.num_agents=2", "env.scenario.arena=[8,6]", "env.scenario.max_segments=11"],
+}
+SCENARIOS.update({k: ["env.scenario.max_segments=20", *v] for k, v in STRUCTURED.items()})
 
 
 def _check_world(world, agents, clearance=0.0):
@@ -52,17 +63,58 @@ def _check_world(world, agents, clearance=0.0):
             assert np.linalg.norm(pos[i] - pos[j]) > r[i] + r[j]
 
 
+def _reachable(world, r: float, start, goal, res: float = 0.04) -> bool:
+    """Flood fill over a grid of disc centres (cell ``res`` m) that keep ``r`` off every
+    wall, pillar and bound: is the goal's cell connected to the start's?"""
+    seg = np.asarray(world.segments)[np.asarray(world.segment_mask)]
+    circ = np.asarray(world.circles)[np.asarray(world.circle_mask)]
+    b = np.asarray(world.bounds, np.float64)
+    xs, ys = np.arange(b[0], b[2], res) + res / 2, np.arange(b[1], b[3], res) + res / 2
+    p = np.stack(np.meshgrid(xs, ys, indexing="ij"), -1).reshape(-1, 2)
+    free = (p > b[:2] + r).all(-1) & (p < b[2:] - r).all(-1)
+    for s in seg:  # float64 point-segment distance
+        a, ab = s[:2], s[2:] - s[:2]
+        t = np.clip(((p - a) @ ab) / max(ab @ ab, 1e-12), 0, 1)
+        free &= np.linalg.norm(p - (a + t[:, None] * ab), axis=-1) > r
+    for c in circ:
+        free &= np.linalg.norm(p - c[:2], axis=-1) > c[2] + r
+    free = free.reshape(len(xs), len(ys))
+    cell = lambda q: tuple(min(int((q[k] - b[k]) / res), free.shape[k] - 1) for k in (0, 1))
+    seen, todo = np.zeros_like(free), [cell(start)]
+    seen[todo[0]] = True
+    while todo:
+        i, j = todo.pop()
+        for n in ((i + 1, j), (i - 1, j), (i, j + 1), (i, j - 1)):
+            if 0 <= n[0] < len(xs) and 0 <= n[1] < len(ys) and free[n] and not seen[n]:
+                seen[n] = True
+                todo.append(n)
+    return bool(seen[cell(goal)])
+
+
 @pytest.mark.parametrize("name", list(SCENARIOS))
 def test_generators_yield_valid_worlds(name):
     cfg = jaxnav.load_config(None, [f"env.scenario.name={name}", *SCENARIOS[name]])
     env = NavEnv(cfg.env)
     params = env.default_params()
+    n = 16 if name in STRUCTURED else 64
     worlds = jax.jit(jax.vmap(lambda k: env.generate(k, params)))(
-        jax.random.split(jax.random.PRNGKey(0), 64)
+        jax.random.split(jax.random.PRNGKey(0), n)
     )
-    for w in range(64):
+    for w in range(n):
         world, agents, _ = jax.tree_util.tree_map(lambda x, w=w: x[w], worlds)
         _check_world(world, agents, clearance=0.0)
+        if name in STRUCTURED:  # every goal reachable, with the robot's own radius
+            for i in range(agents.pos.shape[0]):
+                r = float(agents.radius[i]) * 0.999
+                assert _reachable(world, r, np.asarray(agents.pos[i]), np.asarray(agents.goal[i]))
+    if name == "turtlebot3-world":  # inside the hexagon, around the 3 x 3 pillars
+        assert (np.asarray(worlds[0].segment_mask).sum(-1) == 6).all()
+        assert (np.asarray(worlds[0].circle_mask).sum(-1) == 9).all()
+        centre = np.asarray(params.arena) / 2
+        apothem = 0.5 * float(np.min(np.asarray(params.arena))) * math.cos(math.pi / 6)
+        assert (np.linalg.norm(np.asarray(worlds[1].pos) - centre, axis=-1) < apothem).all()
+    if name in ("rooms", "corridor"):  # doorways move between worlds
+        assert len({tuple(np.round(np.asarray(s), 4)) for s in worlds[0].segments[:, 5]}) > 1
     if name == "circle-swap":  # antipodal goals
         a = jax.tree_util.tree_map(lambda x: x[0], worlds[1])
         centre = np.asarray(params.arena) / 2
@@ -193,6 +245,21 @@ def test_cli_bad_world_file_is_one_line_exit_2(tmp_path):
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "bad.yaml: arena" in lines[0] and "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize(
+    "overrides, key",
+    [
+        (["env.scenario.name=rooms", "env.scenario.rooms=[3,3]"], "env.scenario.max_segments"),
+        (["env.scenario.name=turtlebot3-world"], "env.scenario.max_circles"),
+        (["env.scenario.name=stage4"], "env.scenario.num_pedestrians"),
+        (["env.scenario.pedestrian_motion=policy"], "env.scenario.pedestrian_motion"),
+    ],
+)
+def test_structured_scenarios_check_their_sizes(overrides, key):
+    cfg = jaxnav.load_config(None, overrides)
+    with pytest.raises(ConfigError, match=key):
+        NavEnv(cfg.env)
 
 
 def test_unknown_scenario_name():

@@ -1,7 +1,9 @@
 """Where worlds come from. ``GENERATORS[name](key, params, spec)`` makes one world.
 
 Names: ``random-obstacles`` (single-robot default), ``circle-swap``, ``crossings``,
-``grid`` (JaxNav-style block rooms), ``file`` (a YAML world, see
+``grid`` (JaxNav-style block rooms), the structured worlds of
+:mod:`jaxnav.scenarios.structured` (``rooms``, ``corridor``, ``turtlebot3-world``,
+``stage1`` .. ``stage5``) and ``file`` (a YAML world, see
 :mod:`jaxnav.scenarios.world_file`).
 """
 
@@ -14,6 +16,7 @@ import jax.numpy as jnp
 
 from jaxnav.scenarios.common import ScenarioSpec, draw_agent_limits, empty_pedestrians, make_agents
 from jaxnav.scenarios.generators import circle_swap, crossings, grid, random_obstacles
+from jaxnav.scenarios.structured import CIRCLES_NEEDED, SEGMENTS_NEEDED, STRUCTURED
 from jaxnav.scenarios.world_file import WorldFile, WorldFileError, load_world_file
 from jaxnav.sim.types import EnvParams, World
 
@@ -24,6 +27,7 @@ GENERATORS: dict[str, Generator] = {
     "circle-swap": circle_swap,
     "crossings": crossings,
     "grid": grid,
+    **STRUCTURED,
 }
 SCENARIO_NAMES = (*GENERATORS, "file")
 
@@ -52,8 +56,10 @@ def file_generator(wf: WorldFile) -> Generator:
 
 
 __all__ = [
+    "CIRCLES_NEEDED",
     "GENERATORS",
     "SCENARIO_NAMES",
+    "SEGMENTS_NEEDED",
     "ScenarioSpec",
     "WorldFile",
     "WorldFileError",

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 import jax
 import jax.numpy as jnp
 
-from jaxnav.sim.geometry import norm
+from jaxnav.sim.geometry import norm, point_segment_distance
 from jaxnav.sim.types import Agents, EnvParams, Pedestrians, World
 
 NUM_CANDIDATES = 32  # candidates per placement; the first valid one is taken
@@ -24,6 +25,9 @@ class ScenarioSpec:
     grid_cells: tuple[int, int] = (0, 0)  # grid scenario: cells along x and y
     grid_blocks: int = 0  # grid scenario: filled cells
     cell_size: float = 1.0
+    rooms: tuple[int, int] = (2, 2)  # rooms / corridor scenarios: rooms along x (and y)
+    door_width: float = 0.9  # m
+    corridor_width: float = 1.2  # m
 
 
 def arena_walls(arena: jax.Array) -> jax.Array:
@@ -65,13 +69,28 @@ def empty_pedestrians(m: int, k: int = 0) -> Pedestrians:
     )
 
 
+def clear_of_world(world: World, points: jax.Array, margin: jax.Array) -> jax.Array:
+    """(...,) True where a disc of radius ``margin`` (shaped like points[..., 0]) at
+    ``points`` (..., 2) is inside the bounds and off every wall and pillar."""
+    b, m = world.bounds, margin[..., None]
+    inside = jnp.all((points >= b[0:2] + m) & (points <= b[2:4] - m), -1)
+    seg = world.segments
+    d_seg = point_segment_distance(points[..., None, :], seg[:, :2], seg[:, 2:])  # (..., S)
+    off_walls = jnp.all((d_seg > m) | ~world.segment_mask, axis=-1)
+    c = world.circles
+    d_circ = norm(points[..., None, :] - c[:, :2]) - c[:, 2]  # (..., C)
+    off_pillars = jnp.all((d_circ > m) | ~world.circle_mask, axis=-1)
+    return inside & off_walls & off_pillars
+
+
 def spawn_pedestrians(
-    key: jax.Array, m: int, params: EnvParams, bounds: jax.Array, agents: Agents, k: int = 0
+    key: jax.Array, m: int, params: EnvParams, world: World, agents: Agents, k: int = 0
 ) -> Pedestrians:
-    """Up to ``m`` discs (count drawn from ``params.num_pedestrians``), placed in the arena
-    clear of every agent's start and goal, moving in a random direction at a speed drawn
-    from ``params.pedestrian_speed``; with ``k > 0`` each also gets a loop of ``k``
-    waypoints drawn uniformly in the arena."""
+    """Up to ``m`` discs (count drawn from ``params.num_pedestrians``), placed in the free
+    space of ``world`` clear of every agent's start and goal, moving in a random direction
+    at a speed drawn from ``params.pedestrian_speed``; with ``k > 0`` each also gets a loop
+    of ``k`` waypoints drawn uniformly in the arena."""
+    bounds = world.bounds
     k_n, k_r, k_v, k_dir, k_pos, k_wp = jax.random.split(key, 6)
     count = jax.random.randint(k_n, (), params.num_pedestrians[0], params.num_pedestrians[1] + 1)
     radius = jax.random.uniform(
@@ -91,7 +110,12 @@ def spawn_pedestrians(
     points = jnp.concatenate([agents.pos, agents.goal])  # (2N, 2)
     point_r = jnp.concatenate([agents.radius, agents.radius])
     gap = norm(cand[:, :, None] - points[None, None]) - radius[:, None, None] - point_r
-    ok = jnp.all(gap > params.clearance, axis=-1)  # (M, K)
+    ok = (
+        jnp.all(gap > params.clearance, axis=-1)
+        & clear_of_world(  # (M, K)
+            world, cand, jnp.broadcast_to(radius[:, None], cand.shape[:2])
+        )
+    )
     pick = jnp.argmax(ok, axis=-1)  # the first clear candidate (else the first one)
     pos = jnp.take_along_axis(cand, pick[:, None, None], axis=1)[:, 0]
     vel = speed[:, None] * jnp.stack([jnp.cos(ang), jnp.sin(ang)], axis=-1)
@@ -190,6 +214,56 @@ def place_agents(
         score = jnp.minimum(spacing, 1e3) + far * 1e3  # fallback: least violation
         j = jnp.argmax(jnp.where(ok, 1e9 - jnp.arange(NUM_CANDIDATES), score))
         return starts.at[i].set(cand_s[j]), goals.at[i].set(cand_g[j])
+
+    init = (jnp.full((n, 2), 1e6), jnp.full((n, 2), -1e6))  # far away: never in conflict
+    return jax.lax.fori_loop(0, n, place, init)
+
+
+def place_in_free_space(
+    key: jax.Array,
+    radius: jax.Array,
+    lo: jax.Array,
+    hi: jax.Array,
+    min_goal_distance: jax.Array,
+    clearance: jax.Array,
+    free: Callable[[jax.Array, jax.Array], jax.Array],
+) -> tuple[jax.Array, jax.Array]:
+    """Starts and goals (N, 2) in a structured world's free space, inside [lo, hi].
+
+    ``free(points (K, 2), margin (K,)) -> (K,)`` says where a disc of radius margin fits
+    (e.g. :func:`clear_of_world`). Agent i takes the first of NUM_CANDIDATES starts that
+    fits with ``r_i + clearance`` and keeps ``r_i + r_j + clearance`` from the earlier
+    agents' starts, then the first goal that does the same (against earlier goals) at
+    least ``min_goal_distance`` from its start. Start and goal are drawn apart (not as
+    pairs, as :func:`place_agents` does) because in cramped worlds a fitting pair is rare.
+    Where no candidate qualifies, the least violation is used (fit first, then distance).
+    """
+    n = radius.shape[0]
+    keys = jax.random.split(key, n)
+    first = 1e9 - jnp.arange(NUM_CANDIDATES, dtype=jnp.float32) * 1e3  # earliest wins
+
+    def place(i, carry):
+        starts, goals = carry
+        k1, k2 = jax.random.split(keys[i])
+        m = radius[i] + clearance
+        margins = jnp.full((NUM_CANDIDATES,), m)
+        earlier = (jnp.arange(n) < i)[None]
+        need = (radius[i] + radius + clearance)[None]  # (1, N)
+
+        def spacing(cand, taken):  # (K,) least gap to earlier agents' points
+            gap = norm(cand[:, None] - taken[None]) - need
+            return jnp.minimum(jnp.min(jnp.where(earlier, gap, jnp.inf), axis=-1), 1e3)
+
+        cand_s = jax.random.uniform(k1, (NUM_CANDIDATES, 2), minval=lo + m, maxval=hi - m)
+        fit_s, gap_s = free(cand_s, margins), spacing(cand_s, starts)
+        js = jnp.argmax(jnp.where(fit_s & (gap_s >= 0), first, fit_s * 1e4 + gap_s))
+        cand_g = jax.random.uniform(k2, (NUM_CANDIDATES, 2), minval=lo + m, maxval=hi - m)
+        fit_g, gap_g = free(cand_g, margins), spacing(cand_g, goals)
+        far = norm(cand_g - cand_s[js]) >= min_goal_distance
+        jg = jnp.argmax(
+            jnp.where(fit_g & far & (gap_g >= 0), first, fit_g * 1e4 + far * 1e3 + gap_g)
+        )
+        return starts.at[i].set(cand_s[js]), goals.at[i].set(cand_g[jg])
 
     init = (jnp.full((n, 2), 1e6), jnp.full((n, 2), -1e6))  # far away: never in conflict
     return jax.lax.fori_loop(0, n, place, init)

@@ -10,12 +10,20 @@ an obstacle for the others, and its later transitions are marked inactive
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import jax
 import jax.numpy as jnp
 
 from jaxnav.config import ConfigError, EnvConfig
-from jaxnav.scenarios import GENERATORS, SCENARIO_NAMES, ScenarioSpec, file_generator
+from jaxnav.scenarios import (
+    CIRCLES_NEEDED,
+    GENERATORS,
+    SCENARIO_NAMES,
+    SEGMENTS_NEEDED,
+    ScenarioSpec,
+    file_generator,
+)
 from jaxnav.scenarios.common import empty_pedestrians, spawn_pedestrians
 from jaxnav.scenarios.pedestrian_file import load_pedestrian_csv
 from jaxnav.scenarios.world_file import load_world_file
@@ -29,19 +37,40 @@ from jaxnav.sim.dynamics import (
     normalized_action,
     world_velocity,
 )
-from jaxnav.sim.geometry import norm, point_segment_distance
+from jaxnav.sim.geometry import norm, point_segment_distance, segment_closest_point
 from jaxnav.sim.observation import ObsLayout, build_observation, neighbor_features
 from jaxnav.sim.raycast import beam_offsets, cast_rays
 from jaxnav.sim.reward import TERMS, preset_weights, reward_terms
 from jaxnav.sim.types import Agents, EnvParams, EnvState, Pedestrians, World
 
+# f(key, state, params) -> (M, 2) desired pedestrian velocities (m/s, world frame); pure
+# and jittable. The simulator caps each at the pedestrian's speed and moves it as a
+# constant-velocity disc for the step (bouncing off walls, pillars and bounds).
+PedestrianPolicy = Callable[[jax.Array, EnvState, EnvParams], jax.Array]
 
-def move_pedestrians(peds: Pedestrians, bounds: jax.Array, dt: jax.Array) -> Pedestrians:
-    """Constant-velocity discs that bounce off the arena bounds."""
+
+def move_pedestrians(peds: Pedestrians, world: World, dt: jax.Array) -> Pedestrians:
+    """Constant-velocity discs, one step on. A disc whose next position would touch a wall
+    or pillar while moving towards it stays put this step and reflects its velocity about
+    the contact normal (the nearest contact); discs also bounce off the arena bounds."""
     pos = peds.pos + peds.vel * dt
-    lo = bounds[None, 0:2] + peds.radius[:, None]
-    hi = bounds[None, 2:4] - peds.radius[:, None]
-    vel = jnp.where(pos < lo, jnp.abs(peds.vel), jnp.where(pos > hi, -jnp.abs(peds.vel), peds.vel))
+    seg = world.segments
+    q = segment_closest_point(pos[:, None], seg[None, :, :2], seg[None, :, 2:])  # (M, S, 2)
+    normals = jnp.concatenate([pos[:, None] - q, pos[:, None] - world.circles[None, :, :2]], 1)
+    dist = norm(normals)
+    size = jnp.concatenate([jnp.zeros(seg.shape[0]), world.circles[:, 2]])
+    mask = jnp.concatenate([world.segment_mask, world.circle_mask])
+    gap = jnp.where(mask[None], dist - size[None], jnp.inf) - peds.radius[:, None]  # (M, S+C)
+    j = jnp.argmin(gap, axis=-1)
+    n = jnp.take_along_axis(normals, j[:, None, None], axis=1)[:, 0]
+    n = n / jnp.maximum(norm(n), 1e-9)[:, None]
+    towards = jnp.sum(peds.vel * n, -1)
+    hit = (jnp.min(gap, axis=-1) < 0) & (towards < 0)
+    vel = jnp.where(hit[:, None], peds.vel - 2 * towards[:, None] * n, peds.vel)
+    pos = jnp.where(hit[:, None], peds.pos, pos)
+    lo = world.bounds[None, 0:2] + peds.radius[:, None]
+    hi = world.bounds[None, 2:4] - peds.radius[:, None]
+    vel = jnp.where(pos < lo, jnp.abs(vel), jnp.where(pos > hi, -jnp.abs(vel), vel))
     return peds.replace(pos=jnp.clip(pos, lo, hi), vel=vel)
 
 
@@ -77,7 +106,7 @@ class NavEnv:
     step depends on is in ``EnvParams`` (see :meth:`default_params`).
     """
 
-    def __init__(self, cfg: EnvConfig):
+    def __init__(self, cfg: EnvConfig, pedestrian_policy: PedestrianPolicy | None = None):
         self.cfg = cfg
         preset = PRESETS[cfg.dynamics]
         self.preset = preset
@@ -102,7 +131,21 @@ class NavEnv:
             cells,
             blocks,
             sc.cell_size,
+            sc.rooms,
+            sc.door_width,
+            sc.corridor_width,
         )
+        if sc.name in SEGMENTS_NEEDED:  # structured layouts have a fixed number of walls
+            need_s, need_c = SEGMENTS_NEEDED[sc.name](self.spec), CIRCLES_NEEDED.get(sc.name, 0)
+            if sc.max_segments < need_s:
+                raise ConfigError("env.scenario.max_segments", f"{sc.name} needs >= {need_s}")
+            if sc.max_circles < need_c:
+                raise ConfigError("env.scenario.max_circles", f"{sc.name} needs >= {need_c}")
+        if sc.name == "stage4" and sc.num_pedestrians[0] < 1:
+            raise ConfigError(
+                "env.scenario.num_pedestrians",
+                "stage4 has moving obstacles: set e.g. max_pedestrians=4 num_pedestrians=[4,4]",
+            )
         if sc.name == "grid":
             if sc.max_segments < 4 + 4 * blocks:
                 raise ConfigError(
@@ -113,6 +156,12 @@ class NavEnv:
                 raise ConfigError("env.scenario.grid_fill", "leaves too few free cells")
 
         self.ped_motion = sc.pedestrian_motion
+        self.pedestrian_policy = pedestrian_policy
+        if (pedestrian_policy is None) != (sc.pedestrian_motion != "policy"):
+            raise ConfigError(
+                "env.scenario.pedestrian_motion",
+                "policy goes with make_env(cfg, pedestrian_policy=f), and f only with policy",
+            )
         self.ped_track = None
         if sc.pedestrian_motion == "replay":
             self.ped_track = load_pedestrian_csv(sc.pedestrian_file, max(sc.max_pedestrians, 1))
@@ -294,13 +343,18 @@ class NavEnv:
             return empty_pedestrians(m).replace(pos=pos, radius=radius, mask=alive)
         return peds.replace(pos=pos, vel=(pos - peds.pos) / params.dt, mask=alive)
 
-    def move_pedestrians(self, state: EnvState, params: EnvParams) -> Pedestrians:
+    def move_pedestrians(self, key: jax.Array, state: EnvState, params: EnvParams) -> Pedestrians:
         """The pedestrians one step later, by the configured motion model."""
+        if self.ped_motion == "policy":
+            want = self.pedestrian_policy(key, state, params)
+            cap = state.peds.speed / jnp.maximum(norm(want), 1e-9)
+            vel = want * jnp.minimum(cap, 1.0)[:, None]
+            return move_pedestrians(state.peds.replace(vel=vel), state.world, params.dt)
         if self.ped_motion == "waypoints":
             return follow_waypoints(state.peds, params.dt)
         if self.ped_motion == "replay":
             return self._replayed(state.peds, params, (state.time + 1) * params.dt)
-        return move_pedestrians(state.peds, state.world.bounds, params.dt)
+        return move_pedestrians(state.peds, state.world, params.dt)
 
     # -- gymnax API ---------------------------------------------------------------
     def reset(self, key: jax.Array, params: EnvParams) -> tuple[jax.Array, EnvState]:
@@ -311,9 +365,7 @@ class NavEnv:
             peds = self._replayed(peds, params, jnp.zeros(()), k_peds)
         elif self.spec.max_pedestrians > 0:
             k = self.cfg.scenario.num_waypoints if self.ped_motion == "waypoints" else 0
-            peds = spawn_pedestrians(
-                k_peds, self.spec.max_pedestrians, params, world.bounds, agents, k
-            )
+            peds = spawn_pedestrians(k_peds, self.spec.max_pedestrians, params, world, agents, k)
         n = self.num_agents
         agents = agents.replace(  # per-robot sensor calibration for this episode
             lidar_offset=jax.random.uniform(
@@ -340,8 +392,8 @@ class NavEnv:
         """Advance every agent by ``params.dt``.
 
         Args:
-            key: unused by the bare simulator (wrappers draw noise from it); kept for
-                the gymnax signature.
+            key: used only by a policy-driven pedestrian model (wrappers draw their
+                noise from it too); kept for the gymnax signature.
             action: (N, 2) in [-1, 1] (continuous) or (N,) int (discrete).
 
         Returns:
@@ -351,7 +403,6 @@ class NavEnv:
             transition counts), ``success``/``collision`` (N,) (happened this step),
             ``collision_kind`` (N,), ``reward_terms`` {name: (N,) weighted term}.
         """
-        del key
         a, world = state.agents, state.world
         active = ~a.done
         norm_act = jnp.where(
@@ -365,7 +416,7 @@ class NavEnv:
         )
         vel = jnp.where(active[:, None], vel, 0.0)
         p1, th1 = integrate(a.pos, a.theta, vel, self.kind, params.dt)
-        peds = self.move_pedestrians(state, params)
+        peds = self.move_pedestrians(key, state, params)
         kind = swept_collision(
             a.pos, p1, a.radius, world, state.peds.pos, peds.pos, peds.radius, peds.mask
         )
@@ -418,4 +469,4 @@ class NavEnv:
         return obs, new_state, reward, terminated, truncated, info
 
 
-__all__ = ["NavEnv", "move_pedestrians"]
+__all__ = ["NavEnv", "PedestrianPolicy", "move_pedestrians"]

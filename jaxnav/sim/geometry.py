@@ -44,6 +44,15 @@ def point_segment_distance_sq(p: jax.Array, a: jax.Array, b: jax.Array) -> jax.A
     return dx * dx + dy * dy
 
 
+def segment_closest_point(p: jax.Array, a: jax.Array, b: jax.Array) -> jax.Array:
+    """The point of segment a-b closest to p. All (..., 2) -> (..., 2)."""
+    ab, ap = b - a, p - a
+    denom = jnp.sum(ab * ab, -1)
+    t = jnp.sum(ap * ab, -1) / jnp.where(denom > 0, denom, 1.0)
+    t = jnp.clip(jnp.where(denom > 0, t, 0.0), 0.0, 1.0)
+    return a + t[..., None] * ab
+
+
 def point_segment_distance(p: jax.Array, a: jax.Array, b: jax.Array) -> jax.Array:
     """Distance from points p to segments a-b. All (..., 2) -> (...)."""
     return jnp.sqrt(point_segment_distance_sq(p, a, b))
