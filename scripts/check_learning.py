@@ -1,9 +1,9 @@
 """Learning-quality check: train from scratch with a shipped config (or take a finished
-run), then evaluate the final policy deterministically on held-out worlds.
+run), then evaluate its final (or best) policy deterministically on held-out worlds.
 
     python scripts/check_learning.py config=configs/sac.yaml [eval_worlds=1000] \
         [out=benchmarks/learning.jsonl] [section.key=value ...]
-    python scripts/check_learning.py run_dir=runs/check-sac-...   # evaluate a finished run
+    python scripts/check_learning.py run_dir=runs/check-sac-... [checkpoint=best]  # a finished run
 
 Prints one JSON line (config, overrides, machine, training wall time, env steps,
 held-out success / collision / timeout rates, time to goal, env steps to 90% training
@@ -44,6 +44,7 @@ def main(argv: list[str]) -> int:
             "eval_worlds": "1000",
             "out": "benchmarks/learning.jsonl",
             "run_dir": "",
+            "checkpoint": "latest",
         },
     )
     import jax
@@ -64,7 +65,7 @@ def main(argv: list[str]) -> int:
         if code != 0:
             return code
     summary = json.loads((run_dir / "summary.json").read_text())
-    cfg, env, algo, state = load_run(run_dir)
+    cfg, env, algo, state = load_run(run_dir, opts["checkpoint"])
     state = jax.tree_util.tree_map(lambda x: x[0], state)  # seed 0
     actor, stats = algo.policy_params(state)
     n = int_option(opts, "eval_worlds")
@@ -78,6 +79,7 @@ def main(argv: list[str]) -> int:
         "config": opts["config"] if not opts["run_dir"] else str(run_dir / "config.yaml"),
         "overrides": overrides,
         "run_dir": str(run_dir),
+        "checkpoint": opts["checkpoint"],
         "date": time.strftime("%Y-%m-%d"),
         "machine": f"{platform.machine()} {jax.devices()[0].device_kind} x{len(jax.devices())}",
         "jax": jax.__version__,
