@@ -55,6 +55,13 @@ class NumpySim:
         g = lambda x: np.array(x, np.float32)
         w = state.world
         self.segs, self.seg_mask = g(w.segments), np.array(w.segment_mask)
+        if w.boxes.shape[-2] > 0:  # solid boxes as their 4 edges (exact from outside)
+            from jaxnav.sim.geometry import box_edges
+
+            k = w.boxes.shape[-2]
+            edges = g(box_edges(w.boxes)).reshape(*w.boxes.shape[:-2], 4 * k, 4)
+            self.segs = np.concatenate([self.segs, edges], -2)
+            self.seg_mask = np.concatenate([self.seg_mask, np.repeat(w.box_mask, 4, -1)], -1)
         self.circ, self.circ_mask = g(w.circles), np.array(w.circle_mask)
         self.bounds = g(w.bounds)
         a = state.agents

@@ -26,20 +26,27 @@ import jax.numpy as jnp
 import jaxnav
 
 # JaxNav's matched work: 200 beams over 360 degrees, 6 m, an 11 x 11 m walled room
-# with 30% of its 1 m cells filled (for us: each filled cell's 4 edges as segments)
+# with 30% of its 1 m cells filled: for us 36 solid boxes (the grid default) inside the
+# 4 walls, and, as a second row, each filled cell's 4 edges as wall segments
 MATCHED = [
     "env.lidar.num_beams=200",
     "env.lidar.max_range=6.0",
     "env.scenario.name=grid",
     "env.scenario.arena=[11,11]",
     "env.scenario.grid_fill=0.3",
-    "env.scenario.max_segments=152",
+    "env.scenario.max_segments=4",
+    "env.scenario.max_boxes=36",
     "env.scenario.max_circles=0",
     "env.scenario.num_circles=[0,0]",
     "env.scenario.num_walls=[0,0]",
     "env.dynamics=unicycle",
     "env.robot.radius=0.3",
     "env.max_steps=500",
+]
+MATCHED_SEGMENTS = [
+    *MATCHED,
+    "env.scenario.grid_primitive=segments",
+    "env.scenario.max_segments=148",
 ]
 
 
@@ -111,7 +118,7 @@ def measure(worlds, agents, beams, stack="bare", steps=100, repeats=5, extra=())
     carry = jax.block_until_ready(init(jax.random.PRNGKey(0)))
     compile_s, med, memory, carry = _time(run, carry, repeats)
     sc = env.cfg.scenario
-    prims = sc.max_segments + sc.max_circles + agents + sc.max_pedestrians
+    prims = sc.max_segments + sc.max_circles + sc.max_boxes + agents + sc.max_pedestrians
     return {
         "stack": stack,
         "worlds": worlds,
@@ -325,16 +332,22 @@ def main() -> None:
     for w in args.worlds:
         if args.peers:
             for a in (1, 4):
-                ours = measure(
-                    w, a, 200, "wrapped", args.steps, args.repeats, [*MATCHED, *args.overrides]
-                )
                 theirs = measure_jaxnav(w, a, args.steps, args.repeats)
-                for row in (ours, theirs):
-                    _print(row)
-                ours["matched"] = theirs["matched"] = "jaxnav-grid-11x11-200beams"
-                ratio = ours["agent_steps_per_s"] / theirs["agent_steps_per_s"]
-                print(f"  -> {ratio:.1f}x JaxNav's agent-steps/s ({a} robot(s), {w} worlds)")
-                rows += [ours, dict(theirs, ratio_ours_over_theirs=ratio)]
+                _print(theirs)
+                theirs["matched"] = "jaxnav-grid-11x11-200beams"
+                rows.append(theirs)
+                for shape, matched in (("boxes", MATCHED), ("segments", MATCHED_SEGMENTS)):
+                    ours = measure(
+                        w, a, 200, "wrapped", args.steps, args.repeats, [*matched, *args.overrides]
+                    )
+                    _print(ours)
+                    ratio = ours["agent_steps_per_s"] / theirs["agent_steps_per_s"]
+                    print(
+                        f"  -> {ratio:.1f}x JaxNav's agent-steps/s ({a} robot(s), {w} worlds, "
+                        f"cells as {shape})"
+                    )
+                    ours.update(matched="jaxnav-grid-11x11-200beams", cells_as=shape)
+                    rows.append(dict(ours, ratio_ours_over_theirs=ratio))
             continue
         for a in args.agents:
             for b in args.beams:

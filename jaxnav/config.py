@@ -116,6 +116,8 @@ class ScenarioConfig:
     pedestrian_file: str = ""  # CSV of t, id, x, y rows for pedestrian_motion=replay
     grid_fill: float = 0.3  # grid: fraction of cells that are walled blocks
     cell_size: float = 1.0  # grid: cell edge (m)
+    grid_primitive: str = "boxes"  # grid blocks as solid boxes, or as 4 wall segments each
+    max_boxes: int = 0  # padded number of solid boxes (grid blocks, world-file boxes)
     rooms: tuple[int, int] = (2, 2)  # rooms: rooms along x and y; corridor: rooms per side
     door_width: float = 0.9  # m, rooms / corridor / stage5 doorways
     corridor_width: float = 1.2  # m
@@ -155,6 +157,10 @@ class ScenarioConfig:
         )
         _require(0 <= self.grid_fill < 1, "grid_fill", "must be in [0, 1)")
         _require(self.cell_size > 0, "cell_size", "must be > 0 m")
+        _require(
+            self.grid_primitive in ("boxes", "segments"), "grid_primitive", "boxes or segments"
+        )
+        _require(self.max_boxes >= 0, "max_boxes", "must be >= 0")
         _require(self.rooms[0] >= 1 and self.rooms[1] >= 1, "rooms", "must be >= 1 each")
         _require(self.door_width > 0, "door_width", "must be > 0 m")
         _require(self.corridor_width > 0, "corridor_width", "must be > 0 m")

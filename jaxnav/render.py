@@ -66,7 +66,7 @@ def draw_state(
     trail: np.ndarray | None = None,
     rays: bool = True,
 ) -> None:
-    """Draw one world: walls, pillars, robots (heading tick), goals, lidar rays, trails.
+    """Draw one world: walls, pillars, boxes, robots (heading tick), goals, lidar rays, trails.
 
     ``state`` is a bare EnvState of one world (NumPy or JAX leaves); ``trail`` (T, N, 2).
     """
@@ -83,6 +83,9 @@ def draw_state(
     for c, m in zip(np.asarray(w.circles), np.asarray(w.circle_mask)):
         if m:
             ax.add_patch(mpatches.Circle(c[:2], c[2], color="dimgray"))
+    for bx, m in zip(np.asarray(w.boxes), np.asarray(w.box_mask)):
+        if m:
+            ax.add_patch(mpatches.Rectangle(bx[:2], *(bx[2:] - bx[:2]), color="dimgray"))
     a = state.agents
     pos, theta, radius = np.asarray(a.pos), np.asarray(a.theta), np.asarray(a.radius)
     if rays:

@@ -78,3 +78,15 @@ def test_masked_wall_ignored():
     w = _world([[1.0, -1.0, 1.0, 1.0]])
     w = w.replace(segment_mask=jnp.array([False]))
     assert _kinds([[0.5, 0.0]], [[1.5, 0.0]], [0.1], w)[0] == KIND_NONE
+
+
+def test_boxes_collide_as_walls_even_when_crossed_between_frames():
+    box = jnp.array([[1.0, -0.5, 1.2, 0.5]])  # a thin solid block
+    world = _world().replace(boxes=box, box_mask=jnp.array([True]))
+    # tunnelling through it in one step; stopping 5 cm short of it; passing just above it
+    for p1, want in (([2.0, 0.0], KIND_WALL), ([0.85, 0.0], KIND_NONE)):
+        assert _kinds([[0.0, 0.0]], [p1], [0.1], world)[0] == want
+    assert _kinds([[0.0, 0.65]], [[2.0, 0.65]], [0.1], world)[0] == KIND_NONE  # 5 cm above
+    assert _kinds([[0.0, 0.55]], [[2.0, 0.55]], [0.1], world)[0] == KIND_WALL  # 5 cm into it
+    masked = world.replace(box_mask=jnp.array([False]))
+    assert _kinds([[0.0, 0.0]], [[2.0, 0.0]], [0.1], masked)[0] == KIND_NONE

@@ -106,3 +106,71 @@ def test_beam_offsets_layout():
     fan = np.asarray(beam_offsets(3, jnp.float32(math.pi)))
     np.testing.assert_allclose(fan, [-math.pi / 2, 0.0, math.pi / 2], atol=1e-6)
     np.testing.assert_allclose(np.asarray(beam_offsets(1, jnp.float32(1.0))), [0.0])
+
+
+def _box_edges_np(boxes):
+    x0, y0, x1, y1 = boxes.T
+    return np.stack(
+        [
+            np.stack([x0, y0, x1, y0], -1),
+            np.stack([x1, y0, x1, y1], -1),
+            np.stack([x1, y1, x0, y1], -1),
+            np.stack([x0, y1, x0, y0], -1),
+        ],
+        1,
+    ).reshape(-1, 4)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_boxes_match_their_edges_as_walls_in_the_reference(seed):
+    # a ray from outside meets a solid box where it meets the box's 4 edges; inside: 0
+    rng = np.random.default_rng(100 + seed)
+    lo = rng.uniform(-3, 2, (6, 2))
+    boxes = np.concatenate([lo, lo + rng.uniform(0.2, 1.5, (6, 2))], -1).astype(np.float32)
+    segs, circ = _scene(rng, s=3, c=2)
+    origin = rng.uniform(-3, 3, 2).astype(np.float32)
+    angles = rng.uniform(-math.pi, math.pi, 64).astype(np.float32)
+    mask = np.array([True, True, True, True, True, False])
+    got = np.asarray(
+        cast(origin, angles, segs, circ, 5.0, None, None, jnp.asarray(boxes), jnp.asarray(mask))
+    )
+    inside = ((origin >= boxes[mask, :2]) & (origin <= boxes[mask, 2:])).all(-1).any()
+    if inside:
+        np.testing.assert_array_equal(got, 0.0)
+    else:
+        edges = np.concatenate([segs, _box_edges_np(boxes[mask])])
+        want = cast_rays_ref(origin, angles, edges, circ, 5.0)
+        np.testing.assert_allclose(got, want, atol=2e-5)
+
+
+def test_box_hand_computed_corner_and_grazing_hits():
+    box = jnp.array([[2.0, -1.0, 3.0, 1.0]])  # x in [2, 3], y in [-1, 1]
+    # straight at the face, through the corner (2, 1), along the bottom edge's line
+    # from (0, -1) (grazing: a hit at the edge's near end, like a collinear wall), away
+    angles = jnp.array([0.0, math.atan2(1.0, 2.0), math.pi])
+    got = np.asarray(
+        cast(jnp.zeros(2), angles, jnp.zeros((0, 4)), jnp.zeros((0, 3)), 10.0, None, None, box)
+    )
+    np.testing.assert_allclose(got, [2.0, math.sqrt(5.0), 10.0], atol=1e-5)
+    along = cast(
+        jnp.array([0.0, -1.0]),
+        jnp.array([0.0]),
+        jnp.zeros((0, 4)),
+        jnp.zeros((0, 3)),
+        10.0,
+        None,
+        None,
+        box,
+    )
+    np.testing.assert_allclose(np.asarray(along), [2.0], atol=1e-6)
+    vertical = cast(
+        jnp.array([2.5, -3.0]),
+        jnp.array([math.pi / 2]),
+        jnp.zeros((0, 4)),
+        jnp.zeros((0, 3)),
+        10.0,
+        None,
+        None,
+        box,
+    )
+    np.testing.assert_allclose(np.asarray(vertical), [2.0], atol=1e-5)

@@ -30,6 +30,13 @@ SCENARIOS = {
         "env.num_agents=4",
         "env.dynamics=holonomic",
         "env.scenario.arena=[11,11]",
+        "env.scenario.max_boxes=40",
+    ],
+    "grid:segments": [
+        "env.num_agents=4",
+        "env.dynamics=holonomic",
+        "env.scenario.arena=[11,11]",
+        "env.scenario.grid_primitive=segments",
         "env.scenario.max_segments=200",
     ],
 }
@@ -59,6 +66,8 @@ def _check_world(world, agents, clearance=0.0):
                 assert (d > r[i] + clearance - 1e-5).all()
             if len(circ):
                 assert (np.linalg.norm(circ[:, :2] - p, axis=-1) > circ[:, 2] + r[i]).all()
+            for bx in np.asarray(world.boxes)[np.asarray(world.box_mask)]:
+                assert np.linalg.norm(p - np.clip(p, bx[:2], bx[2:])) > r[i]
         for j in range(i):  # starts never overlap
             assert np.linalg.norm(pos[i] - pos[j]) > r[i] + r[j]
 
@@ -93,7 +102,8 @@ def _reachable(world, r: float, start, goal, res: float = 0.04) -> bool:
 
 @pytest.mark.parametrize("name", list(SCENARIOS))
 def test_generators_yield_valid_worlds(name):
-    cfg = jaxnav.load_config(None, [f"env.scenario.name={name}", *SCENARIOS[name]])
+    overrides = [f"env.scenario.name={name.split(':')[0]}", *SCENARIOS[name]]
+    cfg = jaxnav.load_config(None, overrides)
     env = NavEnv(cfg.env)
     params = env.default_params()
     n = 16 if name in STRUCTURED else 64
@@ -121,7 +131,13 @@ def test_generators_yield_valid_worlds(name):
         np.testing.assert_allclose(
             np.asarray(a.pos) + np.asarray(a.goal), 2 * centre + 0 * a.pos, atol=1e-4
         )
-    if name == "grid":  # 36 of 121 cells are blocks: 4 edges each, plus the arena walls
+    if name == "grid":  # 36 of 121 cells are blocks: unit boxes inside the walled room
+        assert (np.asarray(worlds[0].box_mask).sum(-1) == 36).all()
+        assert (np.asarray(worlds[0].segment_mask).sum(-1) == 4).all()
+        b = np.asarray(worlds[0].boxes)[np.asarray(worlds[0].box_mask)]
+        np.testing.assert_allclose(b[:, 2:] - b[:, :2], 1.0)
+        assert (b == np.round(b)).all()
+    if name == "grid:segments":  # the same blocks as 4 edges each, plus the arena walls
         assert (np.asarray(worlds[0].segment_mask).sum(-1) == 4 + 4 * 36).all()
     if name == "random-obstacles":  # obstacle counts vary across worlds
         n = np.asarray(worlds[0].circle_mask).sum(-1)
@@ -146,8 +162,12 @@ def _world_yaml(tmp_path, data, name="w.yaml"):
     return p
 
 
-def test_yaml_round_trip(tmp_path):
-    cfg = jaxnav.load_config(None, ["env.num_agents=2"])
+@pytest.mark.parametrize(
+    "scenario",
+    [[], ["env.scenario.name=grid", "env.scenario.arena=[5,5]", "env.scenario.max_boxes=8"]],
+)
+def test_yaml_round_trip(tmp_path, scenario):
+    cfg = jaxnav.load_config(None, ["env.num_agents=2", *scenario])
     env = NavEnv(cfg.env)
     world, agents, _ = env.generate(jax.random.PRNGKey(5), env.default_params())
     data = world_to_yaml_data(
@@ -161,10 +181,18 @@ def test_yaml_round_trip(tmp_path):
         agents.theta,
         agents.radius,
         agents.max_v,
+        world.boxes,
+        world.box_mask,
     )
     path = _world_yaml(tmp_path, data)
     cfg2 = jaxnav.load_config(
-        None, ["env.num_agents=2", "env.scenario.name=file", f"env.scenario.file={path}"]
+        None,
+        [
+            "env.num_agents=2",
+            "env.scenario.name=file",
+            f"env.scenario.file={path}",
+            "env.scenario.max_boxes=8",
+        ],
     )
     env2 = NavEnv(cfg2.env)
     world2, agents2, _ = env2.generate(jax.random.PRNGKey(0), env2.default_params())
@@ -172,6 +200,7 @@ def test_yaml_round_trip(tmp_path):
     for a, b in (
         (valid(world.segments, world.segment_mask), valid(world2.segments, world2.segment_mask)),
         (valid(world.circles, world.circle_mask), valid(world2.circles, world2.circle_mask)),
+        (valid(world.boxes, world.box_mask), valid(world2.boxes, world2.box_mask)),
         (agents.pos, agents2.pos),
         (agents.goal, agents2.goal),
         (agents.theta, agents2.theta),
@@ -208,6 +237,8 @@ GOOD = {
         ),
         ({"agents": []}, "expected env.num_agents=1 agents"),
         ({"wals": []}, "wals: unknown field"),
+        ({"boxes": [[1, 1, 0.5, 2]]}, "boxes[0]: needs xmin < xmax"),
+        ({"boxes": [[0.2, 0.2, 0.8, 0.8]]}, "exceed env.scenario.max_boxes=0"),
     ],
 )
 def test_bad_world_files_fail_naming_field_and_file(tmp_path, patch, needle):
@@ -216,6 +247,15 @@ def test_bad_world_files_fail_naming_field_and_file(tmp_path, patch, needle):
     with pytest.raises(WorldFileError) as e:
         NavEnv(cfg.env)
     assert needle in str(e.value) and "bad.yaml" in str(e.value)
+
+
+def test_world_file_start_inside_a_box_fails(tmp_path):
+    path = _world_yaml(tmp_path, {**GOOD, "boxes": [[0.2, 0.2, 0.8, 0.8]]}, "bad.yaml")
+    cfg = jaxnav.load_config(
+        None, ["env.scenario.name=file", f"env.scenario.file={path}", "env.scenario.max_boxes=1"]
+    )
+    with pytest.raises(WorldFileError, match=r"bad.yaml: agents\[0\].start: inside boxes\[0\]"):
+        NavEnv(cfg.env)
 
 
 def test_good_world_file_loads_and_faces_goal(tmp_path):
@@ -266,3 +306,17 @@ def test_unknown_scenario_name():
     cfg = jaxnav.load_config(None, ["env.scenario.name=mazes"])
     with pytest.raises(ConfigError, match="env.scenario.name"):
         NavEnv(cfg.env)
+
+
+def test_choose_distinct_is_a_uniform_ordered_choice():
+    from jaxnav.scenarios.common import choose_distinct
+
+    picks = np.asarray(
+        jax.jit(jax.vmap(lambda k: choose_distinct(k, 10, 4)))(
+            jax.random.split(jax.random.PRNGKey(0), 20000)
+        )
+    )
+    assert all(len(set(p)) == 4 for p in picks[:500]) and picks.min() >= 0 and picks.max() < 10
+    for pos in range(4):  # each index equally likely in each position: 2000 +- 3 sigma
+        counts = np.bincount(picks[:, pos], minlength=10)
+        assert np.abs(counts - 2000).max() < 3 * math.sqrt(2000 * 0.9)

@@ -46,6 +46,8 @@ def file_generator(wf: WorldFile) -> Generator:
             circles=jnp.asarray(wf.circles),
             circle_mask=jnp.asarray(wf.circle_mask),
             bounds=jnp.array([0.0, 0.0, *wf.arena.tolist()], jnp.float32),
+            boxes=jnp.asarray(wf.boxes),
+            box_mask=jnp.asarray(wf.box_mask),
         )
         agents = make_agents(
             jnp.asarray(wf.start), jnp.asarray(wf.heading), jnp.asarray(wf.goal), r, v

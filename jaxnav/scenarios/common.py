@@ -8,7 +8,7 @@ from collections.abc import Callable
 import jax
 import jax.numpy as jnp
 
-from jaxnav.sim.geometry import norm, point_segment_distance
+from jaxnav.sim.geometry import box_distance, norm, point_segment_distance
 from jaxnav.sim.types import Agents, EnvParams, Pedestrians, World
 
 NUM_CANDIDATES = 32  # candidates per placement; the first valid one is taken
@@ -22,12 +22,29 @@ class ScenarioSpec:
     max_segments: int
     max_circles: int
     max_pedestrians: int
+    max_boxes: int = 0
     grid_cells: tuple[int, int] = (0, 0)  # grid scenario: cells along x and y
     grid_blocks: int = 0  # grid scenario: filled cells
     cell_size: float = 1.0
     rooms: tuple[int, int] = (2, 2)  # rooms / corridor scenarios: rooms along x (and y)
     door_width: float = 0.9  # m
     corridor_width: float = 1.2  # m
+    grid_primitive: str = "boxes"  # grid scenario: blocks as boxes or as 4 segments each
+
+
+def choose_distinct(key: jax.Array, n: int, k: int) -> jax.Array:
+    """(k,) distinct indices of range(n) in uniformly random order: the first k steps of
+    a Fisher-Yates shuffle (on CPU about a tenth of ``jax.random.permutation``'s sort)."""
+    u = jax.random.uniform(key, (k,))
+
+    def swap(perm, x):
+        i, ui = x
+        j = jnp.minimum(i + (ui * (n - i)).astype(jnp.int32), n - 1)
+        pi, pj = perm[i], perm[j]
+        return perm.at[i].set(pj).at[j].set(pi), None
+
+    perm, _ = jax.lax.scan(swap, jnp.arange(n), (jnp.arange(k), u))
+    return perm[:k]
 
 
 def arena_walls(arena: jax.Array) -> jax.Array:
@@ -80,7 +97,9 @@ def clear_of_world(world: World, points: jax.Array, margin: jax.Array) -> jax.Ar
     c = world.circles
     d_circ = norm(points[..., None, :] - c[:, :2]) - c[:, 2]  # (..., C)
     off_pillars = jnp.all((d_circ > m) | ~world.circle_mask, axis=-1)
-    return inside & off_walls & off_pillars
+    d_box = box_distance(points[..., None, :], world.boxes)  # (..., K)
+    off_boxes = jnp.all((d_box > m) | ~world.box_mask, axis=-1)
+    return inside & off_walls & off_pillars & off_boxes
 
 
 def spawn_pedestrians(
@@ -287,11 +306,17 @@ def world_of(
     circles: jax.Array,
     circ_mask: jax.Array,
     arena: jax.Array,
+    boxes: jax.Array | None = None,
+    box_mask: jax.Array | None = None,
 ) -> World:
+    if boxes is None:
+        boxes, box_mask = jnp.zeros((0, 4)), jnp.zeros((0,), bool)
     return World(
         segments=segments.astype(jnp.float32),
         segment_mask=seg_mask,
         circles=circles.astype(jnp.float32),
         circle_mask=circ_mask,
         bounds=bounds_of(arena).astype(jnp.float32),
+        boxes=boxes.astype(jnp.float32),
+        box_mask=box_mask,
     )

@@ -6,8 +6,9 @@
   the antipodal point (the classic ORCA/CADRL stress test); the ring's phase is random.
 * ``crossings``: CADRL-style random interacting cases: starts and goals resampled until
   each agent's straight path meets an earlier agent's path.
-* ``grid``: a walled room of square cells, ``grid_fill`` of them solid blocks (each
-  block's 4 edges are wall segments), starts and goals at the centres of distinct free
+* ``grid``: a walled room of square cells, ``grid_fill`` of them solid blocks (solid
+  boxes, or each block's 4 edges as wall segments with ``grid_primitive=segments``),
+  starts and goals at the centres of distinct free
   cells, as in JaxMARL's JaxNav ``Grid-Rand`` maps (reachability is not enforced).
 """
 
@@ -19,6 +20,7 @@ import jax.numpy as jnp
 from jaxnav.scenarios.common import (
     ScenarioSpec,
     arena_walls,
+    choose_distinct,
     draw_agent_limits,
     empty_pedestrians,
     heading_to,
@@ -27,7 +29,7 @@ from jaxnav.scenarios.common import (
     place_agents,
     world_of,
 )
-from jaxnav.sim.geometry import norm, point_segment_distance
+from jaxnav.sim.geometry import box_edges, norm, point_segment_distance
 from jaxnav.sim.types import EnvParams
 
 
@@ -131,28 +133,27 @@ def grid(key: jax.Array, params: EnvParams, spec: ScenarioSpec):
     nx, ny = spec.grid_cells
     k_cells, k_lim, k_jit = jax.random.split(key, 3)
     radius, max_v = draw_agent_limits(k_lim, n, params)
-    order = jax.random.permutation(k_cells, nx * ny)
-    blocks, free = order[: spec.grid_blocks], order[spec.grid_blocks : spec.grid_blocks + 2 * n]
+    order = choose_distinct(k_cells, nx * ny, spec.grid_blocks + 2 * n)
+    blocks, free = order[: spec.grid_blocks], order[spec.grid_blocks :]
     c = spec.cell_size
     lo = jnp.stack([blocks % nx, blocks // nx], -1).astype(jnp.float32) * c  # (K, 2)
-    x0, y0, x1, y1 = lo[:, 0], lo[:, 1], lo[:, 0] + c, lo[:, 1] + c
-    edges = jnp.stack(
-        [
-            jnp.stack([x0, y0, x1, y0], -1),
-            jnp.stack([x1, y0, x1, y1], -1),
-            jnp.stack([x1, y1, x0, y1], -1),
-            jnp.stack([x0, y1, x0, y0], -1),
-        ],
-        axis=1,
-    ).reshape(-1, 4)
-    pad = spec.max_segments - 4 - edges.shape[0]
-    inner = jnp.concatenate([edges, jnp.zeros((pad, 4))])
-    inner_mask = jnp.arange(inner.shape[0]) < edges.shape[0]
-    segs, seg_mask = _padded_walls(inner, inner_mask, params.arena, spec)
+    cells = jnp.concatenate([lo, lo + c], -1)  # (K, 4) xmin, ymin, xmax, ymax
+    world = _open_arena(params, spec)
+    if spec.grid_primitive == "boxes":
+        pad = spec.max_boxes - cells.shape[0]
+        world = world.replace(
+            boxes=jnp.concatenate([cells, jnp.zeros((pad, 4))]),
+            box_mask=jnp.arange(spec.max_boxes) < cells.shape[0],
+        )
+    else:
+        edges = box_edges(cells).reshape(-1, 4)
+        pad = spec.max_segments - 4 - edges.shape[0]
+        inner = jnp.concatenate([edges, jnp.zeros((pad, 4))])
+        inner_mask = jnp.arange(inner.shape[0]) < edges.shape[0]
+        segs, seg_mask = _padded_walls(inner, inner_mask, params.arena, spec)
+        world = world.replace(segments=segs, segment_mask=seg_mask)
     centres = (jnp.stack([free % nx, free // nx], -1).astype(jnp.float32) + 0.5) * c
     starts, goals = centres[:n], centres[n:]
-    cm = spec.max_circles
-    world = world_of(segs, seg_mask, jnp.zeros((cm, 3)), jnp.zeros((cm,), bool), params.arena)
     theta = jax.random.uniform(k_jit, (n,), minval=-jnp.pi, maxval=jnp.pi)
     agents = make_agents(starts, theta, goals, radius, max_v)
     return world, agents, empty_pedestrians(spec.max_pedestrians)

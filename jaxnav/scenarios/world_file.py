@@ -8,6 +8,8 @@ Format (units m, rad)::
       - [2.0, 0.0, 2.0, 2.5]
     pillars:                   # circles cx, cy, r
       - [4.0, 2.0, 0.3]
+    boxes:                     # optional solid blocks xmin, ymin, xmax, ymax
+      - [3.0, 3.0, 3.5, 4.0]   # (needs env.scenario.max_boxes >= their number)
     agents:                    # exactly env.num_agents entries
       - start: [0.5, 0.5]
         goal: [5.5, 3.5]
@@ -46,6 +48,8 @@ class WorldFile:
     segment_mask: np.ndarray  # (S,)
     circles: np.ndarray  # (C, 3)
     circle_mask: np.ndarray  # (C,)
+    boxes: np.ndarray  # (K, 4)
+    box_mask: np.ndarray  # (K,)
     arena: np.ndarray  # (2,)
     start: np.ndarray  # (N, 2)
     goal: np.ndarray  # (N, 2)
@@ -88,11 +92,12 @@ def parse_world(
     max_segments: int,
     max_circles: int,
     default_radius: float,
+    max_boxes: int = 0,
 ) -> WorldFile:
     """Validate parsed YAML ``data`` and pad it. Raises WorldFileError."""
     if not isinstance(data, dict):
         raise WorldFileError(file, "<top>", "expected a mapping with arena, walls, pillars, agents")
-    known = {"arena", "arena_walls", "walls", "pillars", "agents"}
+    known = {"arena", "arena_walls", "walls", "pillars", "boxes", "agents"}
     for k in data:
         if k not in known:
             raise WorldFileError(file, str(k), f"unknown field (known: {', '.join(sorted(known))})")
@@ -126,6 +131,16 @@ def parse_world(
             file,
             "pillars",
             f"{len(pillars)} pillars exceed env.scenario.max_circles={max_circles}; raise it",
+        )
+    boxes = []
+    for i, b in enumerate(data.get("boxes") or []):
+        b = _numbers(file, f"boxes[{i}]", b, 4)
+        if not (b[0] < b[2] and b[1] < b[3]):
+            raise WorldFileError(file, f"boxes[{i}]", "needs xmin < xmax and ymin < ymax")
+        boxes.append(b)
+    if len(boxes) > max_boxes:
+        raise WorldFileError(
+            file, "boxes", f"{len(boxes)} boxes exceed env.scenario.max_boxes={max_boxes}; raise it"
         )
     agents = data["agents"]
     if not isinstance(agents, list) or len(agents) != num_agents:
@@ -162,16 +177,23 @@ def parse_world(
             for j, c in enumerate(pillars):
                 if np.linalg.norm(p - c[:2]) < rr + c[2]:
                     raise WorldFileError(file, f"agents[{i}].{k}", f"inside pillars[{j}]")
+            for j, b in enumerate(boxes):
+                if np.linalg.norm(p - np.clip(p, b[:2], b[2:])) < rr:
+                    raise WorldFileError(file, f"agents[{i}].{k}", f"inside boxes[{j}]")
         start.append(s), goal.append(g), heading.append(hd), radius.append(r), max_v.append(v)
     segs = np.zeros((max_segments, 4), np.float32)
     segs[: len(walls)] = walls if walls else segs[:0]
     circ = np.zeros((max_circles, 3), np.float32)
     circ[: len(pillars)] = pillars if pillars else circ[:0]
+    box = np.zeros((max_boxes, 4), np.float32)
+    box[: len(boxes)] = boxes if boxes else box[:0]
     return WorldFile(
         segments=segs,
         segment_mask=np.arange(max_segments) < len(walls),
         circles=circ,
         circle_mask=np.arange(max_circles) < len(pillars),
+        boxes=box,
+        box_mask=np.arange(max_boxes) < len(boxes),
         arena=arena.astype(np.float32),
         start=np.array(start, np.float32),
         goal=np.array(goal, np.float32),
@@ -182,7 +204,12 @@ def parse_world(
 
 
 def load_world_file(
-    path: str | Path, num_agents: int, max_segments: int, max_circles: int, default_radius: float
+    path: str | Path,
+    num_agents: int,
+    max_segments: int,
+    max_circles: int,
+    default_radius: float,
+    max_boxes: int = 0,
 ) -> WorldFile:
     """Read and validate a YAML world file (see the module docstring)."""
     import yaml
@@ -193,7 +220,7 @@ def load_world_file(
         raise WorldFileError(path, "<file>", f"cannot read: {e.strerror}") from None
     except yaml.YAMLError as e:
         raise WorldFileError(path, "<file>", f"not valid YAML: {str(e).splitlines()[0]}") from None
-    return parse_world(data, path, num_agents, max_segments, max_circles, default_radius)
+    return parse_world(data, path, num_agents, max_segments, max_circles, default_radius, max_boxes)
 
 
 def world_to_yaml_data(
@@ -207,9 +234,14 @@ def world_to_yaml_data(
     heading: np.ndarray,
     radius: np.ndarray,
     max_v: np.ndarray,
+    boxes: np.ndarray | None = None,
+    box_mask: np.ndarray | None = None,
 ) -> dict[str, Any]:
     """The YAML data of one world (walls written explicitly, arena_walls false)."""
     f = lambda a: [float(x) for x in np.asarray(a).reshape(-1)]
+    extra = {}
+    if boxes is not None and np.asarray(box_mask).any():
+        extra["boxes"] = [f(b) for b, m in zip(boxes, box_mask) if m]
     return {
         "arena": f(arena),
         "arena_walls": False,
@@ -225,4 +257,5 @@ def world_to_yaml_data(
             }
             for s, g, h, r, v in zip(start, goal, heading, radius, max_v)
         ],
+        **extra,
     }

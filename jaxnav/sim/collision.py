@@ -3,9 +3,9 @@
 Each robot's motion over a step is the chord p0 -> p1 (for a differential-drive arc the
 chord deviates from the arc by its sagitta, v/omega*(1-cos(omega*dt/2)): 3 mm for a
 TurtleBot3 burger turning at full rate with dt = 0.2 s). A robot collides if its disc
-swept along the chord touches a wall, a pillar, another moving disc (relative motion,
-so two robots passing through each other between frames are caught) or leaves the
-arena.
+swept along the chord touches a wall or box (both reported as walls), a pillar, another
+moving disc (relative motion, so two robots passing through each other between frames
+are caught) or leaves the arena.
 """
 
 from __future__ import annotations
@@ -13,7 +13,11 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from jaxnav.sim.geometry import point_segment_distance_sq, segment_segment_distance_sq
+from jaxnav.sim.geometry import (
+    box_edges,
+    point_segment_distance_sq,
+    segment_segment_distance_sq,
+)
 from jaxnav.sim.types import World
 
 KIND_NONE, KIND_WALL, KIND_PILLAR, KIND_AGENT, KIND_PEDESTRIAN, KIND_BOUNDS = range(6)
@@ -62,6 +66,18 @@ def swept_collision(
         wall = jnp.any((dw < r * r) & world.segment_mask[None, :], axis=-1)
     else:
         wall = jnp.zeros((n,), bool)
+    if world.boxes.shape[0] > 0:  # a box is its 4 edges, plus the chord ending inside
+        edges = box_edges(world.boxes)  # (K, 4, 4)
+        de = segment_segment_distance_sq(
+            p0[:, None, None, :],
+            p1[:, None, None, :],
+            edges[None, :, :, 0:2],
+            edges[None, :, :, 2:4],
+        )  # (N, K, 4)
+        b = world.boxes[None]
+        inside = jnp.all((p1[:, None] >= b[..., 0:2]) & (p1[:, None] <= b[..., 2:4]), -1)
+        touch = (jnp.min(de, axis=-1) < r * r) | inside
+        wall = wall | jnp.any(touch & world.box_mask[None, :], axis=-1)
     circ = world.circles
     if circ.shape[0] > 0:
         dc = point_segment_distance_sq(circ[None, :, 0:2], p0[:, None, :], p1[:, None, :])

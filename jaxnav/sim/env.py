@@ -39,7 +39,7 @@ from jaxnav.sim.dynamics import (
 )
 from jaxnav.sim.geometry import norm, point_segment_distance, segment_closest_point
 from jaxnav.sim.observation import ObsLayout, build_observation, neighbor_features
-from jaxnav.sim.raycast import beam_offsets, cast_rays
+from jaxnav.sim.raycast import beam_offsets, cast_rays_along
 from jaxnav.sim.reward import TERMS, preset_weights, reward_terms
 from jaxnav.sim.types import Agents, EnvParams, EnvState, Pedestrians, World
 
@@ -50,17 +50,21 @@ PedestrianPolicy = Callable[[jax.Array, EnvState, EnvParams], jax.Array]
 
 
 def move_pedestrians(peds: Pedestrians, world: World, dt: jax.Array) -> Pedestrians:
-    """Constant-velocity discs, one step on. A disc whose next position would touch a wall
-    or pillar while moving towards it stays put this step and reflects its velocity about
-    the contact normal (the nearest contact); discs also bounce off the arena bounds."""
+    """Constant-velocity discs, one step on. A disc whose next position would touch a wall,
+    box or pillar while moving towards it stays put this step and reflects its velocity
+    about the contact normal (the nearest contact); discs also bounce off the bounds."""
     pos = peds.pos + peds.vel * dt
-    seg = world.segments
+    seg, box = world.segments, world.boxes
     q = segment_closest_point(pos[:, None], seg[None, :, :2], seg[None, :, 2:])  # (M, S, 2)
-    normals = jnp.concatenate([pos[:, None] - q, pos[:, None] - world.circles[None, :, :2]], 1)
+    q_box = jnp.clip(pos[:, None], box[None, :, 0:2], box[None, :, 2:4])  # (M, K, 2)
+    centres = world.circles[None, :, :2]
+    normals = pos[:, None] - jnp.concatenate(
+        [q, q_box, jnp.broadcast_to(centres, q.shape[:1] + centres.shape[1:])], 1
+    )
     dist = norm(normals)
-    size = jnp.concatenate([jnp.zeros(seg.shape[0]), world.circles[:, 2]])
-    mask = jnp.concatenate([world.segment_mask, world.circle_mask])
-    gap = jnp.where(mask[None], dist - size[None], jnp.inf) - peds.radius[:, None]  # (M, S+C)
+    size = jnp.concatenate([jnp.zeros(seg.shape[0] + box.shape[0]), world.circles[:, 2]])
+    mask = jnp.concatenate([world.segment_mask, world.box_mask, world.circle_mask])
+    gap = jnp.where(mask[None], dist - size[None], jnp.inf) - peds.radius[:, None]  # (M, P)
     j = jnp.argmin(gap, axis=-1)
     n = jnp.take_along_axis(normals, j[:, None, None], axis=1)[:, 0]
     n = n / jnp.maximum(norm(n), 1e-9)[:, None]
@@ -128,12 +132,14 @@ class NavEnv:
             sc.max_segments,
             sc.max_circles,
             sc.max_pedestrians,
+            sc.max_boxes,
             cells,
             blocks,
             sc.cell_size,
             sc.rooms,
             sc.door_width,
             sc.corridor_width,
+            sc.grid_primitive,
         )
         if sc.name in SEGMENTS_NEEDED:  # structured layouts have a fixed number of walls
             need_s, need_c = SEGMENTS_NEEDED[sc.name](self.spec), CIRCLES_NEEDED.get(sc.name, 0)
@@ -147,10 +153,14 @@ class NavEnv:
                 "stage4 has moving obstacles: set e.g. max_pedestrians=4 num_pedestrians=[4,4]",
             )
         if sc.name == "grid":
-            if sc.max_segments < 4 + 4 * blocks:
+            if sc.grid_primitive == "boxes" and sc.max_boxes < blocks:
+                raise ConfigError(
+                    "env.scenario.max_boxes", f"grid with {blocks} blocks needs >= {blocks}"
+                )
+            if sc.grid_primitive == "segments" and sc.max_segments < 4 + 4 * blocks:
                 raise ConfigError(
                     "env.scenario.max_segments",
-                    f"grid with {blocks} blocks needs >= {4 + 4 * blocks}",
+                    f"grid with {blocks} blocks as segments needs >= {4 + 4 * blocks}",
                 )
             if blocks + 2 * cfg.num_agents > cells[0] * cells[1]:
                 raise ConfigError("env.scenario.grid_fill", "leaves too few free cells")
@@ -169,7 +179,7 @@ class NavEnv:
         if sc.name == "file":
             default_r = cfg.robot.radius[1] if cfg.robot.radius else preset.radius[1]
             self.world_file = load_world_file(
-                sc.file, cfg.num_agents, sc.max_segments, sc.max_circles, default_r
+                sc.file, cfg.num_agents, sc.max_segments, sc.max_circles, default_r, sc.max_boxes
             )
             self._generate = file_generator(self.world_file)
         else:
@@ -272,17 +282,24 @@ class NavEnv:
             ]
         )
         offsets = beam_offsets(self.num_beams, params.lidar_fov)
+        # the beams' directions in the sensor frame, rotated by each sensor's heading
+        co, so = jnp.cos(offsets), jnp.sin(offsets)
 
         def one(i, origin, theta):
             mask = jnp.concatenate([world.circle_mask, jnp.arange(n) != i, peds.mask])
-            return cast_rays(
+            heading = theta + agents.lidar_offset[i]
+            ch, sh = jnp.cos(heading), jnp.sin(heading)
+            return cast_rays_along(
                 origin,
-                theta + agents.lidar_offset[i] + offsets,
+                ch * co - sh * so,
+                sh * co + ch * so,
                 world.segments,
                 circles,
                 params.lidar_max_range,
                 world.segment_mask,
                 mask,
+                world.boxes,
+                world.box_mask,
             )
 
         ranges = jax.vmap(one)(jnp.arange(n), agents.pos, agents.theta)

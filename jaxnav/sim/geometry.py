@@ -44,6 +44,27 @@ def point_segment_distance_sq(p: jax.Array, a: jax.Array, b: jax.Array) -> jax.A
     return dx * dx + dy * dy
 
 
+def box_edges(boxes: jax.Array) -> jax.Array:
+    """(..., 4, 4) the 4 edges ``x0, y0, x1, y1`` (counter-clockwise) of axis-aligned
+    boxes (..., 4) ``xmin, ymin, xmax, ymax``."""
+    x0, y0, x1, y1 = (boxes[..., k] for k in range(4))
+    return jnp.stack(
+        [
+            jnp.stack([x0, y0, x1, y0], -1),
+            jnp.stack([x1, y0, x1, y1], -1),
+            jnp.stack([x1, y1, x0, y1], -1),
+            jnp.stack([x0, y1, x0, y0], -1),
+        ],
+        axis=-2,
+    )
+
+
+def box_distance(p: jax.Array, boxes: jax.Array) -> jax.Array:
+    """Distance from points p (..., 2) to solid boxes (..., 4); 0 inside."""
+    q = jnp.clip(p, boxes[..., 0:2], boxes[..., 2:4])
+    return norm(p - q)
+
+
 def segment_closest_point(p: jax.Array, a: jax.Array, b: jax.Array) -> jax.Array:
     """The point of segment a-b closest to p. All (..., 2) -> (..., 2)."""
     ab, ap = b - a, p - a

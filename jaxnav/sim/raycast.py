@@ -65,6 +65,19 @@ def _circle_t(dx: jax.Array, dy: jax.Array, circle: jax.Array) -> jax.Array:
     return jnp.where(inside, 0.0, jnp.where(hit, t_near, jnp.inf))
 
 
+def _box_t(inv_dx: jax.Array, inv_dy: jax.Array, box: jax.Array) -> jax.Array:
+    """Distance along rays with inverse directions (R,) to one solid box (4,) given
+    relative to the origin (slab method: no division, no square root); 0 if the origin
+    is inside, inf where missed."""
+    tx0, tx1 = box[0] * inv_dx, box[2] * inv_dx
+    ty0, ty1 = box[1] * inv_dy, box[3] * inv_dy
+    near = jnp.maximum(jnp.minimum(tx0, tx1), jnp.minimum(ty0, ty1))
+    far = jnp.minimum(jnp.maximum(tx0, tx1), jnp.maximum(ty0, ty1))
+    # a ray through a corner must hit despite rounding (as for segment joints)
+    hit = (near <= far + _SEG_EPS) & (far >= 0)
+    return jnp.where(hit, jnp.maximum(near, 0.0), jnp.inf)
+
+
 def cast_rays(
     origin: jax.Array,
     angles: jax.Array,
@@ -73,8 +86,10 @@ def cast_rays(
     max_range: jax.Array | float,
     segment_mask: jax.Array | None = None,
     circle_mask: jax.Array | None = None,
+    boxes: jax.Array | None = None,
+    box_mask: jax.Array | None = None,
 ) -> jax.Array:
-    """Distance along each ray to the nearest wall segment or circle.
+    """Distance along each ray to the nearest wall segment, circle or box.
 
     Args:
         origin: (2,) ray origin (m).
@@ -83,16 +98,46 @@ def cast_rays(
         circles: (C, 3) circles ``cx, cy, r`` (m).
         max_range: returned where nothing is hit within it (m).
         segment_mask, circle_mask: (S,), (C,) bool; False entries are ignored.
+        boxes: (K, 4) solid axis-aligned boxes ``xmin, ymin, xmax, ymax`` (m), optional;
+            box_mask (K,) bool.
 
     Returns:
         (R,) float32 ranges in [0, max_range]: the smallest t >= 0 where the ray meets an
-        unmasked segment or circle boundary; 0 on every ray if the origin is inside a
-        circle; ``max_range`` if there is no hit or the hit is beyond it.
+        unmasked segment, circle or box boundary; 0 on every ray if the origin is inside
+        a circle or box; ``max_range`` if there is no hit or the hit is beyond it.
     """
-    origin = jnp.asarray(origin, jnp.float32)
     angles = jnp.asarray(angles, jnp.float32)
-    dx, dy = jnp.cos(angles), jnp.sin(angles)
-    best = jnp.full(angles.shape, jnp.asarray(max_range, jnp.float32))
+    return cast_rays_along(
+        origin,
+        jnp.cos(angles),
+        jnp.sin(angles),
+        segments,
+        circles,
+        max_range,
+        segment_mask,
+        circle_mask,
+        boxes,
+        box_mask,
+    )
+
+
+def cast_rays_along(
+    origin: jax.Array,
+    dx: jax.Array,
+    dy: jax.Array,
+    segments: jax.Array,
+    circles: jax.Array,
+    max_range: jax.Array | float,
+    segment_mask: jax.Array | None = None,
+    circle_mask: jax.Array | None = None,
+    boxes: jax.Array | None = None,
+    box_mask: jax.Array | None = None,
+) -> jax.Array:
+    """:func:`cast_rays` with the rays given as unit directions ``(dx, dy)`` (R,) each,
+    e.g. a lidar's fixed beam directions rotated by the heading (two multiplies per beam
+    instead of a sine and a cosine)."""
+    origin = jnp.asarray(origin, jnp.float32)
+    best = jnp.full(dx.shape, jnp.asarray(max_range, jnp.float32))
     # A scan over primitives carrying the running minimum (R,): every step is one fused
     # elementwise pass over the rays (and, under vmap, over all worlds), about 10x
     # faster on CPU than materializing the (R, S) hit matrix and reducing it.
@@ -115,4 +160,18 @@ def cast_rays(
             return jnp.where(m, jnp.minimum(best, _circle_t(dx, dy, c)), best), None
 
         best, _ = jax.lax.scan(circ_body, best, (rel, mask))
+    if boxes is not None and boxes.shape[0] > 0:
+        # inverse directions once per ray; an axis-parallel ray gets a huge finite one so
+        # that 0 * inv stays 0 (a ray along a box edge then grazes it: a hit, as for walls)
+        tiny = jnp.float32(1e-30)
+        inv_dx = 1.0 / jnp.where(jnp.abs(dx) < tiny, tiny, dx)
+        inv_dy = 1.0 / jnp.where(jnp.abs(dy) < tiny, tiny, dy)
+        rel = jnp.asarray(boxes, jnp.float32) - jnp.tile(origin, 2)
+        mask = jnp.ones(rel.shape[:1], bool) if box_mask is None else box_mask
+
+        def box_body(best, x):
+            b, m = x
+            return jnp.where(m, jnp.minimum(best, _box_t(inv_dx, inv_dy, b)), best), None
+
+        best, _ = jax.lax.scan(box_body, best, (rel, mask))
     return best

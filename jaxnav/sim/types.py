@@ -1,13 +1,14 @@
 """The simulator's pytrees: what a world is, what changes each step, what can be randomized.
 
-Shapes use S padded wall segments, C padded pillars, N agents, M pedestrians, B lidar
-beams, F stacked frames. Units are metres, radians, seconds. Every padded entry has a
-mask; a masked entry is never hit by a ray and never collides.
+Shapes use S padded wall segments, C padded pillars, K padded boxes, N agents, M
+pedestrians, B lidar beams, F stacked frames. Units are metres, radians, seconds. Every
+padded entry has a mask; a masked entry is never hit by a ray and never collides.
 """
 
 from __future__ import annotations
 
 import jax
+import jax.numpy as jnp
 from flax import struct
 
 
@@ -21,6 +22,10 @@ class World:
         circles: (C, 3) pillars ``cx, cy, r``.
         circle_mask: (C,) bool.
         bounds: (4,) arena ``xmin, ymin, xmax, ymax``; leaving it is a collision.
+        boxes: (K, 4) solid axis-aligned blocks ``xmin, ymin, xmax, ymax`` (grid cells,
+            shelves); a ray meets a box's boundary as it would its 4 edges as walls, at
+            about a quarter of the cost. Empty by default.
+        box_mask: (K,) bool.
     """
 
     segments: jax.Array
@@ -28,6 +33,8 @@ class World:
     circles: jax.Array
     circle_mask: jax.Array
     bounds: jax.Array
+    boxes: jax.Array = struct.field(default_factory=lambda: jnp.zeros((0, 4), jnp.float32))
+    box_mask: jax.Array = struct.field(default_factory=lambda: jnp.zeros((0,), bool))
 
 
 @struct.dataclass
