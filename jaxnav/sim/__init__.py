@@ -1,6 +1,6 @@
 """The pure-functional simulator (see the README's "Simulator" section)."""
 
-from jaxnav.sim.raycast import beam_offsets, cast_rays
+from jaxnav.sim.raycast import beam_offsets, cast_rays, cast_rays_along
 from jaxnav.sim.types import Agents, EnvParams, EnvState, Pedestrians, World
 
 
@@ -23,4 +23,5 @@ __all__ = [
     "World",
     "beam_offsets",
     "cast_rays",
+    "cast_rays_along",
 ]
