@@ -24,6 +24,7 @@ import jax
 import jax.numpy as jnp
 
 import jaxnav
+from jaxnav.wrappers.batched import batched_step
 
 # JaxNav's matched work: 200 beams over 360 degrees, 6 m, an 11 x 11 m walled room
 # with 30% of its 1 m cells filled: for us 36 solid boxes (the grid default) inside the
@@ -65,7 +66,8 @@ def build(worlds: int, agents: int, beams: int, stack: str, steps: int, extra: l
     if stack == "bare":  # the bare env never resets itself: keep episodes running
         params = params.replace(max_steps=jnp.int32(1 << 30))
     v_reset = jax.vmap(env.reset, (0, None))
-    v_step = jax.vmap(env.step, (0, 0, 0, None))
+    # the trainers' batched step: the wrapped stack resets only the worlds that finished
+    v_step = batched_step(env)
 
     @jax.jit
     def init(key):

@@ -17,6 +17,7 @@ import numpy as np
 
 import jaxnav
 from jaxnav.config import ConfigError
+from jaxnav.wrappers.batched import batched_step
 
 try:
     import gymnasium
@@ -103,7 +104,7 @@ class NavVectorEnv(gymnasium.vector.VectorEnv):
         )
         self.action_space = gymnasium.vector.utils.batch_space(self.single_action_space, num_envs)
         self._reset = jax.jit(jax.vmap(env.reset, (0, None)))
-        self._step = jax.jit(jax.vmap(env.step, (0, 0, 0, None)))
+        self._step = jax.jit(batched_step(env))  # resets only the worlds that finished
         self._state = None
         self._key = jax.random.PRNGKey(0)
 

@@ -109,7 +109,7 @@ def run_training(cfg: Config, run_dir: Path, resume: bool = False) -> int:
     seeds = [tc.seed + i for i in range(tc.num_seeds)]
     init = jax.jit(jax.vmap(algo.init))
     # the state is donated: the replay buffer is updated in place
-    chunk = jax.jit(jax.vmap(algo.chunk), donate_argnums=0)
+    chunk = jax.jit(over_seeds(algo.chunk, tc.num_seeds), donate_argnums=0)
     evaluate = make_evaluate(bare, bare_params, tc.eval_worlds, bare.cfg.max_steps)
     eval_keys = jnp.stack([eval_key(s) for s in seeds])
 
@@ -290,6 +290,20 @@ def run_training(cfg: Config, run_dir: Path, resume: bool = False) -> int:
     if read_metrics(run_dir):
         plot_learning_curves([run_dir], run_dir / "learning_curves.png")
     return code
+
+
+def over_seeds(fn, num_seeds: int):
+    """``fn`` over a leading seed axis: ``jax.vmap`` for several seeds, a plain call for
+    one (a vmapped ``lax.cond`` evaluates both branches, which would make the training
+    stack's batch-level autoreset reset every world again)."""
+    if num_seeds > 1:
+        return jax.vmap(fn)
+
+    def one(*args):
+        out = fn(*jax.tree_util.tree_map(lambda x: x[0], args))
+        return jax.tree_util.tree_map(lambda x: x[None], out)
+
+    return one
 
 
 def load_run(run_dir: str | Path, which: str = "latest"):

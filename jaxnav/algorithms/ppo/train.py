@@ -28,6 +28,7 @@ from jaxnav.networks.distributions import (
     gaussian_entropy,
     gaussian_log_prob,
 )
+from jaxnav.wrappers.batched import batched_step
 
 
 @struct.dataclass
@@ -71,7 +72,7 @@ class PPO(Learner):
             )
         self.tx = optax.chain(optax.clip_by_global_norm(p.max_grad_norm), optax.adam(lr, eps=1e-5))
         self._v_reset = jax.vmap(env.reset, (0, None))
-        self._v_step = jax.vmap(env.step, (0, 0, 0, None))
+        self._v_step = batched_step(env)  # vmapped step; only finished worlds reset
 
     # -- policy -------------------------------------------------------------------
     @property

@@ -29,6 +29,7 @@ from jaxnav.algorithms.sac.losses import (
 )
 from jaxnav.config import Config
 from jaxnav.networks import QCritic, RunningStats, TanhGaussianActor, encoder_kwargs
+from jaxnav.wrappers.batched import batched_step
 
 
 @struct.dataclass
@@ -65,7 +66,7 @@ class SAC(Learner):
         self.critic = QCritic(enc)
         self.tx = {k: optax.adam(s.learning_rate) for k in ("actor", "critic", "alpha")}
         self._v_reset = jax.vmap(env.reset, (0, None))
-        self._v_step = jax.vmap(env.step, (0, 0, 0, None))
+        self._v_step = batched_step(env)  # vmapped step; only finished worlds reset
 
     # -- policy ---------------------------------------------------------------------
     normalizes_obs = property(lambda self: self.s.normalize_obs)
