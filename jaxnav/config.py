@@ -596,6 +596,8 @@ def _convert(tp: Any, value: Any, key: str) -> Any:
             return float(value)
         raise ConfigError(key, f"expected a number, got {value!r}")
     if tp is str:
+        if value is None:  # `key=` on the command line: the empty string
+            return ""
         if isinstance(value, str):
             return value
         raise ConfigError(key, f"expected a string, got {value!r}")

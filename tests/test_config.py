@@ -109,3 +109,8 @@ def test_eval_env_merges_onto_env_and_checks_spaces():
     ):
         with pytest.raises(ConfigError, match=key):
             held_out_env(load_config("ppo_circle_swap.yaml", [bad]), env, None)
+
+
+def test_empty_assignment_is_the_empty_string():
+    # `train.compile_cache=` (or ="" after the shell strips the quotes) disables the cache
+    assert load_config("ppo.yaml", ["train.compile_cache="]).train.compile_cache == ""
