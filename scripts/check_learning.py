@@ -4,6 +4,7 @@ run), then evaluate its final (or best) policy deterministically on held-out wor
     python scripts/check_learning.py config=configs/sac.yaml [eval_worlds=1000] \
         [out=benchmarks/learning.jsonl] [section.key=value ...]
     python scripts/check_learning.py run_dir=runs/check-sac-... [checkpoint=best]  # a finished run
+    python scripts/check_learning.py run_dir=RUN "train.eval_env={scenario: {name: stage3}}"
 
 Prints one JSON line (config, overrides, machine, training wall time, env steps,
 held-out success / collision / timeout rates, time to goal, env steps to 90% training
@@ -66,6 +67,8 @@ def main(argv: list[str]) -> int:
             return code
     summary = json.loads((run_dir / "summary.json").read_text())
     cfg, env, algo, state = load_run(run_dir, opts["checkpoint"])
+    if opts["run_dir"] and overrides:  # e.g. train.eval_env: evaluate it in other worlds
+        cfg = jaxnav.load_config(run_dir / "config.yaml", overrides)
     state = jax.tree_util.tree_map(lambda x: x[0], state)  # seed 0
     actor, stats = algo.policy_params(state)
     n = int_option(opts, "eval_worlds")
