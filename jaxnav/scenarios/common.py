@@ -88,7 +88,7 @@ def empty_pedestrians(m: int, k: int = 0) -> Pedestrians:
 
 def clear_of_world(world: World, points: jax.Array, margin: jax.Array) -> jax.Array:
     """(...,) True where a disc of radius ``margin`` (shaped like points[..., 0]) at
-    ``points`` (..., 2) is inside the bounds and off every wall and pillar."""
+    ``points`` (..., 2) is inside the bounds and off every wall, pillar and box."""
     b, m = world.bounds, margin[..., None]
     inside = jnp.all((points >= b[0:2] + m) & (points <= b[2:4] - m), -1)
     seg = world.segments
@@ -129,12 +129,8 @@ def spawn_pedestrians(
     points = jnp.concatenate([agents.pos, agents.goal])  # (2N, 2)
     point_r = jnp.concatenate([agents.radius, agents.radius])
     gap = norm(cand[:, :, None] - points[None, None]) - radius[:, None, None] - point_r
-    ok = (
-        jnp.all(gap > params.clearance, axis=-1)
-        & clear_of_world(  # (M, K)
-            world, cand, jnp.broadcast_to(radius[:, None], cand.shape[:2])
-        )
-    )
+    fits = clear_of_world(world, cand, jnp.broadcast_to(radius[:, None], cand.shape[:2]))
+    ok = jnp.all(gap > params.clearance, axis=-1) & fits  # (M, K)
     pick = jnp.argmax(ok, axis=-1)  # the first clear candidate (else the first one)
     pos = jnp.take_along_axis(cand, pick[:, None, None], axis=1)[:, 0]
     vel = speed[:, None] * jnp.stack([jnp.cos(ang), jnp.sin(ang)], axis=-1)
