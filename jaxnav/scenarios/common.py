@@ -12,6 +12,9 @@ from jaxnav.sim.geometry import box_distance, norm, point_segment_distance
 from jaxnav.sim.types import Agents, EnvParams, Pedestrians, World
 
 NUM_CANDIDATES = 32  # candidates per placement; the first valid one is taken
+# starts and goals in structured worlds: 32 left 47 of 100,000 turtlebot3-world resets
+# without a fitting candidate; 128 make that about 1e-13
+FREE_CANDIDATES = 128
 
 
 @dataclasses.dataclass(frozen=True)
@@ -246,7 +249,7 @@ def place_in_free_space(
     """Starts and goals (N, 2) in a structured world's free space, inside [lo, hi].
 
     ``free(points (K, 2), margin (K,)) -> (K,)`` says where a disc of radius margin fits
-    (e.g. :func:`clear_of_world`). Agent i takes the first of NUM_CANDIDATES starts that
+    (e.g. :func:`clear_of_world`). Agent i takes the first of FREE_CANDIDATES starts that
     fits with ``r_i + clearance`` and keeps ``r_i + r_j + clearance`` from the earlier
     agents' starts, then the first goal that does the same (against earlier goals) at
     least ``min_goal_distance`` from its start. Start and goal are drawn apart (not as
@@ -255,13 +258,13 @@ def place_in_free_space(
     """
     n = radius.shape[0]
     keys = jax.random.split(key, n)
-    first = 1e9 - jnp.arange(NUM_CANDIDATES, dtype=jnp.float32) * 1e3  # earliest wins
+    first = 1e9 - jnp.arange(FREE_CANDIDATES, dtype=jnp.float32) * 1e3  # earliest wins
 
     def place(i, carry):
         starts, goals = carry
         k1, k2 = jax.random.split(keys[i])
         m = radius[i] + clearance
-        margins = jnp.full((NUM_CANDIDATES,), m)
+        margins = jnp.full((FREE_CANDIDATES,), m)
         earlier = (jnp.arange(n) < i)[None]
         need = (radius[i] + radius + clearance)[None]  # (1, N)
 
@@ -269,10 +272,10 @@ def place_in_free_space(
             gap = norm(cand[:, None] - taken[None]) - need
             return jnp.minimum(jnp.min(jnp.where(earlier, gap, jnp.inf), axis=-1), 1e3)
 
-        cand_s = jax.random.uniform(k1, (NUM_CANDIDATES, 2), minval=lo + m, maxval=hi - m)
+        cand_s = jax.random.uniform(k1, (FREE_CANDIDATES, 2), minval=lo + m, maxval=hi - m)
         fit_s, gap_s = free(cand_s, margins), spacing(cand_s, starts)
         js = jnp.argmax(jnp.where(fit_s & (gap_s >= 0), first, fit_s * 1e4 + gap_s))
-        cand_g = jax.random.uniform(k2, (NUM_CANDIDATES, 2), minval=lo + m, maxval=hi - m)
+        cand_g = jax.random.uniform(k2, (FREE_CANDIDATES, 2), minval=lo + m, maxval=hi - m)
         fit_g, gap_g = free(cand_g, margins), spacing(cand_g, goals)
         far = norm(cand_g - cand_s[js]) >= min_goal_distance
         jg = jnp.argmax(
