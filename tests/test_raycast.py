@@ -145,32 +145,19 @@ def test_boxes_match_their_edges_as_walls_in_the_reference(seed):
 
 def test_box_hand_computed_corner_and_grazing_hits():
     box = jnp.array([[2.0, -1.0, 3.0, 1.0]])  # x in [2, 3], y in [-1, 1]
-    # straight at the face, through the corner (2, 1), along the bottom edge's line
-    # from (0, -1) (grazing: a hit at the edge's near end, like a collinear wall), away
-    angles = jnp.array([0.0, math.atan2(1.0, 2.0), math.pi])
-    got = np.asarray(
-        cast(jnp.zeros(2), angles, jnp.zeros((0, 4)), jnp.zeros((0, 3)), 10.0, None, None, box)
-    )
+
+    def boxes_only(origin, angles):
+        no_segs, no_circles = jnp.zeros((0, 4)), jnp.zeros((0, 3))
+        return np.asarray(
+            cast(
+                jnp.asarray(origin), jnp.asarray(angles), no_segs, no_circles, 10.0, None, None, box
+            )
+        )
+
+    # straight at the face, through the corner (2, 1), away; then along the bottom edge's
+    # line from (0, -1) (grazing: a hit at the edge's near end, like a collinear wall),
+    # and straight up into the bottom face
+    got = boxes_only([0.0, 0.0], [0.0, math.atan2(1.0, 2.0), math.pi])
     np.testing.assert_allclose(got, [2.0, math.sqrt(5.0), 10.0], atol=1e-5)
-    along = cast(
-        jnp.array([0.0, -1.0]),
-        jnp.array([0.0]),
-        jnp.zeros((0, 4)),
-        jnp.zeros((0, 3)),
-        10.0,
-        None,
-        None,
-        box,
-    )
-    np.testing.assert_allclose(np.asarray(along), [2.0], atol=1e-6)
-    vertical = cast(
-        jnp.array([2.5, -3.0]),
-        jnp.array([math.pi / 2]),
-        jnp.zeros((0, 4)),
-        jnp.zeros((0, 3)),
-        10.0,
-        None,
-        None,
-        box,
-    )
-    np.testing.assert_allclose(np.asarray(vertical), [2.0], atol=1e-5)
+    np.testing.assert_allclose(boxes_only([0.0, -1.0], [0.0]), [2.0], atol=1e-6)
+    np.testing.assert_allclose(boxes_only([2.5, -3.0], [math.pi / 2]), [2.0], atol=1e-5)
