@@ -207,3 +207,15 @@ def test_non_finite_training_stops_naming_the_update(tmp_path, capsys):
     assert run_training(cfg, run) == 1
     assert "non-finite loss or parameters at update 1" in capsys.readouterr().out
     assert not (run / "policy.npz").exists() and not CheckpointDir(run / "checkpoints", 1).steps()
+
+
+def test_two_seeds_train_at_once_and_differ(tmp_path):
+    # train.num_seeds vmaps the chunk: the batched autoreset's while_loop runs batched too
+    run = tmp_path / "seeds"
+    cfg = _cfg(run, "train.num_seeds=2", "train.total_steps=256", "env.max_steps=10")
+    assert run_training(cfg, run) == 0
+    rows = _train_rows(run)
+    assert {r["seed"] for r in rows} == {0, 1}
+    last = {r["seed"]: r for r in rows}
+    assert last[0]["episodes"] > 0 and last[1]["episodes"] > 0  # worlds did reset
+    assert last[0]["return"] != last[1]["return"]
