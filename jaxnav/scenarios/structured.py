@@ -94,14 +94,19 @@ def inside_convex(vertices: jax.Array, points: jax.Array, margin: jax.Array) -> 
     return jnp.all(side > margin[:, None], axis=-1)
 
 
-def _wall_with_door(p0: jax.Array, p1: jax.Array, u: jax.Array, door: float) -> jax.Array:
-    """(2, 4): the wall p0-p1 with a doorway of width ``door`` whose position along the
-    wall is u in [0, 1] of the room left beside DOOR_MARGIN at both ends."""
-    length = jnp.linalg.norm(p1 - p0)
-    d = (p1 - p0) / length
+def _doorway(length: jax.Array, door: float, u: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """(start, width) along a wall of ``length`` of a doorway of width ``door`` placed at
+    u in [0, 1] of the room left beside DOOR_MARGIN at both ends (broadcasts over u)."""
     door = jnp.minimum(door, 0.8 * length)  # a short wall keeps some wall either side
     margin = jnp.minimum(DOOR_MARGIN, 0.1 * length)
-    lo = margin + u * jnp.maximum(length - door - 2 * margin, 0.0)
+    return margin + u * jnp.maximum(length - door - 2 * margin, 0.0), door
+
+
+def _wall_with_door(p0: jax.Array, p1: jax.Array, u: jax.Array, door: float) -> jax.Array:
+    """(2, 4): the wall p0-p1 with a doorway (see :func:`_doorway`)."""
+    length = jnp.linalg.norm(p1 - p0)
+    d = (p1 - p0) / length
+    lo, door = _doorway(length, door, u)
     a, b = p0 + lo * d, p0 + (lo + door) * d
     return jnp.stack([jnp.concatenate([p0, a]), jnp.concatenate([b, p1])])
 
@@ -135,11 +140,10 @@ def corridor(key: jax.Array, params: EnvParams, spec: ScenarioSpec):
     k_door, k_rest = jax.random.split(key)
     u = jax.random.uniform(k_door, (2, k))
     segs = [arena_walls(params.arena)]
+    offset, door = _doorway(rw, spec.door_width, u)  # (2, k): each room's doorway
     for side, y in enumerate((y_lo, y_hi)):
         # the corridor wall on this side, open where each room's doorway is
-        door = jnp.minimum(spec.door_width, 0.8 * rw)
-        margin = jnp.minimum(DOOR_MARGIN, 0.1 * rw)
-        lo = jnp.arange(k) * rw + margin + u[side] * jnp.maximum(rw - door - 2 * margin, 0.0)
+        lo = jnp.arange(k) * rw + offset[side]
         starts = jnp.concatenate([jnp.zeros(1), lo + door])
         ends = jnp.concatenate([lo, jnp.full((1,), w)])
         yy = jnp.full((k + 1,), y)
