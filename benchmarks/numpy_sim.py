@@ -195,7 +195,7 @@ def check_against_jax(env, params, worlds: int = 16, steps: int = 5, seed: int =
 
     keys = jax.random.split(jax.random.PRNGKey(seed), worlds)
     _, state = jax.vmap(env.reset, (0, None))(keys, params)
-    sim = NumpySim(jax.device_get(state), params, beam_offsets(env.num_beams, params.lidar_fov))
+    sim = NumpySim(jax.device_get(state), params, beam_offsets(env.num_beams, params.lidar.fov))
     step = jax.jit(jax.vmap(env.step, (0, 0, 0, None)))
     rng = np.random.default_rng(seed)
     worst = 0.0

@@ -153,7 +153,7 @@ def measure_numpy(worlds, agents, beams, steps=5, extra=()):
     err = check_against_jax(env, params, worlds=8, steps=3)
     keys = jax.random.split(jax.random.PRNGKey(0), worlds)
     _, state = jax.vmap(env.reset, (0, None))(keys, params)
-    sim = NumpySim(jax.device_get(state), params, beam_offsets(beams, params.lidar_fov))
+    sim = NumpySim(jax.device_get(state), params, beam_offsets(beams, params.lidar.fov))
     rng = np.random.default_rng(0)
     acts = rng.uniform(-1, 1, (steps, worlds, agents, 2)).astype(np.float32)
     sim.step(acts[0])  # warm-up

@@ -110,7 +110,8 @@ class ScenarioConfig:
     pedestrian_speed: tuple[float, float] = (0.3, 1.0)  # m/s, constant velocity
     pedestrian_radius: tuple[float, float] = (0.2, 0.3)  # m
     # constant (bounce off walls) | waypoints (loop) | replay (CSV) | policy (a function
-    # given to make_env(..., pedestrian_policy=f), see jaxnav.sim.env.PedestrianPolicy)
+    # given to make_env(..., pedestrian_policy=f), see jaxnav.sim.pedestrians); models are
+    # registered in jaxnav.sim.pedestrians.MOTIONS
     pedestrian_motion: str = "constant"
     num_waypoints: int = 4  # waypoints per pedestrian loop
     pedestrian_file: str = ""  # CSV of t, id, x, y rows for pedestrian_motion=replay
@@ -164,7 +165,9 @@ class ScenarioConfig:
         _require(self.rooms[0] >= 1 and self.rooms[1] >= 1, "rooms", "must be >= 1 each")
         _require(self.door_width > 0, "door_width", "must be > 0 m")
         _require(self.corridor_width > 0, "corridor_width", "must be > 0 m")
-        motions = ("constant", "waypoints", "replay", "policy")
+        from jaxnav.sim.pedestrians import MOTIONS
+
+        motions = tuple(MOTIONS)
         _require(self.pedestrian_motion in motions, "pedestrian_motion", f"choose from {motions}")
         _require(
             self.name != "file" or bool(self.file), "file", "name=file needs scenario.file=PATH"
@@ -192,9 +195,13 @@ class RewardConfig:
     proximity_threshold: float = 0.2  # m of gap under which the proximity term is active
 
     def __post_init__(self) -> None:
-        from jaxnav.sim.reward import PRESETS, TERMS
+        from jaxnav.sim.reward import REWARD_PRESETS, TERMS
 
-        _require(self.preset in PRESETS, "preset", f"unknown preset, choose from {sorted(PRESETS)}")
+        _require(
+            self.preset in REWARD_PRESETS,
+            "preset",
+            f"unknown preset, choose from {sorted(REWARD_PRESETS)}",
+        )
         for k in self.weights:
             _require(k in TERMS, f"weights.{k}", f"unknown reward term, choose from {list(TERMS)}")
         _require(self.proximity_threshold >= 0, "proximity_threshold", "must be >= 0 m")
@@ -254,7 +261,7 @@ class EnvConfig:
 
     num_agents: int = 1
     num_worlds: int = 64  # parallel worlds used by the trainers
-    dynamics: str = "turtlebot3_burger"  # preset name, see jaxnav.sim.dynamics.PRESETS
+    dynamics: str = "turtlebot3_burger"  # preset name, see jaxnav.sim.dynamics.ROBOT_PRESETS
     actions: str = "continuous"  # continuous | discrete5 | discrete11
     dt: float = 0.2  # s per step
     max_steps: int = 200  # time limit in steps (truncation)
@@ -268,16 +275,19 @@ class EnvConfig:
     sensors: SensorConfig = field(default_factory=SensorConfig)
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     # domain randomization: scalar EnvParams fields -> [lo, hi] drawn per world at reset
+    # (names in jaxnav.wrappers.realism.RANDOMIZABLE, e.g. max_w, lidar_max_range)
     randomize: dict[str, tuple[float, float]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        from jaxnav.sim.dynamics import ACTION_TYPES, PRESETS
+        from jaxnav.sim.dynamics import ACTION_TYPES, ROBOT_PRESETS
         from jaxnav.wrappers.realism import RANDOMIZABLE
 
         _require(self.num_agents >= 1, "num_agents", f"must be >= 1, got {self.num_agents}")
         _require(self.num_worlds >= 1, "num_worlds", f"must be >= 1, got {self.num_worlds}")
         _require(
-            self.dynamics in PRESETS, "dynamics", f"unknown preset, choose from {sorted(PRESETS)}"
+            self.dynamics in ROBOT_PRESETS,
+            "dynamics",
+            f"unknown preset, choose from {sorted(ROBOT_PRESETS)}",
         )
         _require(self.actions in ACTION_TYPES, "actions", f"choose from {list(ACTION_TYPES)}")
         _require(self.dt > 0, "dt", "must be > 0 s")

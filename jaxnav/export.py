@@ -50,7 +50,7 @@ def policy_arrays(actor_params: Any, obs_stats: RunningStats, normalize: bool) -
 def policy_metadata(cfg: Config, env, algorithm: str, policy_kind: str, arrays: dict) -> dict:
     p = env.default_params()
     b = cfg.env.lidar.num_beams
-    offsets = np.asarray(beam_offsets(b, p.lidar_fov), np.float64)
+    offsets = np.asarray(beam_offsets(b, p.lidar.fov), np.float64)
     discrete = env.num_actions is not None
     return {
         "format_version": FORMAT_VERSION,
@@ -64,11 +64,11 @@ def policy_metadata(cfg: Config, env, algorithm: str, policy_kind: str, arrays: 
             "num_beams": b,
             "frame_stack": cfg.env.observation.frame_stack,
             "num_neighbors": cfg.env.observation.num_neighbors,
-            "lidar_fov": float(p.lidar_fov),
+            "lidar_fov": float(p.lidar.fov),
             "lidar_angle_min": float(offsets[0]),
             "lidar_angle_increment": float(offsets[1] - offsets[0]) if b > 1 else 0.0,
-            "lidar_min_range": float(p.lidar_min_range),
-            "lidar_max_range": float(p.lidar_max_range),
+            "lidar_min_range": float(p.lidar.min_range),
+            "lidar_max_range": float(p.lidar.max_range),
             "lidar_encoding": "clip(range, min_range, max_range) / max_range",
             "goal_encoding": "distance_m, cos(bearing), sin(bearing) in the robot frame",
             "normalization": {"clip": CLIP, "eps": 1e-8},
@@ -87,10 +87,10 @@ def policy_metadata(cfg: Config, env, algorithm: str, policy_kind: str, arrays: 
             "dt": float(p.dt),
         },
         "robot": {
-            "radius": np.asarray(p.radius).tolist(),
-            "max_v": np.asarray(p.max_v).tolist(),
-            "min_v": float(p.min_v),
-            "max_w": float(p.max_w),
+            "radius": np.asarray(p.robot.radius).tolist(),
+            "max_v": np.asarray(p.robot.max_v).tolist(),
+            "min_v": float(p.robot.min_v),
+            "max_w": float(p.robot.max_w),
         },
         "sha256": weights_sha256(arrays),
     }

@@ -89,7 +89,7 @@ def draw_state(
     a = state.agents
     pos, theta, radius = np.asarray(a.pos), np.asarray(a.theta), np.asarray(a.radius)
     if rays:
-        offsets = np.asarray(beam_offsets(env.num_beams, params.lidar_fov))
+        offsets = np.asarray(beam_offsets(env.num_beams, params.lidar.fov))
         ranges = np.asarray(state.scans)[:, -1]
         for i in range(pos.shape[0]):
             ang = theta[i] + offsets

@@ -11,6 +11,7 @@ import pytest
 import jaxnav
 from jaxnav.sim import NavEnv, cast_rays
 from jaxnav.sim.raycast import beam_offsets
+from jaxnav.sim.types import World
 from jaxnav.wrappers import innermost_state, replace_innermost
 from jaxnav.wrappers.realism import SensorNoise
 
@@ -51,22 +52,45 @@ def test_drift_and_offset_applied_exactly():
     _, state = env.reset(jax.random.PRNGKey(2), params)
     a, w = state.agents, state.world
     circles = jnp.concatenate([w.circles, jnp.zeros((1, 3))])  # no other robots
-    angles = a.theta[0] + 0.05 + beam_offsets(16, params.lidar_fov)
+    angles = a.theta[0] + 0.05 + beam_offsets(16, params.lidar.fov)
     clean = cast_rays(
         a.pos[0],
         angles,
         w.segments,
         circles,
-        params.lidar_max_range,
+        100.0,  # the true distance, well past the lidar's range
         w.segment_mask,
         jnp.concatenate([w.circle_mask, jnp.array([False])]),
     )
-    np.testing.assert_allclose(
-        np.asarray(state.scans[0, -1]), np.minimum(0.97 * np.asarray(clean), 3.5), atol=1e-6
-    )
+    clean = np.asarray(clean)
+    scaled = 0.97 * clean
+    want = np.where(scaled < 3.5, scaled, 3.5)  # scaled truth, then the range limit
+    np.testing.assert_allclose(np.asarray(state.scans[0, -1]), want, atol=1e-5)
     assert float(a.lidar_offset[0]) == pytest.approx(0.05) and float(
         a.range_scale[0]
     ) == pytest.approx(0.97)
+
+
+def test_range_drift_keeps_no_return_at_max_range():
+    # one wall at 3.6 m ahead, nothing behind: with a 0.97 drift the wall reads
+    # 0.97 * 3.6 = 3.492 m (inside the 3.5 m range) and empty space reads 3.5 m, not
+    # 0.97 * 3.5 = 3.395 m (a phantom ring of obstacles)
+    env, params = _env("env.sensors.range_scale=0.97", wrap=False)
+    _, state = env.reset(jax.random.PRNGKey(2), params)
+    agents = state.agents.replace(
+        pos=jnp.array([[1.0, 5.0]]), theta=jnp.zeros(1), range_scale=jnp.array([0.97])
+    )
+    world = World(
+        segments=jnp.array([[4.6, 0.0, 4.6, 10.0]]),
+        segment_mask=jnp.array([True]),
+        circles=jnp.zeros((0, 3)),
+        circle_mask=jnp.zeros((0,), bool),
+        bounds=jnp.array([-50.0, -50.0, 50.0, 50.0]),
+    )
+    ranges = np.asarray(env.scan(world, agents, state.peds, params))[0]
+    offsets = np.asarray(beam_offsets(16, params.lidar.fov))
+    assert ranges[np.argmin(np.abs(offsets))] == pytest.approx(0.97 * 3.6, abs=1e-5)
+    assert ranges[np.argmin(np.abs(np.abs(offsets) - math.pi))] == 3.5
 
 
 def test_actuation_latency_takes_effect_exactly_k_steps_later():
@@ -81,10 +105,25 @@ def test_actuation_latency_takes_effect_exactly_k_steps_later():
     for t, c in enumerate(cmds):
         _, state, *_ = step(jax.random.PRNGKey(t), state, c, params)
         omegas.append(float(innermost_state(state).agents.vel[0, 1]))
-    max_w = float(params.max_w)
+    max_w = float(params.robot.max_w)
     assert omegas[:2] == [0.0, 0.0]
     for t in range(2, 6):
         assert omegas[t] == pytest.approx(float(cmds[t - 2][0, 1]) * max_w, abs=1e-5)
+
+
+def test_actuation_latency_waits_at_standstill_under_randomized_limits():
+    # reversing allowed only by domain randomization (min_v drawn at -0.2 m/s): the
+    # commands queued before the first real one must still mean v = 0, not full reverse
+    env, params = _env(
+        "env.sensors.act_latency=0.4",
+        "env.randomize={min_v: [-0.2, -0.2]}",
+        "env.robot.max_acc_v=100",
+    )
+    _, state = env.reset(jax.random.PRNGKey(3), params)
+    step = jax.jit(env.step)
+    for t in range(2):
+        _, state, *_ = step(jax.random.PRNGKey(t), state, jnp.ones((1, 2)), params)
+        assert float(innermost_state(state).agents.vel[0, 0]) == pytest.approx(0.0, abs=1e-6)
 
 
 def test_observation_latency_returns_the_observation_k_steps_old():
@@ -129,7 +168,7 @@ def test_domain_randomization_within_ranges_and_differs_across_worlds():
     keys = jax.random.split(jax.random.PRNGKey(6), 64)
     _, states = jax.vmap(env.reset, (0, None))(keys, params)
     dr = states.inner  # EpisodeStats -> DomainRandomization
-    dt, mw = np.asarray(dr.params.dt), np.asarray(dr.params.max_w)
+    dt, mw = np.asarray(dr.params.dt), np.asarray(dr.params.robot.max_w)
     assert (dt >= 0.15).all() and (dt <= 0.25).all() and dt.std() > 0.01
     assert (mw >= 1.0).all() and (mw <= 2.0).all() and mw.std() > 0.1
 
@@ -214,7 +253,7 @@ def test_pedestrians_move_at_constant_velocity_bounce_and_are_seen():
         segment_mask=jnp.zeros_like(state.world.segment_mask),
     )
     ranges = env.scan(world, a, seen, params)
-    front = int(np.argmin(np.abs(np.asarray(beam_offsets(16, params.lidar_fov)))))
+    front = int(np.argmin(np.abs(np.asarray(beam_offsets(16, params.lidar.fov)))))
     assert float(ranges[0, front]) == pytest.approx(0.7 * float(a.range_scale[0]), abs=1e-4)
 
 

@@ -2,7 +2,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxnav.sim.reward import PRESETS, TERMS, preset_weights, reward_terms
+from jaxnav.sim.reward import REWARD_PRESETS, TERMS, preset_weights, reward_terms
 
 
 def _terms(reached=False, collided=False, prev=2.0, dist=1.9, omega=1.0, gap=1.0, active=True):
@@ -50,4 +50,4 @@ def test_inactive_agents_get_nothing_and_overrides_apply():
     assert not _terms(active=False).any()
     w = preset_weights("progress", {"step": -0.01})
     assert w[TERMS.index("step")] == pytest.approx(-0.01)
-    assert set(PRESETS) == {"turtlebot3", "progress", "cadrl", "long2018"}
+    assert set(REWARD_PRESETS) == {"turtlebot3", "progress", "cadrl", "long2018"}

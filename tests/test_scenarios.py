@@ -9,48 +9,27 @@ import yaml
 
 import jaxnav
 from jaxnav.config import ConfigError
+from jaxnav.scenarios import SCENARIOS as REGISTERED
+from jaxnav.scenarios.structured import STRUCTURED
 from jaxnav.scenarios.world_file import WorldFileError, world_to_yaml_data
 from jaxnav.sim import NavEnv
 from jaxnav.sim.geometry import point_segment_distance
 
-SCENARIOS = {
-    "random-obstacles": [
-        "env.num_agents=2",
-        "env.scenario.num_circles=[4,8]",
-        "env.scenario.num_walls=[2,4]",
-    ],
-    "circle-swap": [
-        "env.num_agents=6",
-        "env.dynamics=cadrl",
-        "env.scenario.arena=[10,10]",
-        "env.scenario.swap_radius=4",
-    ],
-    "crossings": ["env.num_agents=4", "env.dynamics=cadrl", "env.scenario.arena=[10,10]"],
-    "grid": [
-        "env.num_agents=4",
-        "env.dynamics=holonomic",
-        "env.scenario.arena=[11,11]",
-        "env.scenario.max_boxes=40",
-    ],
-    "grid:segments": [
-        "env.num_agents=4",
-        "env.dynamics=holonomic",
-        "env.scenario.arena=[11,11]",
-        "env.scenario.grid_primitive=segments",
-        "env.scenario.max_segments=200",
-    ],
-}
-STRUCTURED = {
-    "rooms": ["env.num_agents=3", "env.scenario.arena=[6,6]", "env.scenario.rooms=[3,2]"],
-    "corridor": ["env.num_agents=3", "env.scenario.arena=[6,5]", "env.scenario.rooms=[3,1]"],
-    "turtlebot3-world": ["env.num_agents=2", "env.scenario.max_circles=9"],
-    "stage1": [],
-    "stage2": [],
-    "stage3": [],
-    "stage4": ["env.scenario.max_pedestrians=3", "env.scenario.num_pedestrians=[3,3]"],
-    "stage5": ["env.num_agents=2", "env.scenario.arena=[8,6]", "env.scenario.max_segments=11"],
-}
-SCENARIOS.update({k: ["env.scenario.max_segments=20", *v] for k, v in STRUCTURED.items()})
+# every registered scenario with its own small example, plus variants worth their own run
+SCENARIOS = {name: list(sc.example) for name, sc in REGISTERED.items()}
+SCENARIOS["grid:segments"] = [
+    "env.num_agents=4",
+    "env.dynamics=holonomic",
+    "env.scenario.arena=[11,11]",
+    "env.scenario.grid_primitive=segments",
+    "env.scenario.max_segments=200",
+]
+
+
+def test_every_registered_scenario_is_tested():
+    # a new generator gets the validity test below as soon as it is registered
+    assert set(REGISTERED) <= {k.split(":")[0] for k in SCENARIOS}
+    assert {"random-obstacles", "grid", "stage5"} <= set(REGISTERED)
 
 
 def _check_world(world, agents, clearance=0.0):
@@ -120,14 +99,14 @@ def test_generators_yield_valid_worlds(name):
     if name == "turtlebot3-world":  # inside the hexagon, around the 3 x 3 pillars
         assert (np.asarray(worlds[0].segment_mask).sum(-1) == 6).all()
         assert (np.asarray(worlds[0].circle_mask).sum(-1) == 9).all()
-        centre = np.asarray(params.arena) / 2
-        apothem = 0.5 * float(np.min(np.asarray(params.arena))) * math.cos(math.pi / 6)
+        centre = np.asarray(params.scenario.arena) / 2
+        apothem = 0.5 * float(np.min(np.asarray(params.scenario.arena))) * math.cos(math.pi / 6)
         assert (np.linalg.norm(np.asarray(worlds[1].pos) - centre, axis=-1) < apothem).all()
     if name in ("rooms", "corridor"):  # doorways move between worlds
         assert len({tuple(np.round(np.asarray(s), 4)) for s in worlds[0].segments[:, 5]}) > 1
     if name == "circle-swap":  # antipodal goals
         a = jax.tree_util.tree_map(lambda x: x[0], worlds[1])
-        centre = np.asarray(params.arena) / 2
+        centre = np.asarray(params.scenario.arena) / 2
         np.testing.assert_allclose(
             np.asarray(a.pos) + np.asarray(a.goal), 2 * centre + 0 * a.pos, atol=1e-4
         )

@@ -1,4 +1,5 @@
-"""Where worlds come from. ``GENERATORS[name](key, params, spec)`` makes one world.
+"""Where worlds come from. ``SCENARIOS[name].generate(key, params, spec)`` makes one world
+(see :mod:`jaxnav.scenarios.registry`; add one with :func:`register`).
 
 Names: ``random-obstacles`` (single-robot default), ``circle-swap``, ``crossings``,
 ``grid`` (JaxNav-style block rooms), the structured worlds of
@@ -9,27 +10,15 @@ Names: ``random-obstacles`` (single-robot default), ``circle-swap``, ``crossings
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import jax
 import jax.numpy as jnp
 
+from jaxnav.scenarios import generators as _generators  # noqa: F401  (registers)
+from jaxnav.scenarios import structured as _structured  # noqa: F401  (registers)
 from jaxnav.scenarios.common import ScenarioSpec, draw_agent_limits, empty_pedestrians, make_agents
-from jaxnav.scenarios.generators import circle_swap, crossings, grid, random_obstacles
-from jaxnav.scenarios.structured import CIRCLES_NEEDED, SEGMENTS_NEEDED, STRUCTURED
+from jaxnav.scenarios.registry import SCENARIOS, Generator, Scenario, register, scenario, spec_of
 from jaxnav.scenarios.world_file import WorldFile, WorldFileError, load_world_file
 from jaxnav.sim.types import EnvParams, World
-
-Generator = Callable[[jax.Array, EnvParams, ScenarioSpec], tuple]
-
-GENERATORS: dict[str, Generator] = {
-    "random-obstacles": random_obstacles,
-    "circle-swap": circle_swap,
-    "crossings": crossings,
-    "grid": grid,
-    **STRUCTURED,
-}
-SCENARIO_NAMES = (*GENERATORS, "file")
 
 
 def file_generator(wf: WorldFile) -> Generator:
@@ -58,13 +47,15 @@ def file_generator(wf: WorldFile) -> Generator:
 
 
 __all__ = [
-    "CIRCLES_NEEDED",
-    "GENERATORS",
-    "SCENARIO_NAMES",
-    "SEGMENTS_NEEDED",
+    "SCENARIOS",
+    "Generator",
+    "Scenario",
     "ScenarioSpec",
     "WorldFile",
     "WorldFileError",
     "file_generator",
     "load_world_file",
+    "register",
+    "scenario",
+    "spec_of",
 ]

@@ -72,8 +72,10 @@ def bounds_of(arena: jax.Array) -> jax.Array:
 def draw_agent_limits(key: jax.Array, n: int, params: EnvParams) -> tuple[jax.Array, jax.Array]:
     """Per-agent radius (N,) and top speed (N,) drawn from the params' ranges."""
     k1, k2 = jax.random.split(key)
-    radius = jax.random.uniform(k1, (n,), minval=params.radius[0], maxval=params.radius[1])
-    max_v = jax.random.uniform(k2, (n,), minval=params.max_v[0], maxval=params.max_v[1])
+    radius = jax.random.uniform(
+        k1, (n,), minval=params.robot.radius[0], maxval=params.robot.radius[1]
+    )
+    max_v = jax.random.uniform(k2, (n,), minval=params.robot.max_v[0], maxval=params.robot.max_v[1])
     return radius, max_v
 
 
@@ -108,18 +110,26 @@ def clear_of_world(world: World, points: jax.Array, margin: jax.Array) -> jax.Ar
 def spawn_pedestrians(
     key: jax.Array, m: int, params: EnvParams, world: World, agents: Agents, k: int = 0
 ) -> Pedestrians:
-    """Up to ``m`` discs (count drawn from ``params.num_pedestrians``), placed in the free
+    """Up to ``m`` discs (count drawn from ``params.scenario.num_pedestrians``), placed in the free
     space of ``world`` clear of every agent's start and goal, moving in a random direction
-    at a speed drawn from ``params.pedestrian_speed``; with ``k > 0`` each also gets a loop
+    at a speed drawn from ``params.scenario.pedestrian_speed``; with ``k > 0`` each also gets a loop
     of ``k`` waypoints drawn uniformly in the arena."""
     bounds = world.bounds
     k_n, k_r, k_v, k_dir, k_pos, k_wp = jax.random.split(key, 6)
-    count = jax.random.randint(k_n, (), params.num_pedestrians[0], params.num_pedestrians[1] + 1)
+    count = jax.random.randint(
+        k_n, (), params.scenario.num_pedestrians[0], params.scenario.num_pedestrians[1] + 1
+    )
     radius = jax.random.uniform(
-        k_r, (m,), minval=params.pedestrian_radius[0], maxval=params.pedestrian_radius[1]
+        k_r,
+        (m,),
+        minval=params.scenario.pedestrian_radius[0],
+        maxval=params.scenario.pedestrian_radius[1],
     )
     speed = jax.random.uniform(
-        k_v, (m,), minval=params.pedestrian_speed[0], maxval=params.pedestrian_speed[1]
+        k_v,
+        (m,),
+        minval=params.scenario.pedestrian_speed[0],
+        maxval=params.scenario.pedestrian_speed[1],
     )
     ang = jax.random.uniform(k_dir, (m,), minval=-jnp.pi, maxval=jnp.pi)
     lo, hi = bounds[0:2], bounds[2:4]
@@ -133,7 +143,7 @@ def spawn_pedestrians(
     point_r = jnp.concatenate([agents.radius, agents.radius])
     gap = norm(cand[:, :, None] - points[None, None]) - radius[:, None, None] - point_r
     fits = clear_of_world(world, cand, jnp.broadcast_to(radius[:, None], cand.shape[:2]))
-    ok = jnp.all(gap > params.clearance, axis=-1) & fits  # (M, K)
+    ok = jnp.all(gap > params.scenario.clearance, axis=-1) & fits  # (M, K)
     pick = jnp.argmax(ok, axis=-1)  # the first clear candidate (else the first one)
     pos = jnp.take_along_axis(cand, pick[:, None, None], axis=1)[:, 0]
     vel = speed[:, None] * jnp.stack([jnp.cos(ang), jnp.sin(ang)], axis=-1)

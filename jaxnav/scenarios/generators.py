@@ -17,6 +17,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from jaxnav.config import ConfigError, EnvConfig
 from jaxnav.scenarios.common import (
     ScenarioSpec,
     arena_walls,
@@ -29,6 +30,7 @@ from jaxnav.scenarios.common import (
     place_agents,
     world_of,
 )
+from jaxnav.scenarios.registry import register
 from jaxnav.sim.geometry import box_edges, norm, point_segment_distance
 from jaxnav.sim.types import EnvParams
 
@@ -45,9 +47,9 @@ def random_obstacles(key: jax.Array, params: EnvParams, spec: ScenarioSpec):
     n_inner = max(spec.max_segments - 4, 0)
     keys = jax.random.split(key, 8)
     radius, max_v = draw_agent_limits(keys[0], n, params)
-    lo, hi = jnp.zeros(2), params.arena
+    lo, hi = jnp.zeros(2), params.scenario.arena
     starts, goals = place_agents(
-        keys[1], radius, max_v, lo, hi, params.min_goal_distance, params.clearance
+        keys[1], radius, max_v, lo, hi, params.scenario.min_goal_distance, params.scenario.clearance
     )
     theta = jax.random.uniform(keys[2], (n,), minval=-jnp.pi, maxval=jnp.pi)
     points = jnp.concatenate([starts, goals])  # (2N, 2)
@@ -55,12 +57,17 @@ def random_obstacles(key: jax.Array, params: EnvParams, spec: ScenarioSpec):
 
     # Pillars: a random count, each kept only if it leaves every start and goal clear.
     cr = jax.random.uniform(
-        keys[3], (c,), minval=params.circle_radius[0], maxval=params.circle_radius[1]
+        keys[3],
+        (c,),
+        minval=params.scenario.circle_radius[0],
+        maxval=params.scenario.circle_radius[1],
     )
     cc = jax.random.uniform(keys[4], (c, 2), minval=lo, maxval=hi)
-    n_circ = jax.random.randint(keys[5], (), params.num_circles[0], params.num_circles[1] + 1)
+    n_circ = jax.random.randint(
+        keys[5], (), params.scenario.num_circles[0], params.scenario.num_circles[1] + 1
+    )
     dcirc = norm(cc[:, None] - points[None])
-    circ_mask = (jnp.arange(c) < n_circ) & keep_clear(dcirc, cr, point_r, params.clearance)
+    circ_mask = (jnp.arange(c) < n_circ) & keep_clear(dcirc, cr, point_r, params.scenario.clearance)
     circles = jnp.concatenate([cc, cr[:, None]], axis=-1)
 
     # Inner walls: random centre, orientation and length, kept if clear likewise.
@@ -68,17 +75,24 @@ def random_obstacles(key: jax.Array, params: EnvParams, spec: ScenarioSpec):
     mid = jax.random.uniform(kw[0], (n_inner, 2), minval=lo, maxval=hi)
     ang = jax.random.uniform(kw[1], (n_inner,), minval=0.0, maxval=jnp.pi)
     length = jax.random.uniform(
-        kw[2], (n_inner,), minval=params.wall_length[0], maxval=params.wall_length[1]
+        kw[2],
+        (n_inner,),
+        minval=params.scenario.wall_length[0],
+        maxval=params.scenario.wall_length[1],
     )
     half = 0.5 * length[:, None] * jnp.stack([jnp.cos(ang), jnp.sin(ang)], axis=-1)
     a, b = jnp.clip(mid - half, lo, hi), jnp.clip(mid + half, lo, hi)  # inside the arena
-    n_walls = jax.random.randint(kw[3], (), params.num_walls[0], params.num_walls[1] + 1)
+    n_walls = jax.random.randint(
+        kw[3], (), params.scenario.num_walls[0], params.scenario.num_walls[1] + 1
+    )
     dwall = point_segment_distance(points[None], a[:, None], b[:, None])  # (W, 2N)
     wall_mask = (jnp.arange(n_inner) < n_walls) & keep_clear(
-        dwall, jnp.zeros(n_inner), point_r, params.clearance
+        dwall, jnp.zeros(n_inner), point_r, params.scenario.clearance
     )
-    segs, seg_mask = _padded_walls(jnp.concatenate([a, b], -1), wall_mask, params.arena, spec)
-    world = world_of(segs, seg_mask, circles, circ_mask, params.arena)
+    segs, seg_mask = _padded_walls(
+        jnp.concatenate([a, b], -1), wall_mask, params.scenario.arena, spec
+    )
+    world = world_of(segs, seg_mask, circles, circ_mask, params.scenario.arena)
     return (
         world,
         make_agents(starts, theta, goals, radius, max_v),
@@ -90,11 +104,11 @@ def _open_arena(params: EnvParams, spec: ScenarioSpec):
     segs, seg_mask = _padded_walls(
         jnp.zeros((max(spec.max_segments - 4, 0), 4)),
         jnp.zeros((max(spec.max_segments - 4, 0),), bool),
-        params.arena,
+        params.scenario.arena,
         spec,
     )
     c = spec.max_circles
-    return world_of(segs, seg_mask, jnp.zeros((c, 3)), jnp.zeros((c,), bool), params.arena)
+    return world_of(segs, seg_mask, jnp.zeros((c, 3)), jnp.zeros((c,), bool), params.scenario.arena)
 
 
 def circle_swap(key: jax.Array, params: EnvParams, spec: ScenarioSpec):
@@ -103,8 +117,8 @@ def circle_swap(key: jax.Array, params: EnvParams, spec: ScenarioSpec):
     radius, max_v = draw_agent_limits(k1, n, params)
     phase = jax.random.uniform(k2, (), minval=0.0, maxval=2 * jnp.pi)
     ang = phase + 2 * jnp.pi * jnp.arange(n) / n
-    ring = jnp.stack([jnp.cos(ang), jnp.sin(ang)], axis=-1) * params.swap_radius
-    centre = params.arena / 2
+    ring = jnp.stack([jnp.cos(ang), jnp.sin(ang)], axis=-1) * params.scenario.swap_radius
+    centre = params.scenario.arena / 2
     starts, goals = centre + ring, centre - ring
     agents = make_agents(starts, heading_to(starts, goals), goals, radius, max_v)
     return _open_arena(params, spec), agents, empty_pedestrians(spec.max_pedestrians)
@@ -119,9 +133,9 @@ def crossings(key: jax.Array, params: EnvParams, spec: ScenarioSpec):
         radius,
         max_v,
         jnp.zeros(2),
-        params.arena,
-        params.min_goal_distance,
-        params.clearance,
+        params.scenario.arena,
+        params.scenario.min_goal_distance,
+        params.scenario.clearance,
         interact=True,
     )
     agents = make_agents(starts, heading_to(starts, goals), goals, radius, max_v)
@@ -150,10 +164,56 @@ def grid(key: jax.Array, params: EnvParams, spec: ScenarioSpec):
         pad = spec.max_segments - 4 - edges.shape[0]
         inner = jnp.concatenate([edges, jnp.zeros((pad, 4))])
         inner_mask = jnp.arange(inner.shape[0]) < edges.shape[0]
-        segs, seg_mask = _padded_walls(inner, inner_mask, params.arena, spec)
+        segs, seg_mask = _padded_walls(inner, inner_mask, params.scenario.arena, spec)
         world = world.replace(segments=segs, segment_mask=seg_mask)
     centres = (jnp.stack([free % nx, free // nx], -1).astype(jnp.float32) + 0.5) * c
     starts, goals = centres[:n], centres[n:]
     theta = jax.random.uniform(k_jit, (n,), minval=-jnp.pi, maxval=jnp.pi)
     agents = make_agents(starts, theta, goals, radius, max_v)
     return world, agents, empty_pedestrians(spec.max_pedestrians)
+
+
+def _check_grid(cfg: EnvConfig, spec: ScenarioSpec) -> None:
+    blocks, (nx, ny) = spec.grid_blocks, spec.grid_cells
+    if spec.grid_primitive == "boxes" and spec.max_boxes < blocks:
+        raise ConfigError("env.scenario.max_boxes", f"grid with {blocks} blocks needs >= {blocks}")
+    if spec.grid_primitive == "segments" and spec.max_segments < 4 + 4 * blocks:
+        raise ConfigError(
+            "env.scenario.max_segments",
+            f"grid with {blocks} blocks as segments needs >= {4 + 4 * blocks}",
+        )
+    if blocks + 2 * spec.num_agents > nx * ny:
+        raise ConfigError("env.scenario.grid_fill", "leaves too few free cells")
+
+
+register(
+    "random-obstacles",
+    random_obstacles,
+    example=("env.num_agents=2", "env.scenario.num_circles=[4,8]", "env.scenario.num_walls=[2,4]"),
+)
+register(
+    "circle-swap",
+    circle_swap,
+    example=(
+        "env.num_agents=6",
+        "env.dynamics=cadrl",
+        "env.scenario.arena=[10,10]",
+        "env.scenario.swap_radius=4",
+    ),
+)
+register(
+    "crossings",
+    crossings,
+    example=("env.num_agents=4", "env.dynamics=cadrl", "env.scenario.arena=[10,10]"),
+)
+register(
+    "grid",
+    grid,
+    _check_grid,
+    example=(
+        "env.num_agents=4",
+        "env.dynamics=holonomic",
+        "env.scenario.arena=[11,11]",
+        "env.scenario.max_boxes=40",
+    ),
+)

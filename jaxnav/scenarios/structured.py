@@ -1,7 +1,7 @@
 """Structured worlds: rooms, corridors, a TurtleBot3-world-like arena, a staged ladder.
 
 The geometry of each world is drawn first (walls as segments, furniture and pillars as
-circles, scaled to ``params.arena``); starts and goals are then drawn in its free space
+circles, scaled to ``params.scenario.arena``); starts and goals are then drawn in its free space
 (:func:`jaxnav.scenarios.common.place_in_free_space`). Every layout keeps its
 free space connected, so every goal is reachable (checked by a flood fill in the tests).
 
@@ -16,8 +16,7 @@ free space connected, so every goal is reachable (checked by a flood fill in the
   pedestrians, which must be configured), 5 a house: four rooms joined by doorways, with
   furniture.
 
-``SEGMENTS_NEEDED[name](spec)`` and ``CIRCLES_NEEDED[name]`` give the padded sizes a layout
-needs; :class:`jaxnav.sim.NavEnv` checks them against the config.
+Each layout registers the padded sizes it needs (its capacity check) with its generator.
 """
 
 from __future__ import annotations
@@ -25,6 +24,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from jaxnav.config import ConfigError, EnvConfig
 from jaxnav.scenarios.common import (
     ScenarioSpec,
     arena_walls,
@@ -35,6 +35,7 @@ from jaxnav.scenarios.common import (
     place_in_free_space,
     world_of,
 )
+from jaxnav.scenarios.registry import needs, register
 from jaxnav.sim.types import EnvParams
 
 DOOR_MARGIN = 0.1  # m of wall kept at each end of a wall that has a doorway
@@ -62,7 +63,7 @@ def _populate(
     """
     segs, seg_mask = _pad(segments, spec.max_segments, 4)
     circ, circ_mask = _pad(circles.reshape(-1, 3), spec.max_circles, 3)
-    world = world_of(segs, seg_mask, circ, circ_mask, params.arena)
+    world = world_of(segs, seg_mask, circ, circ_mask, params.scenario.arena)
 
     def free(points: jax.Array, margin: jax.Array) -> jax.Array:
         ok = clear_of_world(world, points, margin)
@@ -73,9 +74,9 @@ def _populate(
     k_lim, k_place, k_theta = jax.random.split(key, 3)
     n = spec.num_agents
     radius, max_v = draw_agent_limits(k_lim, n, params)
-    lo, hi = jnp.zeros(2), params.arena
+    lo, hi = jnp.zeros(2), params.scenario.arena
     starts, goals = place_in_free_space(
-        k_place, radius, lo, hi, params.min_goal_distance, params.clearance, free
+        k_place, radius, lo, hi, params.scenario.min_goal_distance, params.scenario.clearance, free
     )
     theta = jax.random.uniform(k_theta, (n,), minval=-jnp.pi, maxval=jnp.pi)
     agents = make_agents(starts, theta, goals, radius, max_v)
@@ -113,7 +114,7 @@ def _wall_with_door(p0: jax.Array, p1: jax.Array, u: jax.Array, door: float) -> 
 
 def rooms(key: jax.Array, params: EnvParams, spec: ScenarioSpec):
     nx, ny = spec.rooms
-    w, h = params.arena[0], params.arena[1]
+    w, h = params.scenario.arena[0], params.scenario.arena[1]
     cw, ch = w / nx, h / ny
     walls = []  # (p0, p1) of every wall between two neighbouring rooms
     for i in range(1, nx):
@@ -123,7 +124,7 @@ def rooms(key: jax.Array, params: EnvParams, spec: ScenarioSpec):
         for i in range(nx):
             walls.append(((i * cw, j * ch), ((i + 1) * cw, j * ch)))
     k_door, k_rest = jax.random.split(key)
-    segs = [arena_walls(params.arena)]
+    segs = [arena_walls(params.scenario.arena)]
     if walls:
         u = jax.random.uniform(k_door, (len(walls),))
         for (p0, p1), ui in zip(walls, u):
@@ -133,13 +134,13 @@ def rooms(key: jax.Array, params: EnvParams, spec: ScenarioSpec):
 
 def corridor(key: jax.Array, params: EnvParams, spec: ScenarioSpec):
     k = spec.rooms[0]
-    w, h = params.arena[0], params.arena[1]
+    w, h = params.scenario.arena[0], params.scenario.arena[1]
     half = 0.5 * jnp.minimum(spec.corridor_width, 0.8 * h)
     y_lo, y_hi = h / 2 - half, h / 2 + half
     rw = w / k
     k_door, k_rest = jax.random.split(key)
     u = jax.random.uniform(k_door, (2, k))
-    segs = [arena_walls(params.arena)]
+    segs = [arena_walls(params.scenario.arena)]
     offset, door = _doorway(rw, spec.door_width, u)  # (2, k): each room's doorway
     for side, y in enumerate((y_lo, y_hi)):
         # the corridor wall on this side, open where each room's doorway is
@@ -162,8 +163,8 @@ def hexagon(centre: jax.Array, circumradius: jax.Array) -> jax.Array:
 
 
 def turtlebot3_world(key: jax.Array, params: EnvParams, spec: ScenarioSpec):
-    centre = params.arena / 2
-    r = 0.5 * jnp.min(params.arena)
+    centre = params.scenario.arena / 2
+    r = 0.5 * jnp.min(params.scenario.arena)
     v = hexagon(centre, r)
     segs = jnp.concatenate([v, jnp.roll(v, -1, axis=0)], axis=-1)
     # 3 x 3 pillars; in the ROBOTIS map 1.1 m apart, radius 0.15 m, hexagon ~2.3 m
@@ -178,15 +179,15 @@ def turtlebot3_world(key: jax.Array, params: EnvParams, spec: ScenarioSpec):
 def _stage_pillars(params: EnvParams) -> jax.Array:
     """(4, 3) the four static pillars of stage 2: at a quarter of the arena from its
     centre along both axes."""
-    c, q = params.arena / 2, params.arena / 4
+    c, q = params.scenario.arena / 2, params.scenario.arena / 4
     sx, sy = jnp.array([-1.0, 1.0, -1.0, 1.0]), jnp.array([-1.0, -1.0, 1.0, 1.0])
-    r = jnp.full((4,), 0.04 * jnp.min(params.arena))
+    r = jnp.full((4,), 0.04 * jnp.min(params.scenario.arena))
     return jnp.stack([c[0] + sx * q[0], c[1] + sy * q[1], r], -1)
 
 
 def _stage_baffles(params: EnvParams) -> jax.Array:
     """(2, 4): stage 3's walls, one from each side wall, leaving an S-shaped passage."""
-    w, h = params.arena[0], params.arena[1]
+    w, h = params.scenario.arena[0], params.scenario.arena[1]
     return jnp.stack(
         [jnp.stack([0.0 * w, h / 3, 0.6 * w, h / 3]), jnp.stack([w, 2 * h / 3, 0.4 * w, 2 * h / 3])]
     )
@@ -194,7 +195,7 @@ def _stage_baffles(params: EnvParams) -> jax.Array:
 
 def _house(params: EnvParams, door: float) -> tuple[jax.Array, jax.Array]:
     """Walls (7, 4) and furniture (3, 3) of stage 5's four-room house."""
-    w, h = params.arena[0], params.arena[1]
+    w, h = params.scenario.arena[0], params.scenario.arena[1]
     p = lambda x, y: jnp.stack([x * w, y * h])
     # a hall wall across at 55% height with two doorways, one wall down each half
     cross = _wall_with_door(p(0.0, 0.55), p(0.5, 0.55), jnp.array(0.2), door)
@@ -205,7 +206,7 @@ def _house(params: EnvParams, door: float) -> tuple[jax.Array, jax.Array]:
     walls = jnp.concatenate(
         [cross[:1], jnp.concatenate([cross[1, :2], cross2[0, 2:]])[None], cross2[1:], lower, upper]
     )
-    s = jnp.min(params.arena)
+    s = jnp.min(params.scenario.arena)
     furniture = jnp.stack(
         [
             jnp.stack([0.72 * w, 0.8 * h, 0.06 * s]),  # table in the living room
@@ -220,7 +221,7 @@ def stage(n: int):
     """The generator of ladder stage n (1..5)."""
 
     def generate(key: jax.Array, params: EnvParams, spec: ScenarioSpec):
-        segs, circles = arena_walls(params.arena), jnp.zeros((0, 3))
+        segs, circles = arena_walls(params.scenario.arena), jnp.zeros((0, 3))
         if n == 2:
             circles = _stage_pillars(params)
         elif n == 3:
@@ -234,23 +235,50 @@ def stage(n: int):
     return generate
 
 
-STRUCTURED = {
-    "rooms": rooms,
-    "corridor": corridor,
-    "turtlebot3-world": turtlebot3_world,
-    **{f"stage{n}": stage(n) for n in range(1, 6)},
-}
+def _check_stage4(cfg: EnvConfig, spec: ScenarioSpec) -> None:
+    needs(4)(cfg, spec)
+    if cfg.scenario.num_pedestrians[0] < 1:
+        raise ConfigError(
+            "env.scenario.num_pedestrians",
+            "stage4 has moving obstacles: set e.g. max_pedestrians=4 num_pedestrians=[4,4]",
+        )
 
-SEGMENTS_NEEDED = {
-    "rooms": lambda s: 4 + 2 * ((s.rooms[0] - 1) * s.rooms[1] + s.rooms[0] * (s.rooms[1] - 1)),
-    "corridor": lambda s: 4 + 4 * s.rooms[0],
-    "turtlebot3-world": lambda s: 6,
-    "stage1": lambda s: 4,
-    "stage2": lambda s: 4,
-    "stage3": lambda s: 6,
-    "stage4": lambda s: 4,
-    "stage5": lambda s: 11,
-}
-CIRCLES_NEEDED = {"turtlebot3-world": 9, "stage2": 4, "stage5": 3}
 
-__all__ = ["CIRCLES_NEEDED", "SEGMENTS_NEEDED", "STRUCTURED", "hexagon", "inside_convex"]
+_ROOM_WALLS = lambda s: 4 + 2 * ((s.rooms[0] - 1) * s.rooms[1] + s.rooms[0] * (s.rooms[1] - 1))
+_ROOMY = "env.scenario.max_segments=20"
+register(
+    "rooms",
+    rooms,
+    needs(_ROOM_WALLS),
+    (_ROOMY, "env.num_agents=3", "env.scenario.arena=[6,6]", "env.scenario.rooms=[3,2]"),
+)
+register(
+    "corridor",
+    corridor,
+    needs(lambda s: 4 + 4 * s.rooms[0]),
+    (_ROOMY, "env.num_agents=3", "env.scenario.arena=[6,5]", "env.scenario.rooms=[3,1]"),
+)
+register(
+    "turtlebot3-world",
+    turtlebot3_world,
+    needs(6, 9),
+    (_ROOMY, "env.num_agents=2", "env.scenario.max_circles=9"),
+)
+register("stage1", stage(1), needs(4), (_ROOMY,))
+register("stage2", stage(2), needs(4, 4), (_ROOMY,))
+register("stage3", stage(3), needs(6), (_ROOMY,))
+register(
+    "stage4",
+    stage(4),
+    _check_stage4,
+    (_ROOMY, "env.scenario.max_pedestrians=3", "env.scenario.num_pedestrians=[3,3]"),
+)
+register(
+    "stage5",
+    stage(5),
+    needs(11, 3),
+    ("env.num_agents=2", "env.scenario.arena=[8,6]", "env.scenario.max_segments=11"),
+)
+STRUCTURED = ("rooms", "corridor", "turtlebot3-world", *(f"stage{n}" for n in range(1, 6)))
+
+__all__ = ["STRUCTURED", "hexagon", "inside_convex"]

@@ -35,7 +35,7 @@ class DynamicsPreset:
     max_acc_w: float  # rad/s^2
 
 
-PRESETS: dict[str, DynamicsPreset] = {
+ROBOT_PRESETS: dict[str, DynamicsPreset] = {
     # ROBOTIS TurtleBot3 limits; accelerations as in the Nav2 DWB defaults for the burger.
     "turtlebot3_burger": DynamicsPreset("diff", (0.105, 0.105), (0.22, 0.22), 0.0, 2.84, 2.5, 3.2),
     "turtlebot3_waffle": DynamicsPreset("diff", (0.22, 0.22), (0.26, 0.26), 0.0, 1.82, 2.5, 3.2),
@@ -44,6 +44,22 @@ PRESETS: dict[str, DynamicsPreset] = {
     "holonomic": DynamicsPreset("holonomic", (0.2, 0.2), (1.0, 1.0), 0.0, 1.0, 5.0, 5.0),
     "unicycle": DynamicsPreset("diff", (0.2, 0.2), (1.0, 1.0), 0.0, 2.0, 5.0, 10.0),
 }
+
+
+def robot_limits(dynamics: str, overrides=None) -> DynamicsPreset:
+    """The preset ``dynamics`` with every field that ``overrides`` (an
+    :class:`jaxnav.config.RobotConfig`, or None) sets to a value other than None
+    replacing the preset's: the one place "preset unless overridden" is decided."""
+    preset = ROBOT_PRESETS[dynamics]
+    if overrides is None:
+        return preset
+    changed = {
+        f.name: getattr(overrides, f.name)
+        for f in dataclasses.fields(overrides)
+        if getattr(overrides, f.name) is not None and hasattr(preset, f.name)
+    }
+    return dataclasses.replace(preset, **changed)
+
 
 # Discrete action tables, as fractions of the limits: diff (v / max_v, omega / max_w);
 # holonomic body-frame (vx, vy) / max_v.

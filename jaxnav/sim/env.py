@@ -9,98 +9,30 @@ an obstacle for the others, and its later transitions are marked inactive
 
 from __future__ import annotations
 
-import math
-from collections.abc import Callable
-
 import jax
 import jax.numpy as jnp
 
 from jaxnav.config import ConfigError, EnvConfig
-from jaxnav.scenarios import (
-    CIRCLES_NEEDED,
-    GENERATORS,
-    SCENARIO_NAMES,
-    SEGMENTS_NEEDED,
-    ScenarioSpec,
-    file_generator,
-)
-from jaxnav.scenarios.common import empty_pedestrians, spawn_pedestrians
+from jaxnav.scenarios import file_generator, scenario, spec_of
 from jaxnav.scenarios.pedestrian_file import load_pedestrian_csv
 from jaxnav.scenarios.world_file import load_world_file
 from jaxnav.sim.collision import KIND_NONE, swept_collision
 from jaxnav.sim.dynamics import (
-    PRESETS,
     action_table,
     command_from_action,
     integrate,
     limit_acceleration,
     normalized_action,
+    robot_limits,
     world_velocity,
 )
-from jaxnav.sim.geometry import norm, point_segment_distance, segment_closest_point
+from jaxnav.sim.geometry import norm, point_segment_distance
 from jaxnav.sim.observation import ObsLayout, build_observation, neighbor_features
+from jaxnav.sim.params import env_params
+from jaxnav.sim.pedestrians import MOTIONS, MotionContext, PedestrianPolicy
 from jaxnav.sim.raycast import beam_offsets, cast_rays_along
-from jaxnav.sim.reward import TERMS, preset_weights, reward_terms
+from jaxnav.sim.reward import TERMS, reward_terms
 from jaxnav.sim.types import Agents, EnvParams, EnvState, Pedestrians, World
-
-# f(key, state, params) -> (M, 2) desired pedestrian velocities (m/s, world frame); pure
-# and jittable. The simulator caps each at the pedestrian's speed and moves it as a
-# constant-velocity disc for the step (bouncing off walls, pillars and bounds).
-PedestrianPolicy = Callable[[jax.Array, EnvState, EnvParams], jax.Array]
-
-
-def move_pedestrians(peds: Pedestrians, world: World, dt: jax.Array) -> Pedestrians:
-    """Constant-velocity discs, one step on. A disc whose next position would touch a wall,
-    box or pillar while moving towards it stays put this step and reflects its velocity
-    about the contact normal (the nearest contact); discs also bounce off the bounds."""
-    pos = peds.pos + peds.vel * dt
-    seg, box = world.segments, world.boxes
-    q = segment_closest_point(pos[:, None], seg[None, :, :2], seg[None, :, 2:])  # (M, S, 2)
-    q_box = jnp.clip(pos[:, None], box[None, :, 0:2], box[None, :, 2:4])  # (M, K, 2)
-    centres = world.circles[None, :, :2]
-    normals = pos[:, None] - jnp.concatenate(
-        [q, q_box, jnp.broadcast_to(centres, q.shape[:1] + centres.shape[1:])], 1
-    )
-    dist = norm(normals)
-    size = jnp.concatenate([jnp.zeros(seg.shape[0] + box.shape[0]), world.circles[:, 2]])
-    mask = jnp.concatenate([world.segment_mask, world.box_mask, world.circle_mask])
-    gap = jnp.where(mask[None], dist - size[None], jnp.inf) - peds.radius[:, None]  # (M, P)
-    j = jnp.argmin(gap, axis=-1)
-    n = jnp.take_along_axis(normals, j[:, None, None], axis=1)[:, 0]
-    n = n / jnp.maximum(norm(n), 1e-9)[:, None]
-    towards = jnp.sum(peds.vel * n, -1)
-    hit = (jnp.min(gap, axis=-1) < 0) & (towards < 0)
-    vel = jnp.where(hit[:, None], peds.vel - 2 * towards[:, None] * n, peds.vel)
-    pos = jnp.where(hit[:, None], peds.pos, pos)
-    lo = world.bounds[None, 0:2] + peds.radius[:, None]
-    hi = world.bounds[None, 2:4] - peds.radius[:, None]
-    vel = jnp.where(pos < lo, jnp.abs(vel), jnp.where(pos > hi, -jnp.abs(vel), vel))
-    return peds.replace(pos=jnp.clip(pos, lo, hi), vel=vel)
-
-
-def follow_waypoints(peds: Pedestrians, dt: jax.Array) -> Pedestrians:
-    """Each disc walks at its speed towards its current waypoint, moving on to the next
-    (cyclically) when it gets there within the step."""
-    k = peds.waypoints.shape[1]
-    target = jnp.take_along_axis(peds.waypoints, peds.wp_index[:, None, None], axis=1)[:, 0]
-    d = target - peds.pos
-    dist = norm(d)
-    reach = peds.speed * dt
-    arrived = dist <= reach
-    step = d * (reach / jnp.maximum(dist, 1e-9))[:, None]
-    pos = jnp.where(arrived[:, None], target, peds.pos + step)
-    index = jnp.where(arrived, (peds.wp_index + 1) % k, peds.wp_index)
-    return peds.replace(pos=pos, vel=(pos - peds.pos) / dt, wp_index=index)
-
-
-def replay_track(track: tuple, t: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """(M, 2) positions at time ``t`` (s) interpolated from recorded tracks
-    ``(times (M, T), xy (M, T, 2), t_start (M,), t_end (M,))``, and (M,) whether each
-    pedestrian is present (between its first and last timestamp)."""
-    times, xy, t_start, t_end = track
-    interp = jax.vmap(lambda ts, v: jnp.interp(t, ts, v), (0, 0))
-    pos = jnp.stack([interp(times, xy[..., 0]), interp(times, xy[..., 1])], axis=-1)
-    return pos, (t >= t_start) & (t <= t_end)
 
 
 class NavEnv:
@@ -112,78 +44,44 @@ class NavEnv:
 
     def __init__(self, cfg: EnvConfig, pedestrian_policy: PedestrianPolicy | None = None):
         self.cfg = cfg
-        preset = PRESETS[cfg.dynamics]
-        self.preset = preset
-        self.kind = preset.kind
+        self.robot = robot_limits(cfg.dynamics, cfg.robot)  # preset unless overridden
+        self.kind = self.robot.kind
         self.actions = cfg.actions
         self.num_agents = cfg.num_agents
         self.num_beams = cfg.lidar.num_beams
         sc = cfg.scenario
-        if sc.name not in SCENARIO_NAMES:
-            raise ConfigError(
-                "env.scenario.name", f"unknown scenario, choose from {SCENARIO_NAMES}"
-            )
         if sc.max_segments < 4:
             raise ConfigError("env.scenario.max_segments", "must be >= 4 (the arena walls)")
-        cells = (int(sc.arena[0] // sc.cell_size), int(sc.arena[1] // sc.cell_size))
-        blocks = round(sc.grid_fill * cells[0] * cells[1]) if sc.name == "grid" else 0
-        self.spec = ScenarioSpec(
-            cfg.num_agents,
-            sc.max_segments,
-            sc.max_circles,
-            sc.max_pedestrians,
-            sc.max_boxes,
-            cells,
-            blocks,
-            sc.cell_size,
-            sc.rooms,
-            sc.door_width,
-            sc.corridor_width,
-            sc.grid_primitive,
-        )
-        if sc.name in SEGMENTS_NEEDED:  # structured layouts have a fixed number of walls
-            need_s, need_c = SEGMENTS_NEEDED[sc.name](self.spec), CIRCLES_NEEDED.get(sc.name, 0)
-            if sc.max_segments < need_s:
-                raise ConfigError("env.scenario.max_segments", f"{sc.name} needs >= {need_s}")
-            if sc.max_circles < need_c:
-                raise ConfigError("env.scenario.max_circles", f"{sc.name} needs >= {need_c}")
-        if sc.name == "stage4" and sc.num_pedestrians[0] < 1:
-            raise ConfigError(
-                "env.scenario.num_pedestrians",
-                "stage4 has moving obstacles: set e.g. max_pedestrians=4 num_pedestrians=[4,4]",
+        self.spec = spec_of(cfg)
+        self.world_file = None
+        if sc.name == "file":
+            self.world_file = load_world_file(
+                sc.file,
+                cfg.num_agents,
+                sc.max_segments,
+                sc.max_circles,
+                self.robot.radius[1],
+                sc.max_boxes,
             )
-        if sc.name == "grid":
-            if sc.grid_primitive == "boxes" and sc.max_boxes < blocks:
-                raise ConfigError(
-                    "env.scenario.max_boxes", f"grid with {blocks} blocks needs >= {blocks}"
-                )
-            if sc.grid_primitive == "segments" and sc.max_segments < 4 + 4 * blocks:
-                raise ConfigError(
-                    "env.scenario.max_segments",
-                    f"grid with {blocks} blocks as segments needs >= {4 + 4 * blocks}",
-                )
-            if blocks + 2 * cfg.num_agents > cells[0] * cells[1]:
-                raise ConfigError("env.scenario.grid_fill", "leaves too few free cells")
-
-        self.ped_motion = sc.pedestrian_motion
-        self.pedestrian_policy = pedestrian_policy
-        if (pedestrian_policy is None) != (sc.pedestrian_motion != "policy"):
+            self._generate = file_generator(self.world_file)
+        else:
+            registered = scenario(sc.name)
+            registered.check(cfg, self.spec)
+            self._generate = registered.generate
+        self.motion = MOTIONS[sc.pedestrian_motion]
+        if (pedestrian_policy is not None) != self.motion.needs_policy:
             raise ConfigError(
                 "env.scenario.pedestrian_motion",
                 "policy goes with make_env(cfg, pedestrian_policy=f), and f only with policy",
             )
+        self.motion_ctx = MotionContext(
+            sc.max_pedestrians,
+            sc.num_waypoints if sc.pedestrian_motion == "waypoints" else 0,
+            pedestrian_policy,
+        )
         self.ped_track = None
         if sc.pedestrian_motion == "replay":
             self.ped_track = load_pedestrian_csv(sc.pedestrian_file, max(sc.max_pedestrians, 1))
-        self.world_file = None
-        if sc.name == "file":
-            default_r = cfg.robot.radius[1] if cfg.robot.radius else preset.radius[1]
-            self.world_file = load_world_file(
-                sc.file, cfg.num_agents, sc.max_segments, sc.max_circles, default_r, sc.max_boxes
-            )
-            self._generate = file_generator(self.world_file)
-        else:
-            self._generate = GENERATORS[sc.name]
         self.table = None if cfg.actions == "continuous" else action_table(self.kind, cfg.actions)
         self.layout = ObsLayout(
             cfg.lidar.num_beams, cfg.observation.frame_stack, cfg.observation.num_neighbors
@@ -206,55 +104,9 @@ class NavEnv:
 
     # -- params -------------------------------------------------------------------
     def default_params(self) -> EnvParams:
-        """EnvParams from the config (preset values where the config says None)."""
-        c, r, p = self.cfg, self.cfg.robot, self.preset
-        f = lambda x: jnp.asarray(x, jnp.float32)
-        sc = c.scenario
-        arena = self.world_file.arena if self.world_file is not None else sc.arena
-        return EnvParams(
-            dt=f(c.dt),
-            max_steps=jnp.asarray(c.max_steps, jnp.int32),
-            goal_tolerance=f(c.goal_tolerance),
-            radius=f(r.radius if r.radius is not None else p.radius),
-            max_v=f(r.max_v if r.max_v is not None else p.max_v),
-            min_v=f(r.min_v if r.min_v is not None else p.min_v),
-            max_w=f(r.max_w if r.max_w is not None else p.max_w),
-            max_acc_v=f(r.max_acc_v if r.max_acc_v is not None else p.max_acc_v),
-            max_acc_w=f(r.max_acc_w if r.max_acc_w is not None else p.max_acc_w),
-            lidar_fov=f(c.lidar.fov),
-            lidar_max_range=f(c.lidar.max_range),
-            lidar_min_range=f(c.lidar.min_range),
-            reward_weights=jnp.asarray(preset_weights(c.reward.preset, c.reward.weights)),
-            proximity_threshold=f(c.reward.proximity_threshold),
-            arena=f(arena),
-            num_circles=jnp.asarray(sc.num_circles, jnp.int32),
-            num_walls=jnp.asarray(sc.num_walls, jnp.int32),
-            circle_radius=f(sc.circle_radius),
-            wall_length=f(sc.wall_length),
-            clearance=f(sc.clearance),
-            min_goal_distance=f(sc.min_goal_distance),
-            swap_radius=f(sc.swap_radius),
-            lidar_offset=f(c.sensors.angle_offset),
-            range_scale=f(c.sensors.range_scale),
-            range_noise=f(c.sensors.range_noise),
-            dropout=f(c.sensors.dropout),
-            obs_delay=jnp.asarray(
-                [math.ceil(t / c.dt - 1e-9) for t in c.sensors.obs_latency], jnp.int32
-            ),
-            act_delay=jnp.asarray(
-                [math.ceil(t / c.dt - 1e-9) for t in c.sensors.act_latency], jnp.int32
-            ),
-            odom_noise=f(c.sensors.odom_noise),
-            shield_distance=f(c.safety.stop_distance),
-            shield_arc=f(c.safety.front_arc),
-            shield_penalty=f(c.safety.penalty),
-            num_pedestrians=jnp.asarray(sc.num_pedestrians, jnp.int32),
-            pedestrian_speed=f(sc.pedestrian_speed),
-            pedestrian_radius=f(sc.pedestrian_radius),
-            ped_track=None
-            if self.ped_track is None
-            else tuple(jnp.asarray(a) for a in self.ped_track),
-        )
+        """EnvParams from the config (see :func:`jaxnav.sim.params.env_params`)."""
+        arena = self.world_file.arena if self.world_file is not None else None
+        return env_params(self.cfg, arena, self.ped_track)
 
     def make_bank(self, key: jax.Array, params: EnvParams, size: int) -> EnvParams:
         """Params whose resets draw from ``size`` pre-generated worlds (cheap resets)."""
@@ -281,7 +133,7 @@ class NavEnv:
                 jnp.concatenate([peds.pos, peds.radius[:, None]], -1),
             ]
         )
-        offsets = beam_offsets(self.num_beams, params.lidar_fov)
+        offsets = beam_offsets(self.num_beams, params.lidar.fov)
         # the beams' directions in the sensor frame, rotated by each sensor's heading
         co, so = jnp.cos(offsets), jnp.sin(offsets)
 
@@ -295,7 +147,8 @@ class NavEnv:
                 sh * co + ch * so,
                 world.segments,
                 circles,
-                params.lidar_max_range,
+                # the true distance a drifting sensor still reports within range
+                params.lidar.max_range / agents.range_scale[i],
                 world.segment_mask,
                 mask,
                 world.boxes,
@@ -303,8 +156,13 @@ class NavEnv:
             )
 
         ranges = jax.vmap(one)(jnp.arange(n), agents.pos, agents.theta)
-        # a drifting range scale (a miscalibrated sensor): the reading is scale * truth
-        return jnp.minimum(ranges * agents.range_scale[:, None], params.lidar_max_range)
+        # a drifting range scale (a miscalibrated sensor): the reading is scale * truth,
+        # then the range limit; a beam without return still reads exactly max_range
+        scale = agents.range_scale[:, None]
+        limit = params.lidar.max_range
+        return jnp.where(ranges < limit / scale, jnp.minimum(ranges * scale, limit), limit).astype(
+            jnp.float32
+        )
 
     def observe(self, state: EnvState, params: EnvParams) -> tuple[jax.Array, jax.Array]:
         """(N, obs_dim) observation and (N,) edge gap to the nearest other disc."""
@@ -330,13 +188,13 @@ class NavEnv:
             self.layout.num_neighbors,
         )
         if self.kind == "diff":
-            vel_norm = a.vel / jnp.stack([a.max_v, jnp.broadcast_to(params.max_w, (n,))], -1)
+            vel_norm = a.vel / jnp.stack([a.max_v, jnp.broadcast_to(params.robot.max_w, (n,))], -1)
         else:
             vel_norm = a.vel / a.max_v[:, None]
         obs = build_observation(
             state.scans,
-            params.lidar_min_range,
-            params.lidar_max_range,
+            params.lidar.min_range,
+            params.lidar.max_range,
             a.pos,
             a.theta,
             a.goal,
@@ -348,48 +206,29 @@ class NavEnv:
         )
         return obs, gap
 
-    # -- pedestrians ----------------------------------------------------------------
-    def _replayed(self, peds: Pedestrians, params: EnvParams, t: jax.Array, key=None):
-        """Pedestrians placed on their recorded tracks at time t (s)."""
-        pos, alive = replay_track(params.ped_track, t)
-        m = pos.shape[0]
-        if key is not None:  # at reset: fresh discs, radii drawn once per episode
-            radius = jax.random.uniform(
-                key, (m,), minval=params.pedestrian_radius[0], maxval=params.pedestrian_radius[1]
-            )
-            return empty_pedestrians(m).replace(pos=pos, radius=radius, mask=alive)
-        return peds.replace(pos=pos, vel=(pos - peds.pos) / params.dt, mask=alive)
-
     def move_pedestrians(self, key: jax.Array, state: EnvState, params: EnvParams) -> Pedestrians:
         """The pedestrians one step later, by the configured motion model."""
-        if self.ped_motion == "policy":
-            want = self.pedestrian_policy(key, state, params)
-            cap = state.peds.speed / jnp.maximum(norm(want), 1e-9)
-            vel = want * jnp.minimum(cap, 1.0)[:, None]
-            return move_pedestrians(state.peds.replace(vel=vel), state.world, params.dt)
-        if self.ped_motion == "waypoints":
-            return follow_waypoints(state.peds, params.dt)
-        if self.ped_motion == "replay":
-            return self._replayed(state.peds, params, (state.time + 1) * params.dt)
-        return move_pedestrians(state.peds, state.world, params.dt)
+        return self.motion.step(key, state, params, self.motion_ctx)
 
     # -- gymnax API ---------------------------------------------------------------
     def reset(self, key: jax.Array, params: EnvParams) -> tuple[jax.Array, EnvState]:
         """Start an episode. Returns obs (N, obs_dim) and the state."""
         k_world, k_off, k_scale, k_peds = jax.random.split(key, 4)
-        world, agents, peds = self.generate(k_world, params)
-        if self.ped_motion == "replay":
-            peds = self._replayed(peds, params, jnp.zeros(()), k_peds)
-        elif self.spec.max_pedestrians > 0:
-            k = self.cfg.scenario.num_waypoints if self.ped_motion == "waypoints" else 0
-            peds = spawn_pedestrians(k_peds, self.spec.max_pedestrians, params, world, agents, k)
+        world, agents, _ = self.generate(k_world, params)
+        peds = self.motion.reset(k_peds, params, world, agents, self.motion_ctx)
         n = self.num_agents
         agents = agents.replace(  # per-robot sensor calibration for this episode
             lidar_offset=jax.random.uniform(
-                k_off, (n,), minval=params.lidar_offset[0], maxval=params.lidar_offset[1]
+                k_off,
+                (n,),
+                minval=params.sensors.angle_offset[0],
+                maxval=params.sensors.angle_offset[1],
             ),
             range_scale=jax.random.uniform(
-                k_scale, (n,), minval=params.range_scale[0], maxval=params.range_scale[1]
+                k_scale,
+                (n,),
+                minval=params.sensors.range_scale[0],
+                maxval=params.sensors.range_scale[1],
             ),
         )
         ranges = self.scan(world, agents, peds, params)
@@ -426,10 +265,10 @@ class NavEnv:
             active[:, None], normalized_action(action, self.actions, self.table), 0.0
         )
         cmd = command_from_action(
-            norm_act, self.kind, self.actions, a.max_v, params.min_v, params.max_w
+            norm_act, self.kind, self.actions, a.max_v, params.robot.min_v, params.robot.max_w
         )
         vel = limit_acceleration(
-            a.vel, cmd, self.kind, params.dt, params.max_acc_v, params.max_acc_w
+            a.vel, cmd, self.kind, params.dt, params.robot.max_acc_v, params.robot.max_acc_w
         )
         vel = jnp.where(active[:, None], vel, 0.0)
         p1, th1 = integrate(a.pos, a.theta, vel, self.kind, params.dt)
@@ -470,9 +309,9 @@ class NavEnv:
             omega,
             gap,
             active,
-            params.proximity_threshold,
+            params.reward.proximity_threshold,
         )
-        weighted = terms * params.reward_weights[None, :]
+        weighted = terms * params.reward.weights[None, :]
         reward = jnp.sum(weighted, axis=-1)
         terminated = agents.done
         truncated = (new_state.time >= params.max_steps) & ~terminated
@@ -486,4 +325,4 @@ class NavEnv:
         return obs, new_state, reward, terminated, truncated, info
 
 
-__all__ = ["NavEnv", "PedestrianPolicy", "move_pedestrians"]
+__all__ = ["NavEnv", "PedestrianPolicy"]

@@ -35,7 +35,7 @@ TERMS = (
 )
 ANGULAR_EXCESS_THRESHOLD = 0.7  # rad/s
 
-PRESETS: dict[str, dict[str, float]] = {
+REWARD_PRESETS: dict[str, dict[str, float]] = {
     "turtlebot3": {"goal": 50.0, "collision": -100.0, "distance": -0.05, "angular": -0.01},
     "progress": {"goal": 10.0, "collision": -5.0, "progress": 0.5},
     "cadrl": {"goal": 1.0, "collision": -0.25, "proximity": -1.0},
@@ -45,7 +45,7 @@ PRESETS: dict[str, dict[str, float]] = {
 
 def preset_weights(preset: str, overrides: dict[str, float] | None = None) -> np.ndarray:
     """(T,) float32 weights of a preset, with per-term overrides."""
-    w = dict(PRESETS[preset])
+    w = dict(REWARD_PRESETS[preset])
     w.update(overrides or {})
     return np.array([w.get(t, 0.0) for t in TERMS], np.float32)
 

@@ -110,26 +110,52 @@ class EnvState:
 
 
 @struct.dataclass
-class EnvParams:
-    """Numbers a step depends on; vmap over a batch of these for domain randomization.
+class RobotParams:
+    """Kinematic limits (config ``env.robot`` over the dynamics preset). Ranges are drawn
+    per agent at reset."""
 
-    Ranges are ``(2,)`` arrays ``[lo, hi]`` drawn uniformly per agent or world at reset.
-    """
-
-    dt: jax.Array  # s
-    max_steps: jax.Array  # int32
-    goal_tolerance: jax.Array  # m
     radius: jax.Array  # (2,) m
-    max_v: jax.Array  # (2,) m/s
+    max_v: jax.Array  # (2,) m/s, top (preferred) speed
     min_v: jax.Array  # m/s, lowest linear speed (< 0 allows reversing)
     max_w: jax.Array  # rad/s
     max_acc_v: jax.Array  # m/s^2
     max_acc_w: jax.Array  # rad/s^2
-    lidar_fov: jax.Array  # rad
-    lidar_max_range: jax.Array  # m
-    lidar_min_range: jax.Array  # m
-    reward_weights: jax.Array  # (T,) in jaxnav.sim.reward.TERMS order
+
+
+@struct.dataclass
+class LidarParams:
+    """The planar lidar (config ``env.lidar``)."""
+
+    fov: jax.Array  # rad
+    max_range: jax.Array  # m
+    min_range: jax.Array  # m
+
+
+@struct.dataclass
+class SensorParams:
+    """Sensor and actuator realism (config ``env.sensors``); ranges drawn at reset."""
+
+    range_noise: jax.Array  # (2,) a (m), b: noise std = a + b * range
+    range_scale: jax.Array  # (2,) range drift, drawn per robot
+    angle_offset: jax.Array  # (2,) rad, lidar mounting offset, drawn per robot
+    dropout: jax.Array  # probability of a beam without return
+    obs_delay: jax.Array  # (2,) int32 steps, drawn per world
+    act_delay: jax.Array  # (2,) int32 steps, drawn per world
+    odom_noise: jax.Array
+
+
+@struct.dataclass
+class RewardParams:
+    """Reward weights (config ``env.reward``)."""
+
+    weights: jax.Array  # (T,) in jaxnav.sim.reward.TERMS order
     proximity_threshold: jax.Array  # m
+
+
+@struct.dataclass
+class ScenarioParams:
+    """The numbers world generators draw from (config ``env.scenario``)."""
+
     arena: jax.Array  # (2,) width, height m
     num_circles: jax.Array  # (2,) int32
     num_walls: jax.Array  # (2,) int32
@@ -138,18 +164,37 @@ class EnvParams:
     clearance: jax.Array  # m
     min_goal_distance: jax.Array  # m
     swap_radius: jax.Array  # m
-    lidar_offset: jax.Array  # (2,) rad, drawn per robot at reset
-    range_scale: jax.Array  # (2,) drawn per robot at reset
-    range_noise: jax.Array  # (2,) a (m), b: noise std = a + b * range
-    dropout: jax.Array  # probability of a beam without return
-    obs_delay: jax.Array  # (2,) int32 steps, drawn per world at reset
-    act_delay: jax.Array  # (2,) int32 steps, drawn per world at reset
-    odom_noise: jax.Array
-    shield_distance: jax.Array  # m
-    shield_arc: jax.Array  # rad
-    shield_penalty: jax.Array
     num_pedestrians: jax.Array  # (2,) int32 drawn per world
     pedestrian_speed: jax.Array  # (2,) m/s
     pedestrian_radius: jax.Array  # (2,) m
+
+
+@struct.dataclass
+class SafetyParams:
+    """The simulator's safety stop (config ``env.safety``)."""
+
+    stop_distance: jax.Array  # m
+    front_arc: jax.Array  # rad, half-width
+    penalty: jax.Array  # reward per intervention
+
+
+@struct.dataclass
+class EnvParams:
+    """Numbers a step depends on; vmap over a batch of these for domain randomization.
+
+    Grouped like the config's ``env`` sections (``params.robot.max_w`` is
+    ``env.robot.max_w``); built from a config by :func:`jaxnav.sim.params.env_params`.
+    Ranges are ``(2,)`` arrays ``[lo, hi]`` drawn uniformly per agent or world at reset.
+    """
+
+    dt: jax.Array  # s
+    max_steps: jax.Array  # int32
+    goal_tolerance: jax.Array  # m
+    robot: RobotParams
+    lidar: LidarParams
+    sensors: SensorParams
+    reward: RewardParams
+    scenario: ScenarioParams
+    safety: SafetyParams
     bank: tuple | None = None  # (World, Agents, Pedestrians) with a leading bank axis
     ped_track: tuple | None = None  # replayed pedestrians: times (M, T) s, xy (M, T, 2) m

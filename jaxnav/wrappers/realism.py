@@ -13,39 +13,39 @@ step key (pure, jittable, vmappable). Their parameters live in ``EnvParams`` so
 
 (Range scale drift and the lidar's angular mounting offset are properties of each
 robot's sensor and are applied exactly in the simulator's ray casting, drawn per
-robot at reset from ``EnvParams.range_scale`` / ``lidar_offset``.)
+robot at reset from ``EnvParams.sensors.range_scale`` / ``angle_offset``.)
 """
 
 from __future__ import annotations
-
-import math
 
 import jax
 import jax.numpy as jnp
 from flax import struct
 
 from jaxnav.sim.dynamics import speed_to_action
+from jaxnav.sim.params import get_path, latency_steps, replace_path
 from jaxnav.sim.raycast import beam_offsets
 from jaxnav.wrappers.base import Wrapper, innermost_state
 
-RANDOMIZABLE = (
-    "dt",
-    "goal_tolerance",
-    "min_v",
-    "max_w",
-    "max_acc_v",
-    "max_acc_w",
-    "lidar_max_range",
-    "lidar_min_range",
-    "proximity_threshold",
-    "clearance",
-    "min_goal_distance",
-    "swap_radius",
-    "dropout",
-    "odom_noise",
-    "shield_distance",
-    "shield_penalty",
-)
+# env.randomize keys -> the EnvParams field each draws (scalars only)
+RANDOMIZABLE: dict[str, str] = {
+    "dt": "dt",
+    "goal_tolerance": "goal_tolerance",
+    "min_v": "robot.min_v",
+    "max_w": "robot.max_w",
+    "max_acc_v": "robot.max_acc_v",
+    "max_acc_w": "robot.max_acc_w",
+    "lidar_max_range": "lidar.max_range",
+    "lidar_min_range": "lidar.min_range",
+    "proximity_threshold": "reward.proximity_threshold",
+    "clearance": "scenario.clearance",
+    "min_goal_distance": "scenario.min_goal_distance",
+    "swap_radius": "scenario.swap_radius",
+    "dropout": "sensors.dropout",
+    "odom_noise": "sensors.odom_noise",
+    "shield_distance": "safety.stop_distance",
+    "shield_penalty": "safety.penalty",
+}
 
 
 # -- domain randomization ----------------------------------------------------------------
@@ -56,8 +56,9 @@ class DRState:
 
 
 class DomainRandomization(Wrapper):
-    """Draws ``ranges`` {field: (lo, hi)} of scalar EnvParams fields per world at reset and
-    runs the inner env with them until the next reset."""
+    """Draws ``ranges`` {name: (lo, hi)} of scalar EnvParams fields (names as in
+    :data:`RANDOMIZABLE`) per world at reset and runs the inner env with them until the
+    next reset."""
 
     def __init__(self, env, ranges: dict[str, tuple[float, float]]):
         super().__init__(env)
@@ -65,12 +66,13 @@ class DomainRandomization(Wrapper):
 
     def draw(self, key: jax.Array, params):
         keys = jax.random.split(key, max(len(self.ranges), 1))
-        new = {}
         for k, (name, (lo, hi)) in zip(keys, sorted(self.ranges.items())):
-            new[name] = jax.random.uniform(k, (), minval=lo, maxval=hi).astype(
-                getattr(params, name).dtype
+            path = RANDOMIZABLE[name]
+            dtype = get_path(params, path).dtype
+            params = replace_path(
+                params, path, jax.random.uniform(k, (), minval=lo, maxval=hi).astype(dtype)
             )
-        return params.replace(**new)
+        return params
 
     def reset(self, key, params):
         k_draw, k_reset = jax.random.split(key)
@@ -92,14 +94,14 @@ class SafetyShield(Wrapper):
     def step(self, key, state, action, params):
         env = self.unwrapped
         sim = innermost_state(state)
-        offsets = beam_offsets(env.num_beams, params.lidar_fov)
-        front = jnp.abs(offsets) <= params.shield_arc
+        offsets = beam_offsets(env.num_beams, params.lidar.fov)
+        front = jnp.abs(offsets) <= params.safety.front_arc
         nearest = jnp.min(jnp.where(front[None], sim.scans[:, -1], jnp.inf), axis=-1)
-        blocked = (nearest < params.shield_distance) & ~sim.agents.done
+        blocked = (nearest < params.safety.stop_distance) & ~sim.agents.done
         if env.actions == "continuous":
             a = jnp.clip(action, -1.0, 1.0)
             if env.kind == "diff":
-                stop = speed_to_action(0.0, params.min_v, sim.agents.max_v)
+                stop = speed_to_action(0.0, params.robot.min_v, sim.agents.max_v)
                 forward = a[:, 0] > stop
                 new0 = jnp.where(blocked & forward, stop, a[:, 0])
             else:
@@ -114,12 +116,12 @@ class SafetyShield(Wrapper):
         obs, inner, r, term, trunc, info = self._env.step(key, state, action, params)
         active = info["active"]
         intervened = intervened & active
-        r = r + jnp.where(intervened, params.shield_penalty, 0.0)
+        r = r + jnp.where(intervened, params.safety.penalty, 0.0)
         info = dict(
             info,
             shield=intervened,
             reward_terms=dict(
-                info["reward_terms"], shield=jnp.where(intervened, params.shield_penalty, 0.0)
+                info["reward_terms"], shield=jnp.where(intervened, params.safety.penalty, 0.0)
             ),
         )
         return obs, inner, r, term, trunc, info
@@ -150,22 +152,23 @@ class ActuationLatency(Wrapper):
         super().__init__(env)
         self.max_delay = max_delay
 
-    def _stop(self):
+    def _stop(self, params, agents):
+        """(N, ...) the command that means "stand still" for these agents under the
+        runtime ``params`` (domain randomization may move ``robot.min_v``)."""
         env = self.unwrapped
         if env.actions != "continuous":
             return jnp.zeros((env.num_agents,), jnp.int32)
         stop = jnp.zeros((env.num_agents, 2))
         if env.kind == "diff":  # the normalized command meaning v = 0
-            p = env.default_params()
-            v0 = speed_to_action(0.0, p.min_v, p.max_v[1])
-            stop = stop.at[:, 0].set(v0)
+            stop = stop.at[:, 0].set(speed_to_action(0.0, params.robot.min_v, agents.max_v))
         return stop
 
     def reset(self, key, params):
         k_delay, k_reset = jax.random.split(key)
         obs, inner = self._env.reset(k_reset, params)
-        buf = jnp.repeat(self._stop()[None], self.max_delay + 1, axis=0)
-        return obs, LatencyState(inner, buf, _draw_delay(k_delay, params.act_delay))
+        stop = self._stop(params, innermost_state(inner).agents)
+        buf = jnp.repeat(stop[None], self.max_delay + 1, axis=0)
+        return obs, LatencyState(inner, buf, _draw_delay(k_delay, params.sensors.act_delay))
 
     def step(self, key, state, action, params):
         buf = _push(state.buffer, jnp.asarray(action, state.buffer.dtype))
@@ -186,7 +189,7 @@ class ObservationLatency(Wrapper):
         k_delay, k_reset = jax.random.split(key)
         obs, inner = self._env.reset(k_reset, params)
         buf = jnp.repeat(obs[None], self.max_delay + 1, axis=0)
-        return obs, LatencyState(inner, buf, _draw_delay(k_delay, params.obs_delay))
+        return obs, LatencyState(inner, buf, _draw_delay(k_delay, params.sensors.obs_delay))
 
     def step(self, key, state, action, params):
         obs, inner, r, term, trunc, info = self._env.step(key, state.inner, action, params)
@@ -220,10 +223,10 @@ class SensorNoise(Wrapper):
 
     def _noisy_scan(self, key, clean, params):
         k_n, k_d = jax.random.split(key)
-        a, b = params.range_noise[0], params.range_noise[1]
+        a, b = params.sensors.range_noise[0], params.sensors.range_noise[1]
         r = clean + (a + b * clean) * jax.random.normal(k_n, clean.shape)
-        r = jnp.clip(r, params.lidar_min_range, params.lidar_max_range) / params.lidar_max_range
-        dropped = jax.random.bernoulli(k_d, params.dropout, clean.shape)
+        r = jnp.clip(r, params.lidar.min_range, params.lidar.max_range) / params.lidar.max_range
+        dropped = jax.random.bernoulli(k_d, params.sensors.dropout, clean.shape)
         value = {"max": 1.0, "inf": jnp.inf, "nan": jnp.nan, "zero": 0.0}[self.dropout_value]
         return jnp.where(dropped, value, r)
 
@@ -233,7 +236,7 @@ class SensorNoise(Wrapper):
         lo, hi = sl["lidar"]
         obs = obs.at[:, lo:hi].set(frames.reshape(obs.shape[0], -1))
         k_v, k_d, k_b = jax.random.split(key, 3)
-        s = params.odom_noise
+        s = params.sensors.odom_noise
         glo = sl["goal"][0]
         vlo, vhi = sl["velocity"]
         n = obs.shape[0]
@@ -269,4 +272,4 @@ class SensorNoise(Wrapper):
 
 def max_delay_steps(latency: tuple[float, float], dt: float) -> int:
     """Static ring-buffer size for a latency range in seconds."""
-    return math.ceil(latency[1] / dt - 1e-9)
+    return latency_steps(latency[1], dt)
