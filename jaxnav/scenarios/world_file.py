@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -78,6 +79,36 @@ def _scalar(file, field, value, positive=False) -> float:
     return float(v)
 
 
+def _rows(
+    file: str | Path,
+    data: dict,
+    field: str,
+    width: int,
+    option: str,
+    cap: int,
+    noun: str | None = None,
+    check: Callable[[np.ndarray], str | None] = lambda row: None,
+    first: list[np.ndarray] | None = None,
+) -> list[np.ndarray]:
+    """``first`` then the rows of ``data[field]``, ``width`` numbers each, every one
+    passing ``check`` (it returns the problem, or None); at most ``cap``
+    (``env.scenario.<option>``) rows in all, counted as ``noun`` (default: ``field``)."""
+    rows = list(first or [])
+    for i, v in enumerate(data.get(field) or []):
+        row = _numbers(file, f"{field}[{i}]", v, width)
+        problem = check(row)
+        if problem is not None:
+            raise WorldFileError(file, f"{field}[{i}]", problem)
+        rows.append(row)
+    if len(rows) > cap:
+        raise WorldFileError(
+            file,
+            field,
+            f"{len(rows)} {noun or field} exceed env.scenario.{option}={cap}; raise it",
+        )
+    return rows
+
+
 def _seg_dist(p: np.ndarray, s: np.ndarray) -> float:
     a, b = s[:2], s[2:]
     ab = b - a
@@ -108,40 +139,41 @@ def parse_world(
     if (arena <= 0).any():
         raise WorldFileError(file, "arena", "width and height must be > 0")
     w, h = arena
-    walls = [_numbers(file, f"walls[{i}]", s, 4) for i, s in enumerate(data.get("walls") or [])]
-    if data.get("arena_walls", True):
-        walls = [
-            np.array(s, float) for s in ([0, 0, w, 0], [w, 0, w, h], [w, h, 0, h], [0, h, 0, 0])
-        ] + walls
-    if len(walls) > max_segments:
-        raise WorldFileError(
-            file,
-            "walls",
-            f"{len(walls)} segments (arena walls included) exceed "
-            f"env.scenario.max_segments={max_segments}; raise it",
-        )
-    pillars = []
-    for i, c in enumerate(data.get("pillars") or []):
-        c = _numbers(file, f"pillars[{i}]", c, 3)
-        if c[2] <= 0:
-            raise WorldFileError(file, f"pillars[{i}]", f"radius must be > 0, got {c[2]}")
-        pillars.append(c)
-    if len(pillars) > max_circles:
-        raise WorldFileError(
-            file,
-            "pillars",
-            f"{len(pillars)} pillars exceed env.scenario.max_circles={max_circles}; raise it",
-        )
-    boxes = []
-    for i, b in enumerate(data.get("boxes") or []):
-        b = _numbers(file, f"boxes[{i}]", b, 4)
-        if not (b[0] < b[2] and b[1] < b[3]):
-            raise WorldFileError(file, f"boxes[{i}]", "needs xmin < xmax and ymin < ymax")
-        boxes.append(b)
-    if len(boxes) > max_boxes:
-        raise WorldFileError(
-            file, "boxes", f"{len(boxes)} boxes exceed env.scenario.max_boxes={max_boxes}; raise it"
-        )
+    arena_walls = (
+        [np.array(s, float) for s in ([0, 0, w, 0], [w, 0, w, h], [w, h, 0, h], [0, h, 0, 0])]
+        if data.get("arena_walls", True)
+        else []
+    )
+    walls = _rows(
+        file,
+        data,
+        "walls",
+        4,
+        option="max_segments",
+        cap=max_segments,
+        noun="segments (arena walls included)",
+        first=arena_walls,
+    )
+    pillars = _rows(
+        file,
+        data,
+        "pillars",
+        3,
+        option="max_circles",
+        cap=max_circles,
+        check=lambda c: f"radius must be > 0, got {c[2]}" if c[2] <= 0 else None,
+    )
+    boxes = _rows(
+        file,
+        data,
+        "boxes",
+        4,
+        option="max_boxes",
+        cap=max_boxes,
+        check=lambda b: (
+            None if b[0] < b[2] and b[1] < b[3] else "needs xmin < xmax and ymin < ymax"
+        ),
+    )
     agents = data["agents"]
     if not isinstance(agents, list) or len(agents) != num_agents:
         got = len(agents) if isinstance(agents, list) else agents
