@@ -17,11 +17,6 @@ def norm(v: jax.Array) -> jax.Array:
     return jnp.sqrt(jnp.sum(v * v, axis=-1))
 
 
-def wrap_angle(a: jax.Array) -> jax.Array:
-    """Angle wrapped to [-pi, pi)."""
-    return (a + jnp.pi) % (2 * jnp.pi) - jnp.pi
-
-
 def rotate(v: jax.Array, angle: jax.Array) -> jax.Array:
     """Rotate (..., 2) vectors counter-clockwise by ``angle`` (...)."""
     c, s = jnp.cos(angle), jnp.sin(angle)

@@ -25,19 +25,10 @@ from jaxnav.wrappers.realism import (
     max_delay_steps,
 )
 
-WRAPPER_ORDER = (
-    "DomainRandomization",
-    "SafetyShield",
-    "ActuationLatency",
-    "SensorNoise",
-    "ObservationLatency",
-    "EpisodeStats",
-    "AutoReset",
-)
-
 
 def wrap(env, cfg: EnvConfig):
-    """Apply the configured wrapper stack to a bare env (order: WRAPPER_ORDER)."""
+    """Apply the configured wrapper stack to a bare env, in the order (and for the reasons)
+    the module docstring gives."""
     s = cfg.sensors
     if cfg.randomize:
         env = DomainRandomization(env, cfg.randomize)
@@ -63,7 +54,6 @@ __all__ = [
     "SensorNoise",
     "AutoReset",
     "EpisodeStats",
-    "WRAPPER_ORDER",
     "Wrapper",
     "innermost_state",
     "replace_innermost",
