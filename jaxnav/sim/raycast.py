@@ -1,4 +1,5 @@
-"""Closed-form lidar: ray/segment and ray/circle intersection, min-reduced per ray.
+"""Closed-form lidar: rays against wall segments, circles and solid axis-aligned boxes
+(slab test), min-reduced per ray.
 
 Everything is computed relative to the ray origin, so float32 keeps millimetre
 precision near the robot however far the world is from (0, 0).
