@@ -31,7 +31,7 @@ from jaxnav.deploy.policy import weights_sha256  # one recipe, shared with the l
 from jaxnav.networks.normalizer import CLIP, RunningStats
 from jaxnav.sim.raycast import beam_offsets
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 
 
 def policy_arrays(actor_params: Any, obs_stats: RunningStats, normalize: bool) -> dict:

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from jaxnav.deploy.policy import load_policy
+from jaxnav.deploy.policy import HEADS, load_policy
 
 
 def to_onnx(policy_path: str | Path, out: str | Path | None = None, opset: int = 17) -> Path:
@@ -45,7 +45,8 @@ def to_onnx(policy_path: str | Path, out: str | Path | None = None, opset: int =
         helper.make_node("Clip", ["scaled", "lo", "hi"], ["h0"]),
     ]
     x = "h0"
-    layers = [f"Encoder_0/Dense_{i}" for i in range(len(net["hidden"]))] + ["Dense_0"]
+    # format-2 weight names: load_policy renames those of format-1 files
+    layers = [f"encoder/hidden_{i}" for i in range(len(net["hidden"]))] + [HEADS[net["policy"]]]
     for i, layer in enumerate(layers):
         k = const(f"{layer}/kernel", w[f"actor/{layer}/kernel"])
         b = const(f"{layer}/bias", w[f"actor/{layer}/bias"])
@@ -74,7 +75,7 @@ def to_onnx(policy_path: str | Path, out: str | Path | None = None, opset: int =
     else:
         if kind == "tanh_gaussian":
             nodes.append(helper.make_node("Tanh", [x], ["action"]))
-        else:
+        else:  # gaussian (load_policy admits no other head)
             const("amin", np.float32(-1.0))
             const("amax", np.float32(1.0))
             nodes.append(helper.make_node("Clip", [x, "amin", "amax"], ["action"]))

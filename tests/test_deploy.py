@@ -11,7 +11,8 @@ import pytest
 import jaxnav
 from jaxnav.algorithms import make_algorithm
 from jaxnav.deploy import ObservationBuilder, PolicyFileError, load_policy, resample_scan, shield
-from jaxnav.export import export_policy
+from jaxnav.deploy.policy import SUPPORTED_FORMATS, weights_sha256
+from jaxnav.export import FORMAT_VERSION, export_policy
 
 
 def test_deploy_imports_no_jax():
@@ -72,6 +73,78 @@ def test_wrong_version_and_wrong_size_rejected(tmp_path):
     meta["format_version"] = 99
     path.with_suffix(".json").write_text(json.dumps(meta))
     with pytest.raises(PolicyFileError, match="format_version 99"):
+        load_policy(path)
+
+
+def _rewrite(path, arrays, meta):
+    """Write a policy pair with a fresh sha256 (a file as an exporter would have written it)."""
+    np.savez(path, **arrays)
+    path.with_suffix(".json").write_text(json.dumps(dict(meta, sha256=weights_sha256(arrays))))
+
+
+# format 2 -> format 1 (flax's automatic names), written out by hand
+_V1_PREFIXES = {
+    "actor/encoder/conv_": "actor/Encoder_0/Conv_",
+    "actor/encoder/hidden_": "actor/Encoder_0/Dense_",
+    "actor/mean/": "actor/Dense_0/",
+    "actor/logits/": "actor/Dense_0/",
+    "actor/raw_log_std/": "actor/Dense_1/",
+}
+
+
+def _v1_name(k):
+    for new, old in _V1_PREFIXES.items():
+        if k.startswith(new):
+            return old + k[len(new) :]
+    return k
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        [],
+        ["env.actions=discrete5"],
+        ["algo=sac"],
+        ["network.lidar_encoder=conv", "env.observation.frame_stack=2"],
+    ],
+    ids=["ppo", "ppo-discrete", "sac", "ppo-conv"],
+)
+def test_format_1_files_still_load(tmp_path, overrides):
+    _, _, _, path, env = _export(tmp_path, overrides)
+    v2 = load_policy(path)
+    assert v2.meta["format_version"] == FORMAT_VERSION == max(SUPPORTED_FORMATS) == 2
+    arrays = {_v1_name(k): v for k, v in v2.w.items()}
+    assert not any("encoder/" in k or "/mean/" in k or "/logits/" in k for k in arrays)
+    old = tmp_path / "v1" / "policy.npz"
+    old.parent.mkdir()
+    _rewrite(old, arrays, dict(v2.meta, format_version=1))
+    v1 = load_policy(old)
+    assert sorted(v1.w) == sorted(v2.w)
+    obs = np.random.default_rng(2).normal(size=(16, env.obs_size)).astype(np.float32) * 2
+    np.testing.assert_array_equal(v1.act(obs), v2.act(obs))
+    # a format-1 file with a weight no format-1 exporter wrote is refused
+    _rewrite(old, {**arrays, "actor/Dense_7/bias": np.zeros(2, np.float32)}, v1.meta)
+    with pytest.raises(PolicyFileError, match="unexpected weight 'actor/Dense_7/bias'"):
+        load_policy(old)
+
+
+def test_unknown_head_and_missing_weights_rejected(tmp_path):
+    _, _, _, path, _ = _export(tmp_path, [])
+    policy = load_policy(path)
+    arrays, meta = dict(policy.w), policy.meta
+    net = meta["network"]
+    _rewrite(path, arrays, dict(meta, network=dict(net, policy="beta")))
+    with pytest.raises(PolicyFileError, match="network.policy 'beta' is not a known head"):
+        load_policy(path)
+    _rewrite(path, arrays, dict(meta, network=dict(net, policy="categorical")))
+    with pytest.raises(PolicyFileError, match="does not fit action.type 'continuous'"):
+        load_policy(path)
+    _rewrite(path, arrays, dict(meta, network=dict(net, activation="gelu")))
+    with pytest.raises(PolicyFileError, match="network.activation 'gelu'"):
+        load_policy(path)
+    del arrays["actor/mean/bias"]
+    _rewrite(path, arrays, meta)
+    with pytest.raises(PolicyFileError, match=r"missing weights \['actor/mean/bias'\]"):
         load_policy(path)
 
 
@@ -165,16 +238,26 @@ def test_shield_stops_forward_but_allows_turning():
 
 
 @pytest.mark.parametrize(
-    "overrides",
-    [[], ["env.actions=discrete5"], ["algo=sac"], ["network.activation=silu"]],
-    ids=["ppo", "ppo-discrete", "sac", "silu"],
+    "overrides,v1",
+    [
+        ([], False),
+        (["env.actions=discrete5"], False),
+        (["algo=sac"], False),
+        (["network.activation=silu"], False),
+        (["algo=sac"], True),
+    ],
+    ids=["ppo", "ppo-discrete", "sac", "silu", "sac-format-1"],
 )
-def test_onnx_parity(tmp_path, overrides):
+def test_onnx_parity(tmp_path, overrides, v1):
     ort = pytest.importorskip("onnxruntime")
     pytest.importorskip("onnx")
     from jaxnav.onnx_export import to_onnx
 
     _, _, _, path, env = _export(tmp_path, overrides)
+    if v1:
+        policy = load_policy(path)
+        arrays = {_v1_name(k): v for k, v in policy.w.items()}
+        _rewrite(path, arrays, dict(policy.meta, format_version=1))
     model = to_onnx(path)
     sess = ort.InferenceSession(str(model), providers=["CPUExecutionProvider"])
     for batch in (1, 7):  # the batch dimension is dynamic

@@ -1,14 +1,26 @@
-"""NumPy inference of an exported policy (``policy.npz`` + ``policy.json``)."""
+"""NumPy inference of an exported policy (``policy.npz`` + ``policy.json``).
+
+Weight names (format 2) follow the explicit layer names of :mod:`jaxnav.networks`:
+``actor/encoder/conv_{i}/*``, ``actor/encoder/hidden_{i}/*`` and the action head
+(``actor/mean/*`` or ``actor/logits/*``, see :data:`HEADS`). Format 1 files carry flax's
+automatic names (``actor/Encoder_0/Dense_{i}/*``, ``actor/Dense_0/*``, ...); they load
+with their weights renamed to the format-2 names.
+"""
 
 from __future__ import annotations
 
 import hashlib
 import json
+import re
 from pathlib import Path
 
 import numpy as np
 
-SUPPORTED_FORMATS = (1,)
+SUPPORTED_FORMATS = (1, 2)  # jaxnav.export writes the newest
+# network.policy -> the layer whose output is the action: clipped (gaussian),
+# squashed by tanh (tanh_gaussian) or argmax-ed (categorical)
+HEADS = {"gaussian": "mean", "tanh_gaussian": "mean", "categorical": "logits"}
+_V1_WEIGHT = re.compile(r"actor/(?:Encoder_0/(Conv|Dense)_(\d+)|(Dense_\d+))/(kernel|bias)")
 
 _ACT = {
     "tanh": np.tanh,
@@ -33,11 +45,71 @@ def weights_sha256(arrays: dict[str, np.ndarray]) -> str:
     return h.hexdigest()
 
 
-class Policy:
-    """A deterministic policy: ``act(obs)`` for obs (obs_dim,) or (B, obs_dim)."""
+def check_metadata(meta: dict, where: str = "policy.json") -> None:
+    """Raise PolicyFileError unless ``meta`` has a supported format_version, a known
+    ``network.policy`` head, activation and lidar encoder."""
+    version = meta.get("format_version")
+    if version not in SUPPORTED_FORMATS:
+        raise PolicyFileError(
+            f"{where}: format_version {version!r} is not supported (supported: {SUPPORTED_FORMATS})"
+        )
+    net = meta.get("network", {})
+    kind = net.get("policy")
+    if kind not in HEADS:
+        raise PolicyFileError(
+            f"{where}: network.policy {kind!r} is not a known head (known: {sorted(HEADS)})"
+        )
+    discrete = meta.get("action", {}).get("type") == "discrete"
+    if discrete != (kind == "categorical"):
+        raise PolicyFileError(
+            f"{where}: network.policy {kind!r} does not fit action.type "
+            f"{meta.get('action', {}).get('type')!r}"
+        )
+    if net.get("activation") not in _ACT:
+        raise PolicyFileError(
+            f"{where}: network.activation {net.get('activation')!r} is not known "
+            f"(known: {sorted(_ACT)})"
+        )
+    if net.get("lidar_encoder") not in ("mlp", "conv"):
+        raise PolicyFileError(
+            f"{where}: network.lidar_encoder {net.get('lidar_encoder')!r} is not mlp or conv"
+        )
 
-    def __init__(self, arrays: dict[str, np.ndarray], meta: dict):
-        self.w = arrays
+
+def upgrade_weights(
+    arrays: dict[str, np.ndarray], meta: dict, where: str = "policy.npz"
+) -> dict[str, np.ndarray]:
+    """The weights under format-2 names (format-1 automatic flax names renamed)."""
+    if meta["format_version"] != 1:
+        return arrays
+    kind = meta["network"]["policy"]
+    heads = {"Dense_0": HEADS[kind]}
+    if kind == "tanh_gaussian":
+        heads["Dense_1"] = "raw_log_std"
+    out = {}
+    for k, v in arrays.items():
+        m = _V1_WEIGHT.fullmatch(k)
+        if k in ("obs_mean", "obs_var") or (k == "actor/log_std" and kind == "gaussian"):
+            new = k
+        elif m and m[1]:
+            new = f"actor/encoder/{'conv' if m[1] == 'Conv' else 'hidden'}_{m[2]}/{m[4]}"
+        elif m and m[3] in heads:
+            new = f"actor/{heads[m[3]]}/{m[4]}"
+        else:
+            raise PolicyFileError(f"{where}: unexpected weight {k!r} in a format-1 {kind} policy")
+        out[new] = v
+    return out
+
+
+class Policy:
+    """A deterministic policy: ``act(obs)`` for obs (obs_dim,) or (B, obs_dim).
+
+    ``w`` holds the weights under format-2 names whatever the file's format; ``source``
+    names the file in error messages."""
+
+    def __init__(self, arrays: dict[str, np.ndarray], meta: dict, source: str = "policy.npz"):
+        check_metadata(meta, str(Path(source).with_suffix(".json")))
+        self.w = upgrade_weights(arrays, meta, source)
         self.meta = meta
         self.obs_dim = int(meta["observation"]["size"])
         self.discrete = meta["action"]["type"] == "discrete"
@@ -50,6 +122,17 @@ class Policy:
         self._nconv = len(net["conv_channels"]) if self._conv else 0
         clip = meta["observation"]["normalization"]
         self._clip, self._eps = float(clip["clip"]), float(clip["eps"])
+        self._head = HEADS[net["policy"]]
+        missing = [k for k in self.weight_names() if k not in self.w]
+        if missing:
+            raise PolicyFileError(f"{source}: missing weights {missing} (policy.json network)")
+
+    def weight_names(self) -> list[str]:
+        """The arrays ``act`` reads (format-2 names)."""
+        layers = [f"encoder/conv_{i}" for i in range(self._nconv)]
+        layers += [f"encoder/hidden_{i}" for i in range(self._hidden)] + [self._head]
+        names = [f"actor/{layer}/{p}" for layer in layers for p in ("kernel", "bias")]
+        return [*names, "obs_mean", "obs_var"]
 
     def _dense(self, x, name):
         return x @ self.w[f"actor/{name}/kernel"] + self.w[f"actor/{name}/bias"]
@@ -62,16 +145,15 @@ class Policy:
             h = x[:, sl[0] : sl[1]].reshape(-1, frames, beams).transpose(0, 2, 1)
             pad = self._kernel // 2
             for i in range(self._nconv):
-                k = self.w[f"actor/Encoder_0/Conv_{i}/kernel"]  # (kernel, in, out)
+                k = self.w[f"actor/encoder/conv_{i}/kernel"]  # (kernel, in, out)
                 hp = np.concatenate([h[:, beams - pad :], h, h[:, :pad]], axis=1)
                 windows = np.stack([hp[:, j : j + beams] for j in range(self._kernel)], axis=2)
                 h = self._act(
-                    np.einsum("bwki,kio->bwo", windows, k)
-                    + self.w[f"actor/Encoder_0/Conv_{i}/bias"]
+                    np.einsum("bwki,kio->bwo", windows, k) + self.w[f"actor/encoder/conv_{i}/bias"]
                 )
             x = np.concatenate([h.reshape(h.shape[0], -1), x[:, : sl[0]], x[:, sl[1] :]], axis=1)
         for i in range(self._hidden):
-            x = self._act(self._dense(x, f"Encoder_0/Dense_{i}"))
+            x = self._act(self._dense(x, f"encoder/hidden_{i}"))
         return x
 
     def raw_action(self, obs: np.ndarray) -> np.ndarray:
@@ -89,13 +171,13 @@ class Policy:
             -self._clip,
             self._clip,
         )
-        out = self._dense(self._encode(x), "Dense_0")
+        out = self._dense(self._encode(x), self._head)
         kind = self.meta["network"]["policy"]
         if kind == "categorical":
             a = np.argmax(out, axis=-1)
         elif kind == "tanh_gaussian":
             a = np.tanh(out)
-        else:
+        else:  # gaussian (check_metadata admits no other head)
             a = np.clip(out, -1.0, 1.0)
         return a[0] if single else a
 
@@ -132,11 +214,7 @@ def load_policy(path: str | Path) -> Policy:
         raise PolicyFileError(
             f"{meta_path}: missing (exported policies are an .npz and a .json side by side)"
         ) from None
-    if meta.get("format_version") not in SUPPORTED_FORMATS:
-        raise PolicyFileError(
-            f"{meta_path}: format_version {meta.get('format_version')!r} "
-            f"is not supported (supported: {SUPPORTED_FORMATS})"
-        )
+    check_metadata(meta, str(meta_path))
     with np.load(path, allow_pickle=False) as f:
         arrays = {k: f[k] for k in f.files}
     if weights_sha256(arrays) != meta.get("sha256"):
@@ -144,4 +222,4 @@ def load_policy(path: str | Path) -> Policy:
             f"{path}: weights do not match the sha256 in {meta_path.name} "
             "(file modified or mismatched pair)"
         )
-    return Policy(arrays, meta)
+    return Policy(arrays, meta, str(path))

@@ -3,6 +3,13 @@
 Both run an encoder over the observation: an MLP, optionally preceded by circular 1D
 convolutions over the lidar part (the scan wraps around for a 360-degree lidar, so the
 convolution pads circularly instead of with zeros).
+
+Every layer is named explicitly, so the parameter tree (and the exported
+``policy.npz``, see :mod:`jaxnav.export`) does not shift when a layer is added:
+
+* ``encoder/conv_{i}`` (conv encoder only), ``encoder/hidden_{i}``;
+* heads: ``mean`` and ``log_std`` (a parameter, :class:`GaussianActor`) or ``raw_log_std``
+  (a layer, :class:`TanhGaussianActor`), ``logits``, ``value``, ``q``.
 """
 
 from __future__ import annotations
@@ -39,7 +46,7 @@ class Encoder(nn.Module):
             scan = x[..., start:stop].reshape(*x.shape[:-1], frames, beams)
             h = jnp.swapaxes(scan, -1, -2)  # (..., beams, frames): frames are channels
             pad = self.conv_kernel // 2
-            for c in self.conv_channels:
+            for i, c in enumerate(self.conv_channels):
                 h = jnp.concatenate([h[..., beams - pad :, :], h, h[..., :pad, :]], axis=-2)
                 h = act(
                     nn.Conv(
@@ -47,12 +54,13 @@ class Encoder(nn.Module):
                         (self.conv_kernel,),
                         padding="VALID",
                         kernel_init=orthogonal(math.sqrt(2)),
+                        name=f"conv_{i}",
                     )(h)
                 )
             h = h.reshape(*x.shape[:-1], -1)
             x = jnp.concatenate([h, x[..., :start], x[..., stop:]], axis=-1)
-        for width in self.hidden:
-            x = act(nn.Dense(width, kernel_init=orthogonal(math.sqrt(2)))(x))
+        for i, width in enumerate(self.hidden):
+            x = act(nn.Dense(width, kernel_init=orthogonal(math.sqrt(2)), name=f"hidden_{i}")(x))
         return x
 
 
@@ -65,8 +73,8 @@ class GaussianActor(nn.Module):
 
     @nn.compact
     def __call__(self, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
-        h = Encoder(**self.encoder)(obs)
-        mean = nn.Dense(self.action_dim, kernel_init=orthogonal(0.01))(h)
+        h = Encoder(**self.encoder, name="encoder")(obs)
+        mean = nn.Dense(self.action_dim, kernel_init=orthogonal(0.01), name="mean")(h)
         log_std = self.param(
             "log_std", nn.initializers.constant(self.init_log_std), (self.action_dim,)
         )
@@ -81,8 +89,8 @@ class CategoricalActor(nn.Module):
 
     @nn.compact
     def __call__(self, obs: jax.Array) -> jax.Array:
-        h = Encoder(**self.encoder)(obs)
-        return nn.Dense(self.num_actions, kernel_init=orthogonal(0.01))(h)
+        h = Encoder(**self.encoder, name="encoder")(obs)
+        return nn.Dense(self.num_actions, kernel_init=orthogonal(0.01), name="logits")(h)
 
 
 class Critic(nn.Module):
@@ -92,8 +100,8 @@ class Critic(nn.Module):
 
     @nn.compact
     def __call__(self, obs: jax.Array) -> jax.Array:
-        h = Encoder(**self.encoder)(obs)
-        return nn.Dense(1, kernel_init=orthogonal(1.0))(h)[..., 0]
+        h = Encoder(**self.encoder, name="encoder")(obs)
+        return nn.Dense(1, kernel_init=orthogonal(1.0), name="value")(h)[..., 0]
 
 
 def encoder_kwargs(net_cfg, layout) -> dict:
@@ -119,9 +127,9 @@ class TanhGaussianActor(nn.Module):
 
     @nn.compact
     def __call__(self, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
-        h = Encoder(**self.encoder)(obs)
-        mean = nn.Dense(self.action_dim, kernel_init=orthogonal(0.01))(h)
-        raw_log_std = nn.Dense(self.action_dim, kernel_init=orthogonal(0.01))(h)
+        h = Encoder(**self.encoder, name="encoder")(obs)
+        mean = nn.Dense(self.action_dim, kernel_init=orthogonal(0.01), name="mean")(h)
+        raw_log_std = nn.Dense(self.action_dim, kernel_init=orthogonal(0.01), name="raw_log_std")(h)
         return mean, raw_log_std
 
 
@@ -133,5 +141,5 @@ class QCritic(nn.Module):
     @nn.compact
     def __call__(self, obs: jax.Array, action: jax.Array) -> jax.Array:
         # the action goes last, so the lidar slice of a conv encoder is unchanged
-        h = Encoder(**self.encoder)(jnp.concatenate([obs, action], axis=-1))
-        return nn.Dense(1, kernel_init=orthogonal(1.0))(h)[..., 0]
+        h = Encoder(**self.encoder, name="encoder")(jnp.concatenate([obs, action], axis=-1))
+        return nn.Dense(1, kernel_init=orthogonal(1.0), name="q")(h)[..., 0]
