@@ -173,6 +173,14 @@ def test_domain_randomization_within_ranges_and_differs_across_worlds():
     assert (mw >= 1.0).all() and (mw <= 2.0).all() and mw.std() > 0.1
 
 
+def test_randomized_sensor_fields_reach_the_wrappers_that_use_them():
+    # dropout drawn per world (none configured): the noise wrapper must see the draw
+    env, params = _env("env.randomize={dropout: [0.5, 0.5]}", "env.sensors.dropout_value=zero")
+    obs, _ = env.reset(jax.random.PRNGKey(7), params)
+    lo, hi = env.unwrapped.layout.slices["lidar"]
+    assert np.mean(np.asarray(obs[:, lo:hi]) == 0.0) == pytest.approx(0.5, abs=0.3)
+
+
 def test_bad_randomize_field_is_rejected():
     with pytest.raises(jaxnav.ConfigError, match="env.randomize.lidar_fov"):
         jaxnav.load_config("ppo.yaml", ["env.randomize={lidar_fov: [1, 2]}"])

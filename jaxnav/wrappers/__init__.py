@@ -1,13 +1,14 @@
 """Env wrappers. The stack is assembled in one place, :func:`wrap`, innermost first:
 
-    NavEnv -> DomainRandomization -> SafetyShield -> ActuationLatency -> SensorNoise
-           -> ObservationLatency -> EpisodeStats -> AutoReset
+    NavEnv -> SafetyShield -> ActuationLatency -> SensorNoise -> ObservationLatency
+           -> DomainRandomization -> EpisodeStats -> AutoReset
 
 Each realism wrapper is applied only when configured. Why this order: domain
-randomization swaps the params every inner layer sees; the shield acts on the command
-the motors finally receive (after the actuation delay); noise corrupts what the sensor
-measures and the observation delay then holds it back; statistics see what the learner
-sees, and the autoreset restarts every layer at once.
+randomization swaps the params every layer inside it sees, so it wraps all of them (a
+drawn ``dropout`` or ``shield_distance`` reaches the wrapper that uses it); the shield
+acts on the command the motors finally receive (after the actuation delay); noise
+corrupts what the sensor measures and the observation delay then holds it back;
+statistics see what the learner sees, and the autoreset restarts every layer at once.
 """
 
 from __future__ import annotations
@@ -30,16 +31,17 @@ def wrap(env, cfg: EnvConfig):
     """Apply the configured wrapper stack to a bare env, in the order (and for the reasons)
     the module docstring gives."""
     s = cfg.sensors
-    if cfg.randomize:
-        env = DomainRandomization(env, cfg.randomize)
     if cfg.safety.shield:
         env = SafetyShield(env)
     if s.act_latency[1] > 0:
         env = ActuationLatency(env, max_delay_steps(s.act_latency, cfg.dt))
-    if max(s.range_noise) > 0 or s.dropout > 0 or s.odom_noise > 0:
+    noisy = max(s.range_noise) > 0 or s.dropout > 0 or s.odom_noise > 0
+    if noisy or {"dropout", "odom_noise"} & set(cfg.randomize):
         env = SensorNoise(env, s.dropout_value)
     if s.obs_latency[1] > 0:
         env = ObservationLatency(env, max_delay_steps(s.obs_latency, cfg.dt))
+    if cfg.randomize:
+        env = DomainRandomization(env, cfg.randomize)
     env = EpisodeStats(env)
     if cfg.autoreset:
         env = AutoReset(env)
