@@ -68,18 +68,16 @@ class NumpySim:
         self.pos, self.theta, self.vel = g(a.pos), g(a.theta), g(a.vel)
         self.radius, self.max_v, self.goal = g(a.radius), g(a.max_v), g(a.goal)
         self.done = np.array(a.done)
+        r, lidar = params.robot, params.lidar
         self.p = {
-            k: float(getattr(params, k))
-            for k in (
-                "dt",
-                "min_v",
-                "max_w",
-                "max_acc_v",
-                "max_acc_w",
-                "lidar_max_range",
-                "lidar_min_range",
-                "goal_tolerance",
-            )
+            "dt": float(params.dt),
+            "min_v": float(r.min_v),
+            "max_w": float(r.max_w),
+            "max_acc_v": float(r.max_acc_v),
+            "max_acc_w": float(r.max_acc_w),
+            "lidar_max_range": float(lidar.max_range),
+            "lidar_min_range": float(lidar.min_range),
+            "goal_tolerance": float(params.goal_tolerance),
         }
         self.offsets = np.asarray(offsets, np.float32)
 
