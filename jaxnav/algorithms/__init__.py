@@ -1,24 +1,36 @@
 """Learners written from scratch with flax and optax.
 
-Every learner offers the same interface to the host loop (:mod:`jaxnav.runner`):
-``init(key) -> state``, ``chunk(state) -> (state, metrics)``, ``num_updates``,
-``steps_per_update`` (world steps), ``act(actor_params, obs_stats, obs)`` (deterministic),
-``policy_params(state) -> (actor_params, obs_stats)``, ``normalizes_obs``, ``policy_kind``
-(how the exported actor's output becomes an action) and ``checkpoint_state(state)`` /
-``from_checkpoint(template, saved)`` (what a checkpoint stores, e.g. without a buffer).
+Every learner implements :class:`jaxnav.algorithms.base.Learner`, the interface the host
+loop (:mod:`jaxnav.runner`), export and evaluation rely on. :data:`LEARNERS` names them;
+a learner's module is imported only when it is asked for.
 """
 
 from __future__ import annotations
 
+import importlib
+from typing import TYPE_CHECKING
 
-def make_algorithm(cfg, env, env_params):
+if TYPE_CHECKING:  # importing a learner's module (jax, flax) waits until one is made
+    from jaxnav.algorithms.base import Learner
+
+# cfg.algo -> "module:class", imported on first use
+LEARNERS = {
+    "ppo": "jaxnav.algorithms.ppo.train:PPO",
+    "sac": "jaxnav.algorithms.sac.train:SAC",
+}
+
+
+def learner_class(name: str) -> type:
+    """The class of the learner called ``name`` (a key of :data:`LEARNERS`)."""
+    if name not in LEARNERS:
+        raise ValueError(f"unknown algorithm {name!r}: choose from {sorted(LEARNERS)}")
+    module, cls = LEARNERS[name].split(":")
+    return getattr(importlib.import_module(module), cls)
+
+
+def make_algorithm(cfg, env, env_params) -> Learner:
     """The learner named by ``cfg.algo``."""
-    if cfg.algo == "ppo":
-        from jaxnav.algorithms.ppo.train import PPO
+    return learner_class(cfg.algo)(cfg, env, env_params)
 
-        return PPO(cfg, env, env_params)
-    if cfg.algo == "sac":
-        from jaxnav.algorithms.sac.train import SAC
 
-        return SAC(cfg, env, env_params)
-    raise ValueError(f"unknown algorithm {cfg.algo!r}")
+__all__ = ["LEARNERS", "learner_class", "make_algorithm"]

@@ -1,15 +1,144 @@
-"""What every learner shares: the chunked and whole-run loops, and per-step statistics."""
+"""What every learner offers and shares.
+
+:class:`Learner` is the interface the host loop (:mod:`jaxnav.runner`), export
+(:mod:`jaxnav.export`) and evaluation rely on; :class:`BaseLearner` is the scaffolding
+PPO and SAC have in common (update-count rounding, observation normalization, vmapped
+reset and batched step, the chunked and whole-run loops); :func:`step_stats` is the
+per-step episode statistics every learner reports.
+"""
 
 from __future__ import annotations
+
+import math
+from typing import Any, Protocol, runtime_checkable
 
 import jax
 import jax.numpy as jnp
 
+from jaxnav.networks.normalizer import RunningStats
+from jaxnav.wrappers.batched import batched_step
 
-class Learner:
-    """Subclasses define ``init(key)``, ``update(state) -> (state, metrics)``, ``cfg`` and
-    ``num_updates``."""
+State = Any  # a learner's training state: a pytree with a ``params`` field
+Metrics = dict  # name -> array; per update, stacked (K,) along a chunk
 
+
+@runtime_checkable
+class Learner(Protocol):
+    """A learner as the host loop, export and evaluation see it.
+
+    One instance serves every seed: the host loop ``jax.vmap``s ``init`` over seed keys
+    and runs ``chunk`` over the leading seed axis; the other methods take one seed's
+    state unless they say otherwise.
+    """
+
+    env_params: Any  # the training env's params (evaluation starts from them)
+    num_worlds: int  # W worlds stepped at once
+    num_agents: int  # N agents per world
+    num_updates: int  # updates in the run, a whole number of chunks
+    steps_per_update: int  # world steps per update (the env-step unit of the logs)
+
+    @property
+    def normalizes_obs(self) -> bool:
+        """Whether ``act`` normalizes observations with the running statistics."""
+        ...
+
+    @property
+    def policy_kind(self) -> str:
+        """How the exported actor's output becomes an action: ``gaussian`` (clip the
+        mean), ``tanh_gaussian`` (tanh of the mean) or ``categorical`` (argmax)."""
+        ...
+
+    def init(self, key: jax.Array) -> State:
+        """A fresh training state (networks, optimizer, worlds) from one PRNG key."""
+        ...
+
+    def chunk(self, state: State) -> tuple[State, Metrics]:
+        """``train.updates_per_chunk`` (K) updates in one jittable call. Metrics are
+        (K,) arrays: ``loss`` (checked for non-finite values), the :func:`step_stats`
+        sums and whatever else the learner logs."""
+        ...
+
+    def act(self, actor_params: Any, obs_stats: RunningStats, obs: jax.Array) -> jax.Array:
+        """Deterministic actions for raw observations (..., D); pure and jittable."""
+        ...
+
+    def policy_params(self, state: State) -> tuple[Any, RunningStats]:
+        """(actor parameters, observation statistics): what ``act`` and export need."""
+        ...
+
+    def checkpoint_state(self, state: State) -> State:
+        """What a checkpoint stores (e.g. the state without its replay buffer)."""
+        ...
+
+    def from_checkpoint(self, template: State, saved: State) -> State:
+        """A resumable state from a stored one; ``template`` is a fresh ``init`` state."""
+        ...
+
+    def describe(self, state: State) -> str | None:
+        """A line for the log at the start of a run, or None. ``state`` is the
+        seed-batched state the host loop holds."""
+        ...
+
+
+def whole_chunks(total_steps: int, steps_per_update: int, updates_per_chunk: int) -> int:
+    """Updates needed for ``total_steps`` world steps, rounded up to whole chunks."""
+    k = updates_per_chunk
+    return math.ceil(total_steps / steps_per_update / k) * k
+
+
+class BaseLearner:
+    """Shared scaffolding of the learners; subclasses define ``init(key)`` and
+    ``update(state) -> (state, metrics)`` and keep ``params["actor"]`` and
+    ``obs_stats`` in their state.
+
+    Args:
+        cfg: the whole run's Config.
+        env, env_params: the (wrapped) training env and its params.
+        num_steps: world steps per world per update.
+        normalize_obs: whether observations are normalized by running statistics.
+    """
+
+    def __init__(self, cfg, env, env_params, num_steps: int, normalize_obs: bool):
+        self.cfg, self.env, self.env_params = cfg, env, env_params
+        self.num_worlds = cfg.env.num_worlds
+        self.num_agents = env.num_agents
+        self.steps_per_update = num_steps * self.num_worlds
+        # Training runs whole chunks: total_steps is rounded up to a whole chunk.
+        self.num_updates = whole_chunks(
+            cfg.train.total_steps, self.steps_per_update, cfg.train.updates_per_chunk
+        )
+        self.normalizes_obs = normalize_obs
+        self._v_reset = jax.vmap(env.reset, (0, None))
+        self._v_step = batched_step(env)  # vmapped step; only finished worlds reset
+
+    # -- worlds -------------------------------------------------------------------
+    def reset_worlds(self, key: jax.Array):
+        """(obs (W, N, D), env_state) of W fresh worlds."""
+        return self._v_reset(jax.random.split(key, self.num_worlds), self.env_params)
+
+    def step_worlds(self, key: jax.Array, env_state, action: jax.Array):
+        """One step of every world (finished worlds reset): the env's step outputs."""
+        return self._v_step(
+            jax.random.split(key, self.num_worlds), env_state, action, self.env_params
+        )
+
+    # -- policy -------------------------------------------------------------------
+    def normalize(self, stats: RunningStats, obs: jax.Array) -> jax.Array:
+        return stats.normalize(obs) if self.normalizes_obs else obs
+
+    def policy_params(self, state) -> tuple[Any, RunningStats]:
+        return state.params["actor"], state.obs_stats
+
+    def checkpoint_state(self, state):
+        return state
+
+    def from_checkpoint(self, template, saved):
+        return saved
+
+    def describe(self, state) -> str | None:
+        return None
+
+    # -- loops --------------------------------------------------------------------
     def chunk(self, state):
         """``train.updates_per_chunk`` updates in one jittable call; metrics stacked."""
         return jax.lax.scan(

@@ -10,15 +10,14 @@ finished are masked out of every loss.
 
 from __future__ import annotations
 
-import math
-from typing import Any
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 import optax
 from flax import struct
 
-from jaxnav.algorithms.base import Learner, step_stats
+from jaxnav.algorithms.base import BaseLearner, step_stats
 from jaxnav.algorithms.ppo.losses import gae, masked_mean, ppo_losses
 from jaxnav.config import Config
 from jaxnav.networks import CategoricalActor, Critic, GaussianActor, RunningStats, encoder_kwargs
@@ -28,7 +27,6 @@ from jaxnav.networks.distributions import (
     gaussian_entropy,
     gaussian_log_prob,
 )
-from jaxnav.wrappers.batched import batched_step
 
 
 @struct.dataclass
@@ -44,19 +42,42 @@ class PPOState:
     update: jax.Array  # () int32 updates done
 
 
-class PPO(Learner):
+class Transition(NamedTuple):
+    """One rollout step of W worlds x N agents; the rollout's ``lax.scan`` stacks T
+    steps to (T, W, N, ...)."""
+
+    obs: jax.Array  # (W, N, D) raw observation acted on
+    obs_n: jax.Array  # (W, N, D) the same, normalized with the rollout's statistics
+    action: jax.Array  # (W, N, 2) unclipped Gaussian sample, or (W, N) int discrete
+    logp: jax.Array  # (W, N) log-probability of the action
+    value: jax.Array  # (W, N) critic value of obs
+    reward: jax.Array  # (W, N) training reward (divided by the return std if scaled)
+    term: jax.Array  # (W, N) bool: the episode terminated (no bootstrap)
+    boundary: jax.Array  # (W, N) bool: terminated or truncated (GAE stops here)
+    active: jax.Array  # (W, N) bool: the agent was still in its episode (loss mask)
+    final_obs: jax.Array  # (W, N, D) true next observation, before any autoreset
+
+
+class Batch(NamedTuple):
+    """What the PPO epochs train on: B = T * W * N samples with leading axis (B, ...),
+    or one minibatch of them (B / num_minibatches, ...)."""
+
+    obs_n: jax.Array  # (B, D) normalized observation
+    action: jax.Array  # (B, 2) or (B,)
+    logp: jax.Array  # (B,) log-probability under the rollout policy
+    value: jax.Array  # (B,) value under the rollout critic
+    active: jax.Array  # (B,) bool loss mask
+    adv: jax.Array  # (B,) GAE advantage
+    target: jax.Array  # (B,) value target (advantage + value)
+
+
+class PPO(BaseLearner):
     """See the module docstring. ``cfg`` is the whole run's Config."""
 
     def __init__(self, cfg: Config, env, env_params):
-        self.cfg, self.env, self.env_params = cfg, env, env_params
         p = cfg.ppo
+        super().__init__(cfg, env, env_params, p.num_steps, p.normalize_obs)
         self.p = p
-        self.num_worlds = cfg.env.num_worlds
-        self.num_agents = env.num_agents
-        self.steps_per_update = p.num_steps * self.num_worlds
-        k = cfg.train.updates_per_chunk
-        # Training runs whole chunks: total_steps is rounded up to a whole chunk.
-        self.num_updates = math.ceil(cfg.train.total_steps / self.steps_per_update / k) * k
         self.batch_size = p.num_steps * self.num_worlds * self.num_agents
         self.discrete = env.num_actions is not None
         enc = encoder_kwargs(cfg.network, env.layout)
@@ -71,29 +92,11 @@ class PPO(Learner):
                 p.learning_rate, 0.0, self.num_updates * p.num_epochs * p.num_minibatches
             )
         self.tx = optax.chain(optax.clip_by_global_norm(p.max_grad_norm), optax.adam(lr, eps=1e-5))
-        self._v_reset = jax.vmap(env.reset, (0, None))
-        self._v_step = batched_step(env)  # vmapped step; only finished worlds reset
 
     # -- policy -------------------------------------------------------------------
     @property
-    def normalizes_obs(self) -> bool:
-        return self.p.normalize_obs
-
-    def policy_params(self, state: PPOState):
-        return state.params["actor"], state.obs_stats
-
-    @property
     def policy_kind(self) -> str:
         return "categorical" if self.discrete else "gaussian"
-
-    def checkpoint_state(self, state: PPOState) -> PPOState:
-        return state
-
-    def from_checkpoint(self, template: PPOState, saved: PPOState) -> PPOState:
-        return saved
-
-    def normalize(self, stats: RunningStats, obs: jax.Array) -> jax.Array:
-        return stats.normalize(obs) if self.p.normalize_obs else obs
 
     def act(self, actor_params, obs_stats: RunningStats, obs: jax.Array) -> jax.Array:
         """Deterministic action for raw observations (..., D): the mean (clipped to
@@ -122,7 +125,7 @@ class PPO(Learner):
     # -- state --------------------------------------------------------------------
     def init(self, key: jax.Array) -> PPOState:
         k_a, k_c, k_env, key = jax.random.split(key, 4)
-        obs, env_state = self._v_reset(jax.random.split(k_env, self.num_worlds), self.env_params)
+        obs, env_state = self.reset_worlds(k_env)
         dummy = obs[0]
         params = {"actor": self.actor.init(k_a, dummy), "critic": self.critic.init(k_c, dummy)}
         return PPOState(
@@ -139,7 +142,7 @@ class PPO(Learner):
 
     # -- one update -----------------------------------------------------------------
     def _rollout(self, state: PPOState):
-        p, w = self.p, self.num_worlds
+        p = self.p
 
         def step(st: PPOState, _):
             key, k_act, k_env = jax.random.split(st.key, 3)
@@ -149,8 +152,8 @@ class PPO(Learner):
             logp, _ = self._log_prob_entropy(out, action)
             value = self.critic.apply(st.params["critic"], obs_n)
             env_action = action if self.discrete else jnp.clip(action, -1.0, 1.0)
-            obs, env_state, reward, term, trunc, info = self._v_step(
-                jax.random.split(k_env, w), st.env_state, env_action, self.env_params
+            obs, env_state, reward, term, trunc, info = self.step_worlds(
+                k_env, st.env_state, env_action
             )
             boundary = term | trunc
             active = info["active"]
@@ -161,18 +164,18 @@ class PPO(Learner):
                 train_reward = reward / jnp.sqrt(ret_stats.var + 1e-8)
                 ret_acc = jnp.where(boundary, 0.0, ret_acc)
             stats = step_stats(info, reward)
-            tr = {
-                "obs": st.obs,
-                "obs_n": obs_n,
-                "action": action,
-                "logp": logp,
-                "value": value,
-                "reward": train_reward,
-                "term": term,
-                "boundary": boundary,
-                "active": active,
-                "final_obs": info["final_obs"],
-            }
+            tr = Transition(
+                obs=st.obs,
+                obs_n=obs_n,
+                action=action,
+                logp=logp,
+                value=value,
+                reward=train_reward,
+                term=term,
+                boundary=boundary,
+                active=active,
+                final_obs=info["final_obs"],
+            )
             st = st.replace(
                 env_state=env_state, obs=obs, key=key, ret_stats=ret_stats, ret_acc=ret_acc
             )
@@ -181,19 +184,19 @@ class PPO(Learner):
         state, (traj, stats) = jax.lax.scan(step, state, None, length=p.num_steps)
         return state, traj, jax.tree_util.tree_map(jnp.sum, stats)
 
-    def _loss(self, params, mb):
-        out = self._dist(params["actor"], mb["obs_n"])
-        logp, entropy = self._log_prob_entropy(out, mb["action"])
-        values = self.critic.apply(params["critic"], mb["obs_n"])
+    def _loss(self, params, mb: Batch):
+        out = self._dist(params["actor"], mb.obs_n)
+        logp, entropy = self._log_prob_entropy(out, mb.action)
+        values = self.critic.apply(params["critic"], mb.obs_n)
         parts = ppo_losses(
             logp,
-            mb["logp"],
-            mb["adv"],
+            mb.logp,
+            mb.adv,
             values,
-            mb["value"],
-            mb["target"],
+            mb.value,
+            mb.target,
             entropy,
-            mb["active"],
+            mb.active,
             self.p.clip_eps,
             self.p.clip_value,
         )
@@ -210,19 +213,18 @@ class PPO(Learner):
         obs_stats = state.obs_stats  # the normalization the rollout used
         state, traj, stats = self._rollout(state)
         next_values = self.critic.apply(
-            state.params["critic"], self.normalize(obs_stats, traj["final_obs"])
+            state.params["critic"], self.normalize(obs_stats, traj.final_obs)
         )
         adv, target = gae(
-            traj["reward"],
-            traj["value"],
+            traj.reward,
+            traj.value,
             next_values,
-            traj["term"],
-            traj["boundary"],
+            traj.term,
+            traj.boundary,
             p.gamma,
             p.gae_lambda,
         )
-        batch = {k: traj[k] for k in ("obs_n", "action", "logp", "value", "active")}
-        batch.update(adv=adv, target=target)
+        batch = Batch(traj.obs_n, traj.action, traj.logp, traj.value, traj.active, adv, target)
         b, m = self.batch_size, p.num_minibatches
         batch = jax.tree_util.tree_map(lambda x: x.reshape(b, *x.shape[3:]), batch)
         grad_fn = jax.value_and_grad(self._loss, has_aux=True)
@@ -253,11 +255,11 @@ class PPO(Learner):
             (state.params, state.opt_state, jnp.zeros((), bool)),
             jax.random.split(k_epochs, p.num_epochs),
         )
-        new_stats = obs_stats.update(traj["obs"], traj["active"])
+        new_stats = obs_stats.update(traj.obs, traj.active)
         metrics = jax.tree_util.tree_map(jnp.mean, infos)
         metrics.update(stats)
         metrics["early_stopped"] = stopped.astype(jnp.float32)
-        metrics["value_mean"] = masked_mean(traj["value"], traj["active"])
+        metrics["value_mean"] = masked_mean(traj.value, traj.active)
         if not self.discrete:
             metrics["action_std"] = jnp.mean(jnp.exp(params["actor"]["params"]["log_std"]))
         state = state.replace(

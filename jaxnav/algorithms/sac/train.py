@@ -11,14 +11,14 @@ parameter-shared actor and critic pair; transitions of finished agents are maske
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 import optax
 from flax import struct
 
-from jaxnav.algorithms.base import Learner, step_stats
+from jaxnav.algorithms.base import BaseLearner, step_stats
 from jaxnav.algorithms.sac.buffer import ReplayBuffer
 from jaxnav.algorithms.sac.losses import (
     alpha_loss,
@@ -29,7 +29,33 @@ from jaxnav.algorithms.sac.losses import (
 )
 from jaxnav.config import Config
 from jaxnav.networks import QCritic, RunningStats, TanhGaussianActor, encoder_kwargs
-from jaxnav.wrappers.batched import batched_step
+
+
+class Transition(NamedTuple):
+    """One step of M = W * N agents, flattened (M, ...); the n-step window stacks the
+    last ``n_step`` of them to (n_step, M, ...)."""
+
+    obs: jax.Array  # (M, D) raw observation acted on
+    action: jax.Array  # (M, 2) action in [-1, 1]
+    reward: jax.Array  # (M,)
+    term: jax.Array  # (M,) bool: terminated (no bootstrap)
+    boundary: jax.Array  # (M,) bool: terminated or truncated (n-step returns stop here)
+    next_obs: jax.Array  # (M, D) true next raw observation (final_obs on autoreset)
+    active: jax.Array  # (M,) bool: the agent was still in its episode
+
+
+class NStepTransition(NamedTuple):
+    """What the replay buffer stores: an n-step transition, (M, ...) when written and
+    (capacity, ...) / (batch, ...) in the buffer and its samples."""
+
+    obs: jax.Array  # (M, D) raw observation at the window's start
+    action: jax.Array  # (M, 2) action taken there
+    reward: jax.Array  # (M,) discounted reward sum up to the first boundary (or n steps)
+    term: jax.Array  # (M,) bool: the last step used terminated
+    boundary: jax.Array  # (M,) bool: the last step used ended its episode
+    next_obs: jax.Array  # (M, D) raw observation after the last step used
+    active: jax.Array  # (M,) bool: a real transition (loss mask)
+    discount: jax.Array  # (M,) gamma ** (steps used): the bootstrap's discount
 
 
 @struct.dataclass
@@ -38,8 +64,8 @@ class SACState:
     target: dict  # {"q1", "q2"} Polyak-averaged copies
     opt_state: dict  # per part
     obs_stats: RunningStats
-    buffer: ReplayBuffer | None
-    window: dict  # the last n_step transitions per agent (n-step returns)
+    buffer: ReplayBuffer | None  # of NStepTransition
+    window: Transition  # (n_step, M, ...) the last n_step transitions (n-step returns)
     env_state: Any
     obs: jax.Array  # (W, N, D)
     key: jax.Array
@@ -47,36 +73,22 @@ class SACState:
     env_steps: jax.Array  # () int32 world steps so far
 
 
-class SAC(Learner):
+class SAC(BaseLearner):
     """See the module docstring. ``cfg`` is the whole run's Config."""
 
     policy_kind = "tanh_gaussian"
 
     def __init__(self, cfg: Config, env, env_params):
-        self.cfg, self.env, self.env_params = cfg, env, env_params
         s = cfg.sac
+        super().__init__(cfg, env, env_params, s.num_steps, s.normalize_obs)
         self.s = s
-        self.num_worlds, self.num_agents = cfg.env.num_worlds, env.num_agents
-        self.steps_per_update = s.num_steps * self.num_worlds
-        k = cfg.train.updates_per_chunk
-        self.num_updates = math.ceil(cfg.train.total_steps / self.steps_per_update / k) * k
         self.target_entropy = -2.0 if s.target_entropy is None else s.target_entropy
         enc = encoder_kwargs(cfg.network, env.layout)
         self.actor = TanhGaussianActor(2, enc)
         self.critic = QCritic(enc)
         self.tx = {k: optax.adam(s.learning_rate) for k in ("actor", "critic", "alpha")}
-        self._v_reset = jax.vmap(env.reset, (0, None))
-        self._v_step = batched_step(env)  # vmapped step; only finished worlds reset
 
     # -- policy ---------------------------------------------------------------------
-    normalizes_obs = property(lambda self: self.s.normalize_obs)
-
-    def normalize(self, stats: RunningStats, obs: jax.Array) -> jax.Array:
-        return stats.normalize(obs) if self.s.normalize_obs else obs
-
-    def policy_params(self, state: SACState):
-        return state.params["actor"], state.obs_stats
-
     def act(self, actor_params, obs_stats: RunningStats, obs: jax.Array) -> jax.Array:
         """Deterministic action tanh(mean) for raw observations (..., D)."""
         mean, _ = self.actor.apply(actor_params, self.normalize(obs_stats, obs))
@@ -94,20 +106,9 @@ class SAC(Learner):
         return piecewise_alpha(env_steps, self.s.alpha_boundaries, self.s.alpha_values)
 
     # -- state ----------------------------------------------------------------------
-    def _transition(self, obs, action, reward, term, boundary, next_obs, active):
-        return {
-            "obs": obs,
-            "action": action,
-            "reward": reward,
-            "term": term,
-            "boundary": boundary,
-            "next_obs": next_obs,
-            "active": active,
-        }
-
     def init(self, key: jax.Array) -> SACState:
         k_a, k_1, k_2, k_env, key = jax.random.split(key, 5)
-        obs, env_state = self._v_reset(jax.random.split(k_env, self.num_worlds), self.env_params)
+        obs, env_state = self.reset_worlds(k_env)
         d = obs[0]
         a = jnp.zeros((self.num_agents, 2))
         params = {
@@ -122,16 +123,16 @@ class SAC(Learner):
             "alpha": self.tx["alpha"].init(params["log_alpha"]),
         }
         m = self.num_worlds * self.num_agents
-        one = self._transition(
-            d[0],
-            a[0],
-            jnp.zeros(()),
-            jnp.zeros((), bool),
-            jnp.zeros((), bool),
-            d[0],
-            jnp.zeros((), bool),
+        one = Transition(
+            obs=d[0],
+            action=a[0],
+            reward=jnp.zeros(()),
+            term=jnp.zeros((), bool),
+            boundary=jnp.zeros((), bool),
+            next_obs=d[0],
+            active=jnp.zeros((), bool),
         )
-        example = dict(one, discount=jnp.zeros(()))
+        example = NStepTransition(*one, discount=jnp.zeros(()))
         window = jax.tree_util.tree_map(
             lambda x: jnp.zeros((self.s.n_step, m, *x.shape), x.dtype), one
         )
@@ -152,6 +153,14 @@ class SAC(Learner):
     def buffer_bytes(self, state: SACState) -> int:
         return sum(x.size * x.dtype.itemsize for x in jax.tree_util.tree_leaves(state.buffer))
 
+    def describe(self, state: SACState) -> str:
+        """The replay buffer's size (``state``: all seeds, as the host loop holds it)."""
+        stored = "included in" if self.s.checkpoint_buffer else "left out of"
+        return (
+            f"replay buffer: {self.s.buffer_size:,} transitions per seed, "
+            f"{self.buffer_bytes(state) / 2**20:,.0f} MiB ({stored} checkpoints)"
+        )
+
     def checkpoint_state(self, state: SACState) -> SACState:
         """What a checkpoint stores: the buffer only with ``sac.checkpoint_buffer``."""
         return state if self.s.checkpoint_buffer else state.replace(buffer=None)
@@ -161,32 +170,32 @@ class SAC(Learner):
         return saved if self.s.checkpoint_buffer else saved.replace(buffer=template.buffer)
 
     # -- n-step ---------------------------------------------------------------------
-    def _nstep(self, window: dict) -> dict:
+    def _nstep(self, window: Transition) -> NStepTransition:
         """The n-step transition starting at the oldest entry of the window (M agents)."""
         n, g = self.s.n_step, self.s.gamma
-        alive = jnp.ones_like(window["reward"][0])
+        alive = jnp.ones_like(window.reward[0])
         ret = jnp.zeros_like(alive)
         end = jnp.zeros_like(alive, dtype=jnp.int32) + (n - 1)
         found = jnp.zeros_like(alive, dtype=bool)
         for k in range(n):
-            ret = ret + alive * (g**k) * window["reward"][k]
-            stop = window["boundary"][k] & ~found
+            ret = ret + alive * (g**k) * window.reward[k]
+            stop = window.boundary[k] & ~found
             end = jnp.where(stop, k, end)
             found = found | stop
-            alive = alive * (1.0 - window["boundary"][k].astype(jnp.float32))
+            alive = alive * (1.0 - window.boundary[k].astype(jnp.float32))
         pick = lambda x: jnp.take_along_axis(x, end.reshape(1, -1, *([1] * (x.ndim - 2))), axis=0)[
             0
         ]
-        return {
-            "obs": window["obs"][0],
-            "action": window["action"][0],
-            "reward": ret,
-            "term": pick(window["term"]),
-            "boundary": pick(window["boundary"]),
-            "next_obs": pick(window["next_obs"]),
-            "active": window["active"][0],
-            "discount": g ** (end.astype(jnp.float32) + 1.0),
-        }
+        return NStepTransition(
+            obs=window.obs[0],
+            action=window.action[0],
+            reward=ret,
+            term=pick(window.term),
+            boundary=pick(window.boundary),
+            next_obs=pick(window.next_obs),
+            active=window.active[0],
+            discount=g ** (end.astype(jnp.float32) + 1.0),
+        )
 
     # -- one update -----------------------------------------------------------------
     def _collect(self, state: SACState):
@@ -198,25 +207,25 @@ class SAC(Learner):
             action, _ = self._policy(st.params["actor"], obs_n, k_act)
             random = jax.random.uniform(k_rand, action.shape, minval=-1.0, maxval=1.0)
             action = jnp.where(st.env_steps < s.warmup_steps, random, action)
-            obs, env_state, reward, term, trunc, info = self._v_step(
-                jax.random.split(k_env, w), st.env_state, action, self.env_params
+            obs, env_state, reward, term, trunc, info = self.step_worlds(
+                k_env, st.env_state, action
             )
             flat = lambda x: x.reshape(m, *x.shape[2:])
-            tr = self._transition(
-                flat(st.obs),
-                flat(action),
-                flat(reward),
-                flat(term),
-                flat(term | trunc),
-                flat(info["final_obs"]),
-                flat(info["active"]),
+            tr = Transition(
+                obs=flat(st.obs),
+                action=flat(action),
+                reward=flat(reward),
+                term=flat(term),
+                boundary=flat(term | trunc),
+                next_obs=flat(info["final_obs"]),
+                active=flat(info["active"]),
             )
             window = jax.tree_util.tree_map(
                 lambda win, x: jnp.concatenate([win[1:], x[None]]), st.window, tr
             )
             out = self._nstep(window)
             # the window is full only after n_step - 1 steps of the whole run
-            out["active"] = out["active"] & (st.env_steps >= (s.n_step - 1) * w)
+            out = out._replace(active=out.active & (st.env_steps >= (s.n_step - 1) * w))
             stats = step_stats(info, reward)
             st = st.replace(
                 env_state=env_state,
@@ -225,7 +234,7 @@ class SAC(Learner):
                 window=window,
                 buffer=st.buffer.add(out),
                 env_steps=st.env_steps + w,
-                obs_stats=st.obs_stats.update(tr["obs"], tr["active"]),
+                obs_stats=st.obs_stats.update(tr.obs, tr.active),
             )
             return st, stats
 
@@ -236,18 +245,18 @@ class SAC(Learner):
         s = self.s
         k_batch, k_next, k_new = jax.random.split(key, 3)
         b = state.buffer.sample(k_batch, s.batch_size)
-        obs_n = self.normalize(state.obs_stats, b["obs"])
-        next_n = self.normalize(state.obs_stats, b["next_obs"])
-        mask = b["active"].astype(jnp.float32)
+        obs_n = self.normalize(state.obs_stats, b.obs)
+        next_n = self.normalize(state.obs_stats, b.next_obs)
+        mask = b.active.astype(jnp.float32)
         count = jnp.maximum(jnp.sum(mask), 1.0)
         params = state.params
         alpha = self.alpha(params, state.env_steps)
 
         next_a, next_logp = self._policy(params["actor"], next_n, k_next)
         y = critic_target(
-            b["reward"],
-            b["discount"],
-            b["term"],
+            b.reward,
+            b.discount,
+            b.term,
             self.critic.apply(state.target["q1"], next_n, next_a),
             self.critic.apply(state.target["q2"], next_n, next_a),
             next_logp,
@@ -256,8 +265,8 @@ class SAC(Learner):
         y = jax.lax.stop_gradient(y)
 
         def critic_loss(qp):
-            q1 = self.critic.apply(qp["q1"], obs_n, b["action"])
-            q2 = self.critic.apply(qp["q2"], obs_n, b["action"])
+            q1 = self.critic.apply(qp["q1"], obs_n, b.action)
+            q2 = self.critic.apply(qp["q2"], obs_n, b.action)
             return 0.5 * jnp.sum(mask * ((q1 - y) ** 2 + (q2 - y) ** 2)) / count, q1
 
         qp = {"q1": params["q1"], "q2": params["q2"]}
@@ -280,7 +289,7 @@ class SAC(Learner):
         al_loss = jnp.zeros(())
         if s.alpha == "auto":
             al_loss, al_grad = jax.value_and_grad(alpha_loss)(
-                log_alpha, logp, self.target_entropy, b["active"]
+                log_alpha, logp, self.target_entropy, b.active
             )
             al_upd, al_opt = self.tx["alpha"].update(al_grad, al_opt, log_alpha)
             log_alpha = optax.apply_updates(log_alpha, al_upd)
