@@ -1,4 +1,6 @@
 import math
+from types import SimpleNamespace
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -94,6 +96,19 @@ def test_buffer_wraparound_and_sampling_from_filled_slots():
     np.testing.assert_array_equal(np.asarray(buf.data["x"]), [6.0, 7.0, 3.0, 4.0, 5.0])
 
 
+def test_buffer_holds_any_pytree_transition():
+    class Tr(NamedTuple):
+        x: jax.Array
+        i: jax.Array
+
+    buf = ReplayBuffer.create(4, Tr(jnp.zeros(2), jnp.zeros((), jnp.int32)))
+    buf = buf.add(Tr(jnp.arange(6.0).reshape(3, 2), jnp.arange(3)))
+    got = buf.sample(jax.random.PRNGKey(0), 16)
+    assert isinstance(got, Tr) and got.x.shape == (16, 2) and got.i.dtype == jnp.int32
+    # the leaves of one slot are drawn together
+    np.testing.assert_array_equal(np.asarray(got.x[:, 0]), 2.0 * np.asarray(got.i))
+
+
 PROBE = [
     "algo=sac",
     "env.num_worlds=8",
@@ -161,3 +176,22 @@ def test_sac_resume_with_buffer_reproduces_the_run(tmp_path):
         np.testing.assert_array_equal(a.w[k], b.w[k])
     obs = np.random.default_rng(0).normal(size=(8, a.obs_dim)).astype(np.float32)
     assert np.abs(a.act(obs)).max() <= 1.0 and math.isfinite(float(np.sum(a.act(obs))))
+
+
+def test_registry_and_the_shared_learner_interface():
+    from jaxnav.algorithms import learner_class, make_algorithm
+    from jaxnav.algorithms.base import Learner
+    from jaxnav.algorithms.ppo.train import PPO
+
+    env = ProbeEnv(lambda k: jnp.ones(1), lambda o, a: 1.0)
+    sac = make_algorithm(jaxnav.load_config(None, PROBE), env, None)
+    ppo = make_algorithm(jaxnav.load_config(None, []), env, None)
+    assert isinstance(sac, SAC) and isinstance(ppo, PPO)
+    assert isinstance(sac, Learner) and isinstance(ppo, Learner)
+    assert ppo.describe(None) is None
+    state = SimpleNamespace(buffer=ReplayBuffer.create(2**18, {"x": jnp.zeros(2)}))
+    assert sac.describe(state) == (
+        "replay buffer: 4,096 transitions per seed, 2 MiB (left out of checkpoints)"
+    )
+    with pytest.raises(ValueError, match=r"unknown algorithm 'dqn': choose from \['ppo', 'sac'\]"):
+        learner_class("dqn")
