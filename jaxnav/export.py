@@ -145,7 +145,7 @@ def export_seeds(out: Path, cfg: Config, env, algo, state: Any) -> list[Path]:
 def main(argv: list[str]) -> int:
     from jaxnav.cli import split_args
     from jaxnav.config import ConfigError
-    from jaxnav.runner import load_run
+    from jaxnav.run_dir import load_run
 
     opts, rest = split_args(
         argv, {"run_dir": "", "checkpoint": "latest", "out": "", "onnx": "false"}

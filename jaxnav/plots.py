@@ -2,16 +2,12 @@
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from pathlib import Path
 
+from jaxnav.train_log import read_metrics
 
-def read_metrics(run_dir: str | Path) -> list[dict]:
-    path = Path(run_dir) / "metrics.jsonl"
-    if not path.exists():
-        return []
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+__all__ = ["plot_learning_curves", "read_metrics"]
 
 
 def plot_learning_curves(run_dirs: Sequence[str | Path], out: str | Path) -> Path:

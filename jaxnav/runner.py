@@ -1,5 +1,6 @@
-"""The host loop shared by all learners: jitted chunks, logging, evaluation,
-checkpoints, resume, interruption, export and plots.
+"""The host loop shared by all learners: jitted chunks, evaluation, checkpoints, resume,
+interruption and the end of a run. The run directory is :mod:`jaxnav.run_dir`'s, the
+logs :mod:`jaxnav.train_log`'s, the learner any :class:`jaxnav.algorithms.base.Learner`.
 
 Exit codes of :func:`run_training`: 0 done, 1 stopped on non-finite values, 130
 interrupted (SIGINT/SIGTERM) after saving a checkpoint.
@@ -7,12 +8,8 @@ interrupted (SIGINT/SIGTERM) after saving a checkpoint.
 
 from __future__ import annotations
 
-import json
-import math
 import os
 import signal
-import sys
-import time
 from pathlib import Path
 
 import jax
@@ -21,13 +18,25 @@ import numpy as np
 
 import jaxnav
 from jaxnav.algorithms import make_algorithm
+from jaxnav.algorithms.base import Learner
 from jaxnav.checkpoint import CheckpointDir
-from jaxnav.config import Config, ConfigError, save_config
+from jaxnav.config import Config
 from jaxnav.evaluate import eval_key, held_out_env, make_evaluate
 from jaxnav.export import export_seeds
-from jaxnav.plots import plot_learning_curves, read_metrics
+from jaxnav.run_dir import RunDir, load_run
+from jaxnav.train_log import TrainLog
 
 EXIT_OK, EXIT_NONFINITE, EXIT_INTERRUPTED = 0, 1, 130
+
+__all__ = [
+    "EXIT_INTERRUPTED",
+    "EXIT_NONFINITE",
+    "EXIT_OK",
+    "load_run",  # moved to jaxnav.run_dir; kept here for older imports
+    "over_seeds",
+    "run_training",
+    "setup_compile_cache",
+]
 
 
 def setup_compile_cache(path: str) -> None:
@@ -38,6 +47,20 @@ def setup_compile_cache(path: str) -> None:
     d.mkdir(parents=True, exist_ok=True)
     jax.config.update("jax_compilation_cache_dir", str(d))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+
+
+def over_seeds(fn, num_seeds: int):
+    """``fn`` over a leading seed axis: ``jax.vmap`` for several seeds, a plain call for
+    one (a vmapped ``lax.cond`` evaluates both branches, which would make the training
+    stack's batch-level autoreset reset every world again)."""
+    if num_seeds > 1:
+        return jax.vmap(fn)
+
+    def one(*args):
+        out = fn(*jax.tree_util.tree_map(lambda x: x[0], args))
+        return jax.tree_util.tree_map(lambda x: x[None], out)
+
+    return one
 
 
 class _Interrupt:
@@ -62,20 +85,53 @@ class _Interrupt:
             signal.signal(s, h)
 
 
-def _summaries(m: dict, seed: int, k: int) -> dict:
-    """Per-update metrics of seed ``seed``, update ``k`` within a chunk, made readable."""
-    row = {key: float(v[seed, k]) for key, v in m.items()}
-    n = row.pop("episodes")
-    out = {"episodes": int(n)}
-    for key in ("return", "success", "collision", "timeout", "length"):
-        s = row.pop(f"{key}_sum")
-        out[key] = s / n if n > 0 else None
-    active = max(row.pop("active_steps"), 1.0)
-    for key in list(row):
-        if key.startswith("reward/"):
-            out[key] = row.pop(key) / active  # mean weighted term per agent-step
-    out.update(row)
-    return out
+def run_training(cfg: Config, run_dir: Path, resume: bool = False) -> int:
+    """Train per ``cfg`` in ``run_dir`` (config.yaml written first). See module doc."""
+    tc = cfg.train
+    rd = RunDir.create(run_dir, cfg)
+    setup_compile_cache(tc.compile_cache)
+    seeds = [tc.seed + i for i in range(tc.num_seeds)]
+    log = TrainLog(rd.path, seeds, tensorboard=tc.tensorboard, progress=tc.progress)
+    env, env_params = jaxnav.make_env(cfg.env)
+    run = _Session(cfg, rd, log, env, make_algorithm(cfg, env, env_params), seeds)
+    if resume:
+        run.resume()
+    metrics, _ = rd.open_metrics(run.updates)
+    log.start(metrics, run.spu, run.algo.num_updates, run.updates)
+    try:
+        with _Interrupt() as interrupt:
+            code = _train(run, interrupt)
+    finally:
+        log.close()
+    rd.plot()
+    return code
+
+
+def _train(run: _Session, interrupt: _Interrupt) -> int:
+    """Chunks until the run is done, diverges or is interrupted; the exit code."""
+    tc, k = run.cfg.train, run.cfg.train.updates_per_chunk
+    while run.updates < run.algo.num_updates:
+        prev = run.updates
+        new_state, m = run.chunk(run.state)
+        m = jax.device_get(m)
+        if not (np.isfinite(m["loss"]).all() and _finite(new_state.params)):
+            return run.stop_nonfinite(m, prev)
+        run.state, run.updates = new_state, prev + k
+        run.log.train(m, prev)
+        if _crossed(prev, run.updates, run.spu, tc.eval_every):
+            run.evaluate()
+        if _crossed(prev, run.updates, run.spu, tc.checkpoint_every):
+            run.save(run.rd.checkpoints)
+        if interrupt.signal is not None:
+            return run.stop_interrupted(interrupt.signal)
+    run.finish()
+    return EXIT_OK
+
+
+def _crossed(prev: int, updates: int, spu: int, every: int) -> bool:
+    """Whether updates ``prev`` -> ``updates`` crossed a multiple of ``every`` env steps
+    (never for ``every <= 0``)."""
+    return every > 0 and updates * spu // every > prev * spu // every
 
 
 def _finite(tree) -> bool:
@@ -86,265 +142,104 @@ def _finite(tree) -> bool:
     )
 
 
-def run_training(cfg: Config, run_dir: Path, resume: bool = False) -> int:
-    """Train per ``cfg`` in ``run_dir`` (config.yaml written first). See module doc."""
-    tc = cfg.train
-    run_dir.mkdir(parents=True, exist_ok=True)
-    save_config(cfg, run_dir / "config.yaml")
-    setup_compile_cache(tc.compile_cache)
-    tb = None
-    if tc.tensorboard:
-        try:
-            from tensorboardX import SummaryWriter
-        except ImportError:
-            raise ConfigError(
-                "train.tensorboard", "needs tensorboardX: pip install 'jaxnav[tensorboard]'"
-            ) from None
-        tb = SummaryWriter(str(run_dir / "tensorboard"))
+class _Session:
+    """One training session: the compiled functions, the seed-batched learner state and
+    where the run stands (``updates``, ``best_success``)."""
 
-    env, env_params = jaxnav.make_env(cfg.env)
-    algo = make_algorithm(cfg, env, env_params)
-    # evaluation runs the bare simulator (one episode, no resets), maybe in other worlds
-    bare, bare_params = held_out_env(cfg, env.unwrapped, env_params)
-    seeds = [tc.seed + i for i in range(tc.num_seeds)]
-    init = jax.jit(jax.vmap(algo.init))
-    # the state is donated: the replay buffer is updated in place
-    chunk = jax.jit(over_seeds(algo.chunk, tc.num_seeds), donate_argnums=0)
-    evaluate = make_evaluate(bare, bare_params, tc.eval_worlds, bare.cfg.max_steps)
-    eval_keys = jnp.stack([eval_key(s) for s in seeds])
+    def __init__(self, cfg: Config, rd: RunDir, log: TrainLog, env, algo: Learner, seeds):
+        self.cfg, self.rd, self.log, self.env, self.algo = cfg, rd, log, env, algo
+        self.spu = algo.steps_per_update
+        # the state is donated: the replay buffer is updated in place
+        self.chunk = jax.jit(over_seeds(algo.chunk, len(seeds)), donate_argnums=0)
+        # evaluation runs the bare simulator (one episode, no resets), maybe in other worlds
+        bare, bare_params = held_out_env(cfg, env.unwrapped, algo.env_params)
+        evaluate = make_evaluate(bare, bare_params, cfg.train.eval_worlds, bare.cfg.max_steps)
 
-    @jax.jit
-    @jax.vmap
-    def run_eval(state, key):
-        actor, stats = algo.policy_params(state)
-        return evaluate(lambda obs: algo.act(actor, stats, obs), key)
+        @jax.jit
+        @jax.vmap
+        def run_eval(state, key):
+            actor, stats = algo.policy_params(state)
+            return evaluate(lambda obs: algo.act(actor, stats, obs), key)
 
-    state = init(jnp.stack([jax.random.PRNGKey(s) for s in seeds]))
-    if hasattr(algo, "buffer_bytes"):
-        stored = "included in" if cfg.sac.checkpoint_buffer else "left out of"
-        print(
-            f"replay buffer: {cfg.sac.buffer_size:,} transitions per seed, "
-            f"{algo.buffer_bytes(state) / 2**20:,.0f} MiB ({stored} checkpoints)"
-        )
-    ckpts = CheckpointDir(run_dir / "checkpoints", tc.keep_checkpoints)
-    best = CheckpointDir(run_dir / "best", 1)
-    metrics_path = run_dir / "metrics.jsonl"
-    updates, best_success = 0, -1.0
-    if resume:
-        restored = ckpts.restore_latest(algo.checkpoint_state(state))
+        self._eval, self._eval_keys = run_eval, jnp.stack([eval_key(s) for s in seeds])
+        keys = jnp.stack([jax.random.PRNGKey(s) for s in seeds])
+        self.state = jax.jit(jax.vmap(algo.init))(keys)
+        self.updates, self.best_success = 0, -1.0
+        line = algo.describe(self.state)
+        if line is not None:
+            print(line)
+
+    def resume(self) -> None:
+        restored = self.rd.restore(self.algo, self.state)
         if restored is None:
-            print(f"no checkpoint in {ckpts.dir}: starting from scratch")
-        else:
-            state, meta = algo.from_checkpoint(state, restored[1]), restored[2]
-            updates, best_success = meta["updates"], meta["best_success"]
-            # drop log lines written after the checkpoint: they will be written again
-            rows = [r for r in read_metrics(run_dir) if r["update"] <= updates]
-            metrics_path.write_text("".join(json.dumps(r) + "\n" for r in rows))
-            print(
-                f"resumed {run_dir} at update {updates} "
-                f"({updates * algo.steps_per_update:,} env steps)"
-            )
-    elif metrics_path.exists():
-        metrics_path.unlink()
-
-    spu, k = algo.steps_per_update, tc.updates_per_chunk
-    total = algo.num_updates * spu
-    eval_every = tc.eval_every if tc.eval_every > 0 else math.inf
-    log = metrics_path.open("a")
-
-    def env_steps(u):
-        return u * spu
-
-    def save(to: CheckpointDir):
-        to.save(
-            env_steps(updates),
-            algo.checkpoint_state(state),
-            {"updates": updates, "best_success": best_success, "env_steps": env_steps(updates)},
+            print(f"no checkpoint in {self.rd.checkpoints.dir}: starting from scratch")
+            return
+        self.state, meta = restored
+        self.updates, self.best_success = meta["updates"], meta["best_success"]
+        print(
+            f"resumed {self.rd.path} at update {self.updates} "
+            f"({self.updates * self.spu:,} env steps)"
         )
 
-    def do_eval():
-        nonlocal best_success
-        res = jax.device_get(run_eval(state, eval_keys))
-        for i, s in enumerate(seeds):
-            row = {
-                "kind": "eval",
-                "seed": s,
-                "update": updates,
-                "env_steps": env_steps(updates),
-                **{f"eval/{key}": float(v[i]) for key, v in res.items()},
-            }
-            log.write(json.dumps(row) + "\n")
-            if tb is not None:
-                for key, v in row.items():
-                    if key.startswith("eval/"):
-                        tb.add_scalar(
-                            f"{key}/seed{s}" if len(seeds) > 1 else key, v, row["env_steps"]
-                        )
-        log.flush()
+    def save(self, to: CheckpointDir) -> None:
+        self.rd.save(to, self.algo, self.state, self.updates, self.best_success)
+
+    def evaluate(self) -> dict:
+        """Held-out evaluation of every seed, logged; a new best success is saved."""
+        res = jax.device_get(self._eval(self.state, self._eval_keys))
+        self.log.eval(res, self.updates)
         success = float(np.mean(res["success"]))
-        if success > best_success:
-            best_success = success
-            save(best)
+        if success > self.best_success:
+            self.best_success = success
+            self.save(self.rd.best)
         return res
 
-    from tqdm import tqdm
+    def stop_nonfinite(self, m: dict, prev: int) -> int:
+        k = self.cfg.train.updates_per_chunk
+        bad = ~np.isfinite(m["loss"]).all(axis=0)  # (K,) updates with a bad loss
+        u = prev + 1 + int(np.argmax(bad)) if bad.any() else prev + k
+        self.log.close_bar()
+        kept = self.rd.checkpoints.steps()
+        where = (
+            f"the last good checkpoint ({kept[-1]:,} env steps) is in {self.rd.checkpoints.dir}"
+            if kept
+            else "no checkpoint had been saved yet"
+        )
+        print(
+            f"error: non-finite loss or parameters at update {u} (between env steps "
+            f"{prev * self.spu:,} and {(prev + k) * self.spu:,}); stopped without saving "
+            f"them; {where}"
+        )
+        return EXIT_NONFINITE
 
-    bar = tqdm(
-        total=total,
-        initial=env_steps(updates),
-        unit="step",
-        unit_scale=True,
-        disable=not tc.progress,
-        dynamic_ncols=True,
-        file=sys.stdout,
-    )
-    t_start, steps_start = time.perf_counter(), env_steps(updates)
-    code = EXIT_OK
-    with _Interrupt() as interrupt:
-        while updates < algo.num_updates:
-            prev = updates
-            new_state, m = chunk(state)
-            m = jax.device_get(m)
-            bad = [key for key in ("loss",) if not np.isfinite(m[key]).all()]
-            if bad or not _finite(new_state.params):
-                u = (
-                    prev + 1 + int(np.argmax(~np.isfinite(m["loss"]).all(axis=0)))
-                    if bad
-                    else prev + k
-                )
-                bar.close()
-                kept = ckpts.steps()
-                where = (
-                    f"the last good checkpoint ({kept[-1]:,} env steps) is in {ckpts.dir}"
-                    if kept
-                    else "no checkpoint had been saved yet"
-                )
-                print(
-                    f"error: non-finite loss or parameters at update {u} (between env steps "
-                    f"{env_steps(prev):,} and {env_steps(prev + k):,}); stopped without saving "
-                    f"them; {where}"
-                )
-                code = EXIT_NONFINITE
-                break
-            state, updates = new_state, prev + k
-            elapsed = time.perf_counter() - t_start
-            sps = (env_steps(updates) - steps_start) / max(elapsed, 1e-9)
-            for i, s in enumerate(seeds):
-                for j in range(k):
-                    row = {
-                        "kind": "train",
-                        "seed": s,
-                        "update": prev + j + 1,
-                        "env_steps": env_steps(prev + j + 1),
-                        "sps": sps,
-                        **_summaries(m, i, j),
-                    }
-                    log.write(json.dumps(row) + "\n")
-                    if tb is not None and i == 0:
-                        for key, v in row.items():
-                            if isinstance(v, float):
-                                tb.add_scalar(key, v, row["env_steps"])
-            log.flush()
-            last = _summaries(m, 0, k - 1)
-            bar.update(env_steps(updates) - env_steps(prev))
-            bar.set_postfix_str(
-                f"sps={sps:,.0f} ret={_fmt(last['return'])} succ={_fmt(last['success'])} "
-                f"coll={_fmt(last['collision'])}"
-            )
-            if env_steps(updates) // eval_every > env_steps(prev) // eval_every:
-                do_eval()
-            if env_steps(updates) // tc.checkpoint_every > env_steps(prev) // tc.checkpoint_every:
-                save(ckpts)
-            if interrupt.signal is not None:
-                save(ckpts)
-                bar.close()
-                name = signal.Signals(interrupt.signal).name
-                print(
-                    f"{name}: saved a checkpoint at {env_steps(updates):,} env steps in "
-                    f"{ckpts.dir}; resume with: python -m jaxnav.train "
-                    f"train.run_dir={run_dir} train.resume=true"
-                )
-                code = EXIT_INTERRUPTED
-                break
-        else:
-            bar.close()
-            res = do_eval()
-            save(ckpts)
-            _export_all(cfg, env, algo, state, run_dir, best)
-            wall = time.perf_counter() - t_start
-            summary = {
-                "env_steps": env_steps(updates),
-                "updates": updates,
+    def stop_interrupted(self, signum: int) -> int:
+        self.save(self.rd.checkpoints)
+        self.log.close_bar()
+        print(
+            f"{signal.Signals(signum).name}: saved a checkpoint at "
+            f"{self.updates * self.spu:,} env steps in {self.rd.checkpoints.dir}; resume "
+            f"with: python -m jaxnav.train train.run_dir={self.rd.path} train.resume=true"
+        )
+        return EXIT_INTERRUPTED
+
+    def finish(self) -> None:
+        """Final evaluation, checkpoint, policy export and summary."""
+        self.log.close_bar()
+        res = self.evaluate()
+        self.save(self.rd.checkpoints)
+        for out, state in self.rd.policies(self.algo, self.state):
+            export_seeds(out, self.cfg, self.env, self.algo, state)
+        wall, steps = self.log.elapsed(), self.updates * self.spu
+        self.rd.write_summary(
+            {
+                "env_steps": steps,
+                "updates": self.updates,
                 "wall_s_this_session": round(wall, 1),
                 **{f"eval/{key}": float(np.mean(v)) for key, v in res.items()},
             }
-            (run_dir / "summary.json").write_text(json.dumps(summary, indent=1))
-            print(
-                f"done: {env_steps(updates):,} env steps in {wall:.0f} s; "
-                f"held-out success {float(np.mean(res['success'])):.3f}, collision "
-                f"{float(np.mean(res['collision'])):.3f}; policy: {run_dir / 'policy.npz'}"
-            )
-    log.close()
-    if tb is not None:
-        tb.close()
-    if read_metrics(run_dir):
-        plot_learning_curves([run_dir], run_dir / "learning_curves.png")
-    return code
-
-
-def over_seeds(fn, num_seeds: int):
-    """``fn`` over a leading seed axis: ``jax.vmap`` for several seeds, a plain call for
-    one (a vmapped ``lax.cond`` evaluates both branches, which would make the training
-    stack's batch-level autoreset reset every world again)."""
-    if num_seeds > 1:
-        return jax.vmap(fn)
-
-    def one(*args):
-        out = fn(*jax.tree_util.tree_map(lambda x: x[0], args))
-        return jax.tree_util.tree_map(lambda x: x[None], out)
-
-    return one
-
-
-def load_run(run_dir: str | Path, which: str = "latest"):
-    """(cfg, env, algo, state) of a run's checkpoint, seed axis kept.
-
-    ``which``: ``latest``, ``best`` (best held-out success) or a step number.
-    """
-    run_dir = Path(run_dir)
-    if not (run_dir / "config.yaml").exists():
-        raise ConfigError("run_dir", f"{run_dir} is not a run directory (no config.yaml)")
-    cfg = jaxnav.load_config(run_dir / "config.yaml")
-    env, env_params = jaxnav.make_env(cfg.env)
-    algo = make_algorithm(cfg, env, env_params)
-    seeds = jnp.stack([jax.random.PRNGKey(cfg.train.seed + i) for i in range(cfg.train.num_seeds)])
-    template = jax.jit(jax.vmap(algo.init))(seeds)
-    ck = CheckpointDir(run_dir / ("best" if which == "best" else "checkpoints"), 1)
-    stored = algo.checkpoint_state(template)
-    if which in ("latest", "best"):
-        restored = ck.restore_latest(stored)
-        if restored is None:
-            raise ConfigError("checkpoint", f"{run_dir} has no readable {which} checkpoint")
-        saved = restored[1]
-    else:
-        if not which.isdigit() or int(which) not in ck.steps():
-            raise ConfigError(
-                "checkpoint",
-                f"no checkpoint {which!r} in {ck.dir} (steps: {ck.steps()}; or use latest or best)",
-            )
-        saved = ck.restore(int(which), stored)[0]
-    return cfg, env, algo, algo.from_checkpoint(template, saved)
-
-
-def _export_all(cfg, env, algo, state, run_dir: Path, best: CheckpointDir) -> None:
-    """policy.npz/json (final) and policy_best.npz/json (best held-out evaluation)."""
-    export_seeds(run_dir / "policy", cfg, env, algo, state)
-    restored = best.restore_latest(algo.checkpoint_state(state))
-    if restored is not None:
-        export_seeds(
-            run_dir / "policy_best", cfg, env, algo, algo.from_checkpoint(state, restored[1])
         )
-
-
-def _fmt(x) -> str:
-    return "-" if x is None else f"{x:.3g}"
+        print(
+            f"done: {steps:,} env steps in {wall:.0f} s; held-out success "
+            f"{float(np.mean(res['success'])):.3f}, collision "
+            f"{float(np.mean(res['collision'])):.3f}; policy: {self.rd.path / 'policy.npz'}"
+        )

@@ -52,8 +52,9 @@ def main(argv: list[str]) -> int:
 
     import jaxnav
     from jaxnav.evaluate import eval_key, held_out_env, make_evaluate
-    from jaxnav.plots import read_metrics
-    from jaxnav.runner import load_run, run_training
+    from jaxnav.run_dir import load_run
+    from jaxnav.runner import run_training
+    from jaxnav.train_log import read_metrics
 
     if opts["run_dir"]:
         run_dir = Path(opts["run_dir"])
