@@ -96,8 +96,7 @@ def run_training(cfg: Config, run_dir: Path, resume: bool = False) -> int:
     run = _Session(cfg, rd, log, env, make_algorithm(cfg, env, env_params), seeds)
     if resume:
         run.resume()
-    metrics, _ = rd.open_metrics(run.updates)
-    log.start(metrics, run.spu, run.algo.num_updates, run.updates)
+    log.start(*rd.open_metrics(run.updates), run.spu, run.algo.num_updates, run.updates)
     try:
         with _Interrupt() as interrupt:
             code = _train(run, interrupt)

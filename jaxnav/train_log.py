@@ -1,12 +1,14 @@
-"""What a training run logs: ``metrics.jsonl`` rows, the progress bar and TensorBoard.
+"""What a training run logs: ``metrics.jsonl`` rows, rolling episode statistics, the
+progress bar and TensorBoard.
 
 ``metrics.jsonl`` holds one JSON object per line:
 
 * ``kind: train``, one per seed and update: ``seed``, ``update``, ``env_steps``, ``sps``,
   ``episodes`` (finished in that update), the per-update episode means ``return``,
   ``success``, ``collision``, ``timeout``, ``length`` (null without finished episodes),
-  ``reward/<term>`` (mean weighted term per agent-step) and the learner's own metrics
-  (``loss``, ...).
+  their rolling means ``rolling/<key>`` over the most recent :data:`WINDOW` finished
+  episodes of the seed (see :class:`RollingEpisodes`), ``reward/<term>`` (mean weighted
+  term per agent-step) and the learner's own metrics (``loss``, ...).
 * ``kind: eval``, one per seed and held-out evaluation: ``eval/<key>``.
 
 This module needs no JAX: the plots and scripts use it too.
@@ -17,11 +19,14 @@ from __future__ import annotations
 import json
 import sys
 import time
-from collections.abc import Sequence
+from collections import deque
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import TextIO
 
+WINDOW = 100  # finished episodes in the rolling statistics (as Stable-Baselines3's)
 EPISODE_KEYS = ("return", "success", "collision", "timeout", "length")
+ROLLING_KEYS = tuple(f"rolling/{k}" for k in EPISODE_KEYS)
 
 
 def read_metrics(run_dir: str | Path) -> list[dict]:
@@ -51,11 +56,64 @@ def summarize(m: dict, seed: int, k: int) -> dict:
     return out
 
 
-def postfix(sps: float, last: dict) -> str:
-    """The progress bar's text: throughput and seed 0's last update's episode means."""
+class RollingEpisodes:
+    """Episode means over the most recent finished episodes of one seed.
+
+    Fed one train row per update (:meth:`add`), it keeps each update's episode count and
+    sums (``episodes * mean``) and drops the oldest update while the newer ones still
+    hold at least ``window`` episodes: the window is the shortest run of most recent
+    updates with ``window`` or more episodes (all updates until that many finished).
+    Its means are episode-weighted: the window's sums over its episode count. Episodes
+    finishing within one update carry no order, so whole updates is as fine as the
+    rows allow. Totals are kept incrementally; replaying the same rows (a resume) gives
+    the same values to the bit.
+    """
+
+    def __init__(self, window: int = WINDOW):
+        if window < 1:
+            raise ValueError(f"window must be >= 1, got {window}")
+        self.window = window
+        self._updates: deque[tuple[int, tuple[float, ...]]] = deque()
+        self._episodes = 0
+        self._sums = [0.0] * len(EPISODE_KEYS)
+
+    @property
+    def episodes(self) -> int:
+        """Finished episodes in the window."""
+        return self._episodes
+
+    def add(self, row: dict) -> dict:
+        """Fold in one update's train row (``episodes`` and the per-update means);
+        returns :meth:`values`."""
+        n = int(row["episodes"])
+        if n > 0:
+            sums = tuple(row[k] * n for k in EPISODE_KEYS)
+            self._updates.append((n, sums))
+            self._episodes += n
+            self._sums = [a + b for a, b in zip(self._sums, sums)]
+            while self._episodes - self._updates[0][0] >= self.window:
+                old_n, old = self._updates.popleft()
+                self._episodes -= old_n
+                self._sums = [a - b for a, b in zip(self._sums, old)]
+        return self.values()
+
+    def values(self) -> dict:
+        """``rolling/<key>`` means (None before any episode finished)."""
+        n = self._episodes
+        return {k: (s / n if n else None) for k, s in zip(ROLLING_KEYS, self._sums)}
+
+
+def rolling_values(rows: Iterable[dict], window: int = WINDOW) -> list[dict]:
+    """The rolling means after each of one seed's train rows (in update order)."""
+    win = RollingEpisodes(window)
+    return [win.add(r) for r in rows]
+
+
+def postfix(sps: float, rolling: dict) -> str:
+    """The progress bar's text: throughput and seed 0's rolling episode means."""
     return (
-        f"sps={sps:,.0f} ret={_fmt(last['return'])} succ={_fmt(last['success'])} "
-        f"coll={_fmt(last['collision'])}"
+        f"sps={sps:,.0f} ret={_fmt(rolling['rolling/return'])} "
+        f"succ={_fmt(rolling['rolling/success'])} coll={_fmt(rolling['rolling/collision'])}"
     )
 
 
@@ -68,7 +126,8 @@ class TrainLog:
     metrics, every seed's evaluations) and the progress bar.
 
     Create it early (a missing tensorboardX fails before any compile), then
-    :meth:`start` it with the metrics file.
+    :meth:`start` it with the metrics file and the rows kept from before a resume
+    (they rebuild the rolling windows).
     """
 
     def __init__(
@@ -77,9 +136,11 @@ class TrainLog:
         seeds: Sequence[int],
         tensorboard: bool = False,
         progress: bool = True,
+        window: int = WINDOW,
     ):
         self.seeds = list(seeds)
         self.progress = progress
+        self.window = window
         self.tb = None
         if tensorboard:
             try:
@@ -97,6 +158,7 @@ class TrainLog:
     def start(
         self,
         file: TextIO,
+        kept_rows: list[dict],
         steps_per_update: int,
         num_updates: int,
         updates: int,
@@ -105,6 +167,10 @@ class TrainLog:
         from tqdm import tqdm
 
         self._file, self.spu = file, steps_per_update
+        self.rolling = {s: RollingEpisodes(self.window) for s in self.seeds}
+        for r in kept_rows:
+            if r.get("kind") == "train" and r.get("seed") in self.rolling:
+                self.rolling[r["seed"]].add(r)
         self._bar = tqdm(
             total=num_updates * steps_per_update,
             initial=updates * steps_per_update,
@@ -136,10 +202,11 @@ class TrainLog:
                     "sps": sps,
                     **summarize(m, i, j),
                 }
+                row.update(self.rolling[s].add(row))
                 self._write(row, tb=i == 0)
         self._file.flush()
         self._bar.update(k * self.spu)
-        self._bar.set_postfix_str(postfix(sps, summarize(m, 0, k - 1)))
+        self._bar.set_postfix_str(postfix(sps, self.rolling[self.seeds[0]].values()))
 
     def eval(self, res: dict, updates: int) -> None:
         """Rows of one held-out evaluation: ``res`` maps names to (S,) values."""

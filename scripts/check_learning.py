@@ -24,15 +24,14 @@ from jaxnav.cli import int_option, run_main, split_args
 def steps_to_success(rows: list[dict], level: float, window: int = 200) -> int | None:
     """First env step at which the success rate of the last ``window`` finished training
     episodes reaches ``level`` (None if never)."""
-    recent: list[tuple[int, float]] = []  # (episodes, successes) per update
+    from jaxnav.train_log import RollingEpisodes
+
+    recent = RollingEpisodes(window)
     for r in rows:
         if r["kind"] != "train" or not r["episodes"]:
             continue
-        recent.append((r["episodes"], r["success"] * r["episodes"]))
-        while sum(e for e, _ in recent[1:]) >= window:
-            recent.pop(0)
-        episodes = sum(e for e, _ in recent)
-        if episodes >= window and sum(s for _, s in recent) / episodes >= level:
+        rate = recent.add(r)["rolling/success"]
+        if recent.episodes >= window and rate >= level:
             return r["env_steps"]
     return None
 

@@ -19,6 +19,7 @@ from jaxnav.algorithms.ppo.train import PPO
 from jaxnav.checkpoint import MARKER, CheckpointDir
 from jaxnav.deploy import PolicyFileError, load_policy
 from jaxnav.runner import run_training
+from jaxnav.train_log import ROLLING_KEYS, rolling_values
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -57,6 +58,8 @@ def test_run_dir_contents(full_run):
     rows = _train_rows(full_run)
     assert [r["update"] for r in rows] == [1, 2, 3, 4]
     assert all(k in rows[0] for k in ("reward/progress", "loss", "sps", "env_steps"))
+    # rolling episode means, the same as computed afresh from the per-update rows
+    assert [{k: r[k] for k in ROLLING_KEYS} for r in rows] == rolling_values(rows)
     evals = [
         json.loads(x)
         for x in (full_run / "metrics.jsonl").read_text().splitlines()
@@ -76,6 +79,9 @@ def test_resume_reproduces_the_uninterrupted_run(full_run, tmp_path):
     assert [r["update"] for r in b] == [1, 2, 3, 4]
     for ra, rb in zip(a, b):
         assert ra["loss"] == rb["loss"] and ra["return"] == rb["return"]
+        # the rolling window was rebuilt from the kept rows (smoke episodes finish in
+        # update 2, before the resume)
+        assert all(ra[k] == rb[k] for k in ROLLING_KEYS)
     pa, pb = load_policy(full_run / "policy.npz"), load_policy(run / "policy.npz")
     for k in pa.w:
         np.testing.assert_array_equal(pa.w[k], pb.w[k])
