@@ -447,9 +447,6 @@ class SACConfig:
             _require(all(v > 0 for v in self.alpha_values), "alpha_values", "must be > 0")
 
 
-ALGOS = ("ppo", "sac")
-
-
 @dataclass(frozen=True)
 class Config:
     """A whole run: the environment and how to learn in it."""
@@ -462,7 +459,9 @@ class Config:
     train: TrainConfig = field(default_factory=TrainConfig)
 
     def __post_init__(self) -> None:
-        _require(self.algo in ALGOS, "algo", f"choose from {list(ALGOS)}")
+        from jaxnav.algorithms import LEARNERS  # the registry (imports no learner module)
+
+        _require(self.algo in LEARNERS, "algo", f"choose from {list(LEARNERS)}")
         self.eval_env_config()  # fail at load time, naming train.eval_env.<key>
         if self.algo == "ppo":
             batch = self.ppo.num_steps * self.env.num_worlds * self.env.num_agents
