@@ -13,6 +13,7 @@ and the ``COMMITTED`` marker is written, so a run killed mid-write leaves a
 from __future__ import annotations
 
 import json
+import re
 import shutil
 from pathlib import Path
 from typing import Any
@@ -22,6 +23,10 @@ import numpy as np
 from flax import serialization, traverse_util
 
 MARKER = "COMMITTED"
+# Heads of a network in the order they were defined: flax's automatic names numbered
+# them Dense_0, Dense_1, ... in that order before the layers were named explicitly.
+_HEAD_ORDER = ("mean", "raw_log_std", "logits", "value", "q")
+_AUTO = re.compile(r"(Encoder|Dense|Conv)_(\d+)")
 
 
 def _flat(state: Any) -> dict[str, np.ndarray]:
@@ -90,9 +95,17 @@ class CheckpointDir:
         return final
 
     def restore(self, step: int, template: Any) -> tuple[Any, dict]:
-        """Restore snapshot ``step`` into the structure of ``template``."""
+        """Restore snapshot ``step`` into the structure of ``template``. Snapshots written
+        before the networks named their layers (flax's automatic ``Encoder_0/Dense_0``
+        names) are read with their paths renamed."""
         path = self.path(step)
-        raw = _checkpointer().restore(path.resolve() / "state", _flat(template))
+        target = _flat(template)
+        try:
+            raw = _checkpointer().restore(path.resolve() / "state", target)
+        except Exception:
+            raw = _legacy_restore(path.resolve() / "state", target)
+            if raw is None:
+                raise
         full = _flat_all(template)
         full.update(raw)
         state = serialization.from_state_dict(template, traverse_util.unflatten_dict(full, sep="/"))
@@ -114,3 +127,44 @@ class CheckpointDir:
                     f"{type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}"
                 )
         return None
+
+
+def legacy_path(path: str, names: set[str]) -> str:
+    """The explicit-name path of a path written with flax's automatic module names.
+
+    ``names`` are the paths of the current template: a head ``Dense_k`` becomes the k-th
+    head (in :data:`_HEAD_ORDER`) that the template has at the same place;
+    ``Encoder_0`` becomes ``encoder`` and its ``Dense_i`` / ``Conv_i`` ``hidden_i`` /
+    ``conv_i``. Paths without automatic names come back unchanged.
+    """
+    parts = path.split("/")
+    out: list[str] = []
+    for part in parts:
+        m = _AUTO.fullmatch(part)
+        if m is None:
+            out.append(part)
+        elif m[1] == "Encoder":
+            out.append("encoder")
+        elif out and out[-1] == "encoder":
+            out.append(f"{'conv' if m[1] == 'Conv' else 'hidden'}_{m[2]}")
+        else:
+            prefix = "/".join(out) + "/"
+            heads = [h for h in _HEAD_ORDER if any(n.startswith(prefix + h + "/") for n in names)]
+            k = int(m[2])
+            out.append(heads[k] if k < len(heads) else part)
+    return "/".join(out)
+
+
+def _legacy_restore(directory: Path, target: dict) -> dict | None:
+    """A snapshot with automatic flax names restored under the target's names, or None
+    when renaming does not make it fit."""
+    ckpt = _checkpointer()
+    try:
+        stored = traverse_util.flatten_dict(ckpt.restore(directory), sep="/")
+    except Exception:
+        return None
+    names = set(target)
+    renamed = {legacy_path(k, names): v for k, v in stored.items()}
+    if set(renamed) != names:
+        return None
+    return {k: np.asarray(renamed[k]).astype(np.asarray(v).dtype) for k, v in target.items()}
