@@ -180,59 +180,73 @@ def parse_world(
         raise WorldFileError(
             file, "agents", f"expected env.num_agents={num_agents} agents, got {got}"
         )
-    start, goal, heading, radius, max_v = [], [], [], [], []
-    for i, a in enumerate(agents):
-        if not isinstance(a, dict):
-            raise WorldFileError(file, f"agents[{i}]", "expected a mapping with start and goal")
-        for k in a:
-            if k not in ("start", "goal", "heading", "radius", "max_v"):
-                raise WorldFileError(file, f"agents[{i}].{k}", "unknown field")
-        for k in ("start", "goal"):
-            if k not in a:
-                raise WorldFileError(file, f"agents[{i}].{k}", "missing field")
-        s = _numbers(file, f"agents[{i}].start", a["start"], 2)
-        g = _numbers(file, f"agents[{i}].goal", a["goal"], 2)
-        r = _scalar(file, f"agents[{i}].radius", a["radius"], True) if "radius" in a else math.nan
-        v = _scalar(file, f"agents[{i}].max_v", a["max_v"], True) if "max_v" in a else math.nan
-        hd = (
-            _scalar(file, f"agents[{i}].heading", a["heading"])
-            if "heading" in a
-            else math.atan2(g[1] - s[1], g[0] - s[0])
-        )
-        rr = default_radius if math.isnan(r) else r
-        for k, p in (("start", s), ("goal", g)):
-            if not (rr <= p[0] <= w - rr and rr <= p[1] <= h - rr):
-                raise WorldFileError(file, f"agents[{i}].{k}", f"{p.tolist()} is outside the arena")
-            for j, seg in enumerate(walls):
-                if _seg_dist(p, seg) < rr:
-                    raise WorldFileError(file, f"agents[{i}].{k}", f"inside a wall (segment {j})")
-            for j, c in enumerate(pillars):
-                if np.linalg.norm(p - c[:2]) < rr + c[2]:
-                    raise WorldFileError(file, f"agents[{i}].{k}", f"inside pillars[{j}]")
-            for j, b in enumerate(boxes):
-                if np.linalg.norm(p - np.clip(p, b[:2], b[2:])) < rr:
-                    raise WorldFileError(file, f"agents[{i}].{k}", f"inside boxes[{j}]")
-        start.append(s), goal.append(g), heading.append(hd), radius.append(r), max_v.append(v)
-    segs = np.zeros((max_segments, 4), np.float32)
-    segs[: len(walls)] = walls if walls else segs[:0]
-    circ = np.zeros((max_circles, 3), np.float32)
-    circ[: len(pillars)] = pillars if pillars else circ[:0]
-    box = np.zeros((max_boxes, 4), np.float32)
-    box[: len(boxes)] = boxes if boxes else box[:0]
+    rows = [
+        _agent(file, i, a, arena, default_radius, walls, pillars, boxes)
+        for i, a in enumerate(agents)
+    ]
+    start, goal, heading, radius, max_v = (np.array(col, np.float32) for col in zip(*rows))
+    segs, segment_mask = _padded(walls, max_segments, 4)
+    circ, circle_mask = _padded(pillars, max_circles, 3)
+    box, box_mask = _padded(boxes, max_boxes, 4)
     return WorldFile(
         segments=segs,
-        segment_mask=np.arange(max_segments) < len(walls),
+        segment_mask=segment_mask,
         circles=circ,
-        circle_mask=np.arange(max_circles) < len(pillars),
+        circle_mask=circle_mask,
         boxes=box,
-        box_mask=np.arange(max_boxes) < len(boxes),
+        box_mask=box_mask,
         arena=arena.astype(np.float32),
-        start=np.array(start, np.float32),
-        goal=np.array(goal, np.float32),
-        heading=np.array(heading, np.float32),
-        radius=np.array(radius, np.float32),
-        max_v=np.array(max_v, np.float32),
+        start=start,
+        goal=goal,
+        heading=heading,
+        radius=radius,
+        max_v=max_v,
     )
+
+
+def _padded(rows: list[np.ndarray], n: int, width: int) -> tuple[np.ndarray, np.ndarray]:
+    """(n, width) float32 rows zero-padded, and the (n,) mask of real rows."""
+    out = np.zeros((n, width), np.float32)
+    if rows:
+        out[: len(rows)] = rows
+    return out, np.arange(n) < len(rows)
+
+
+def _agent(file, i: int, a: Any, arena, default_radius: float, walls, pillars, boxes):
+    """(start (2,), goal (2,), heading, radius, max_v) of ``agents[i]``; radius and max_v
+    are NaN where the file leaves them to the dynamics preset."""
+    if not isinstance(a, dict):
+        raise WorldFileError(file, f"agents[{i}]", "expected a mapping with start and goal")
+    for k in a:
+        if k not in ("start", "goal", "heading", "radius", "max_v"):
+            raise WorldFileError(file, f"agents[{i}].{k}", "unknown field")
+    for k in ("start", "goal"):
+        if k not in a:
+            raise WorldFileError(file, f"agents[{i}].{k}", "missing field")
+    s = _numbers(file, f"agents[{i}].start", a["start"], 2)
+    g = _numbers(file, f"agents[{i}].goal", a["goal"], 2)
+    r = _scalar(file, f"agents[{i}].radius", a["radius"], True) if "radius" in a else math.nan
+    v = _scalar(file, f"agents[{i}].max_v", a["max_v"], True) if "max_v" in a else math.nan
+    hd = (
+        _scalar(file, f"agents[{i}].heading", a["heading"])
+        if "heading" in a
+        else math.atan2(g[1] - s[1], g[0] - s[0])
+    )
+    rr = default_radius if math.isnan(r) else r
+    w, h = arena
+    for k, p in (("start", s), ("goal", g)):
+        if not (rr <= p[0] <= w - rr and rr <= p[1] <= h - rr):
+            raise WorldFileError(file, f"agents[{i}].{k}", f"{p.tolist()} is outside the arena")
+        for j, seg in enumerate(walls):
+            if _seg_dist(p, seg) < rr:
+                raise WorldFileError(file, f"agents[{i}].{k}", f"inside a wall (segment {j})")
+        for j, c in enumerate(pillars):
+            if np.linalg.norm(p - c[:2]) < rr + c[2]:
+                raise WorldFileError(file, f"agents[{i}].{k}", f"inside pillars[{j}]")
+        for j, b in enumerate(boxes):
+            if np.linalg.norm(p - np.clip(p, b[:2], b[2:])) < rr:
+                raise WorldFileError(file, f"agents[{i}].{k}", f"inside boxes[{j}]")
+    return s, g, hd, r, v
 
 
 def load_world_file(
