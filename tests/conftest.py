@@ -30,6 +30,14 @@ def bare_env(small_cfg):
 
 
 @pytest.fixture(scope="session")
+def bare_jitted(bare_env):
+    """The bare env with its reset and step jitted once for the session: tests that only
+    change params values (not shapes) share one compile."""
+    env, params = bare_env
+    return env, params, jax.jit(env.reset), jax.jit(env.step)
+
+
+@pytest.fixture(scope="session")
 def wrapped_env(small_cfg):
     env, params = jaxnav.make_env(small_cfg.env)
     return env, params, jax.jit(env.reset), jax.jit(env.step)

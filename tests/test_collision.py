@@ -1,3 +1,4 @@
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -25,10 +26,14 @@ def _world(segs=None, circs=None):
     )
 
 
+# jitted once per argument shape: one compile costs less than running it op by op
+_swept_collision = jax.jit(swept_collision)
+
+
 def _kinds(p0, p1, radius, world, ped=None):
     ped = ped or (jnp.zeros((0, 2)), jnp.zeros((0, 2)), jnp.zeros((0,)), jnp.zeros((0,), bool))
     return np.asarray(
-        swept_collision(
+        _swept_collision(
             jnp.asarray(p0, jnp.float32),
             jnp.asarray(p1, jnp.float32),
             jnp.asarray(radius, jnp.float32),

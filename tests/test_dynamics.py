@@ -1,17 +1,18 @@
 import math
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxnav.sim.dynamics import (
-    action_table,
-    command_from_action,
-    integrate,
-    limit_acceleration,
-    normalized_action,
-)
+from jaxnav.sim import dynamics
+from jaxnav.sim.dynamics import action_table, normalized_action
 from tests.numpy_reference import unicycle_ref
+
+# jitted (one compile per shape and mode) rather than run op by op, which costs more
+integrate = jax.jit(dynamics.integrate, static_argnames="kind")
+command_from_action = jax.jit(dynamics.command_from_action, static_argnames=("kind", "actions"))
+limit_acceleration = jax.jit(dynamics.limit_acceleration, static_argnames="kind")
 
 
 @pytest.mark.parametrize(

@@ -23,12 +23,28 @@ def _env(*extra, wrap=True):
     return jaxnav.make_env(cfg.env, wrap=wrap)
 
 
+# JAX compile time dominates these tests: each jits its reset and steps as one program
+# (an eager reset or step costs more than its compile), and tests whose configs differ
+# only in params values (not shapes or wrappers) share one compile through a fixture.
+# The wrapper tests whose episodes cannot end within their few steps leave the
+# autoreset out (it would compile a second reset into every step); the full stack
+# below keeps it.
+
+
+@pytest.fixture(scope="module")
+def base_reset():
+    """The bare BASE env's reset, jitted once: a sensor's calibration (range scale,
+    angle offset) is a params value, so the tests varying it share this compile."""
+    env, _ = _env(wrap=False)
+    return env, jax.jit(env.reset)
+
+
 def test_range_noise_statistics_per_range_bin():
     env, params = _env("env.sensors.range_noise=[0.01,0.02]", wrap=False)
     noise = SensorNoise(env)
     clean = jnp.linspace(0.5, 3.0, 6)[None]  # (1, 6) ranges well inside the limits
     keys = jax.random.split(jax.random.PRNGKey(0), 20000)
-    draws = jax.vmap(lambda k: noise._noisy_scan(k, clean, params))(keys)[:, 0] * 3.5
+    draws = jax.jit(jax.vmap(lambda k: noise._noisy_scan(k, clean, params)))(keys)[:, 0] * 3.5
     mean, std = np.asarray(draws.mean(0)), np.asarray(draws.std(0))
     want = 0.01 + 0.02 * np.asarray(clean[0])
     np.testing.assert_allclose(
@@ -47,13 +63,14 @@ def test_dropout_rate_and_reporting(mode):
     assert dropped.mean() == pytest.approx(0.2, abs=0.03)
 
 
-def test_drift_and_offset_applied_exactly():
-    env, params = _env("env.sensors.range_scale=0.97", "env.sensors.angle_offset=0.05", wrap=False)
-    _, state = env.reset(jax.random.PRNGKey(2), params)
+def test_drift_and_offset_applied_exactly(base_reset):
+    _, params = _env("env.sensors.range_scale=0.97", "env.sensors.angle_offset=0.05", wrap=False)
+    _, reset = base_reset
+    _, state = reset(jax.random.PRNGKey(2), params)
     a, w = state.agents, state.world
     circles = jnp.concatenate([w.circles, jnp.zeros((1, 3))])  # no other robots
     angles = a.theta[0] + 0.05 + beam_offsets(16, params.lidar.fov)
-    clean = cast_rays(
+    clean = jax.jit(cast_rays)(
         a.pos[0],
         angles,
         w.segments,
@@ -71,12 +88,13 @@ def test_drift_and_offset_applied_exactly():
     ) == pytest.approx(0.97)
 
 
-def test_range_drift_keeps_no_return_at_max_range():
+def test_range_drift_keeps_no_return_at_max_range(base_reset):
     # one wall at 3.6 m ahead, nothing behind: with a 0.97 drift the wall reads
     # 0.97 * 3.6 = 3.492 m (inside the 3.5 m range) and empty space reads 3.5 m, not
     # 0.97 * 3.5 = 3.395 m (a phantom ring of obstacles)
-    env, params = _env("env.sensors.range_scale=0.97", wrap=False)
-    _, state = env.reset(jax.random.PRNGKey(2), params)
+    _, params = _env("env.sensors.range_scale=0.97", wrap=False)
+    env, reset = base_reset
+    _, state = reset(jax.random.PRNGKey(2), params)
     agents = state.agents.replace(
         pos=jnp.array([[1.0, 5.0]]), theta=jnp.zeros(1), range_scale=jnp.array([0.97])
     )
@@ -87,7 +105,7 @@ def test_range_drift_keeps_no_return_at_max_range():
         circle_mask=jnp.zeros((0,), bool),
         bounds=jnp.array([-50.0, -50.0, 50.0, 50.0]),
     )
-    ranges = np.asarray(env.scan(world, agents, state.peds, params))[0]
+    ranges = np.asarray(jax.jit(env.scan)(world, agents, state.peds, params))[0]
     offsets = np.asarray(beam_offsets(16, params.lidar.fov))
     assert ranges[np.argmin(np.abs(offsets))] == pytest.approx(0.97 * 3.6, abs=1e-5)
     assert ranges[np.argmin(np.abs(np.abs(offsets) - math.pi))] == 3.5
@@ -96,15 +114,25 @@ def test_range_drift_keeps_no_return_at_max_range():
 def test_actuation_latency_takes_effect_exactly_k_steps_later():
     # dt = 0.2 s, 0.4 s latency: the command issued at step t acts at step t + 2
     env, params = _env(
-        "env.sensors.act_latency=0.4", "env.robot.max_acc_v=100", "env.robot.max_acc_w=100"
+        "env.sensors.act_latency=0.4",
+        "env.robot.max_acc_v=100",
+        "env.robot.max_acc_w=100",
+        "env.autoreset=false",
     )
-    _, state = env.reset(jax.random.PRNGKey(3), params)
-    step = jax.jit(env.step)
-    cmds = [jnp.array([[1.0, 0.5 * t - 1.0]], jnp.float32) for t in range(6)]
-    omegas = []
-    for t, c in enumerate(cmds):
-        _, state, *_ = step(jax.random.PRNGKey(t), state, c, params)
-        omegas.append(float(innermost_state(state).agents.vel[0, 1]))
+    cmds = jnp.array([[[1.0, 0.5 * t - 1.0]] for t in range(6)], jnp.float32)  # (6, 1, 2)
+
+    @jax.jit
+    def omegas_under(cmds):
+        _, state = env.reset(jax.random.PRNGKey(3), params)
+
+        def body(state, tc):
+            t, c = tc
+            _, state, *_ = env.step(jax.random.PRNGKey(t), state, c, params)
+            return state, innermost_state(state).agents.vel[0, 1]
+
+        return jax.lax.scan(body, state, (jnp.arange(6), cmds))[1]
+
+    omegas = [float(w) for w in omegas_under(cmds)]
     max_w = float(params.robot.max_w)
     assert omegas[:2] == [0.0, 0.0]
     for t in range(2, 6):
@@ -118,55 +146,78 @@ def test_actuation_latency_waits_at_standstill_under_randomized_limits():
         "env.sensors.act_latency=0.4",
         "env.randomize={min_v: [-0.2, -0.2]}",
         "env.robot.max_acc_v=100",
+        "env.autoreset=false",
     )
-    _, state = env.reset(jax.random.PRNGKey(3), params)
-    step = jax.jit(env.step)
-    for t in range(2):
-        _, state, *_ = step(jax.random.PRNGKey(t), state, jnp.ones((1, 2)), params)
-        assert float(innermost_state(state).agents.vel[0, 0]) == pytest.approx(0.0, abs=1e-6)
+
+    @jax.jit
+    def speeds():
+        _, state = env.reset(jax.random.PRNGKey(3), params)
+        v = []
+        for t in range(2):
+            _, state, *_ = env.step(jax.random.PRNGKey(t), state, jnp.ones((1, 2)), params)
+            v.append(innermost_state(state).agents.vel[0, 0])
+        return jnp.stack(v), state.inner.params.robot.min_v
+
+    v, min_v = speeds()
+    assert float(min_v) == pytest.approx(-0.2)  # the draw that allows reversing
+    np.testing.assert_allclose(np.asarray(v), 0.0, atol=1e-6)
 
 
 def test_observation_latency_returns_the_observation_k_steps_old():
-    env, params = _env("env.sensors.obs_latency=0.4")
+    env, params = _env("env.sensors.obs_latency=0.4", "env.autoreset=false")
     bare = env.unwrapped
-    obs, state = env.reset(jax.random.PRNGKey(4), params)
-    step = jax.jit(env.step)
-    true_obs = [bare.observe(innermost_state(state), params)[0]]
-    for t in range(5):
-        obs, state, *_ = step(jax.random.PRNGKey(t), state, jnp.full((1, 2), 0.5), params)
-        true_obs.append(bare.observe(innermost_state(state), params)[0])
-        want = true_obs[max(len(true_obs) - 1 - 2, 0)]
-        np.testing.assert_allclose(np.asarray(obs), np.asarray(want), atol=1e-6)
+
+    @jax.jit
+    def returned_and_true_obs():
+        _, state = env.reset(jax.random.PRNGKey(4), params)
+
+        def body(state, t):
+            obs, state, *_ = env.step(jax.random.PRNGKey(t), state, jnp.full((1, 2), 0.5), params)
+            return state, (obs, bare.observe(innermost_state(state), params)[0])
+
+        first = bare.observe(innermost_state(state), params)[0]
+        returned, true_obs = jax.lax.scan(body, state, jnp.arange(5))[1]
+        return returned, jnp.concatenate([first[None], true_obs])
+
+    returned, true_obs = returned_and_true_obs()
+    for t in range(1, 6):  # the obs returned by step t is the true one of step t - 2
+        want = true_obs[max(t - 2, 0)]
+        np.testing.assert_allclose(np.asarray(returned[t - 1]), np.asarray(want), atol=1e-6)
 
 
 def test_shield_stops_forward_motion_in_front_of_a_wall_and_allows_turning():
-    env, params = _env("env.safety.shield=true", "env.safety.penalty=-0.5")
-    _, state = env.reset(jax.random.PRNGKey(5), params)
-    sim = innermost_state(state)
+    env, params = _env("env.safety.shield=true", "env.safety.penalty=-0.5", "env.autoreset=false")
     bare = env.unwrapped
-    # 0.18 m from the wall (lidar range), the burger radius 0.105 m: no contact yet
-    agents = sim.agents.replace(pos=jnp.array([[0.18, 2.0]]), theta=jnp.array([jnp.pi]))
-    world = sim.world.replace(
-        circle_mask=jnp.zeros_like(sim.world.circle_mask),
-        segment_mask=jnp.arange(sim.world.segments.shape[0]) < 4,
-    )
-    sim = sim.replace(agents=agents, world=world)
-    sim = sim.replace(scans=bare.scan(world, agents, sim.peds, params)[:, None])
-    state = replace_innermost(state, sim)
-    step = jax.jit(env.step)
-    _, s1, r, term, _, info = step(jax.random.PRNGKey(0), state, jnp.array([[1.0, 0.0]]), params)
+
+    @jax.jit
+    def forward_and_turn():
+        _, state = env.reset(jax.random.PRNGKey(5), params)
+        sim = innermost_state(state)
+        # 0.18 m from the wall (lidar range), the burger radius 0.105 m: no contact yet
+        agents = sim.agents.replace(pos=jnp.array([[0.18, 2.0]]), theta=jnp.array([jnp.pi]))
+        world = sim.world.replace(
+            circle_mask=jnp.zeros_like(sim.world.circle_mask),
+            segment_mask=jnp.arange(sim.world.segments.shape[0]) < 4,
+        )
+        sim = sim.replace(agents=agents, world=world)
+        sim = sim.replace(scans=bare.scan(world, agents, sim.peds, params)[:, None])
+        state = replace_innermost(state, sim)
+        forward = env.step(jax.random.PRNGKey(0), state, jnp.array([[1.0, 0.0]]), params)
+        turn = env.step(jax.random.PRNGKey(1), state, jnp.array([[-1.0, 1.0]]), params)
+        return forward, turn[1]
+
+    (_, s1, r, term, _, info), s2 = forward_and_turn()
     a1 = innermost_state(s1).agents
     assert bool(info["shield"][0]) and not bool(term[0])
     np.testing.assert_allclose(np.asarray(a1.pos), [[0.18, 2.0]], atol=1e-6)
     assert float(info["reward_terms"]["shield"][0]) == pytest.approx(-0.5)
-    _, s2, *_ = step(jax.random.PRNGKey(1), state, jnp.array([[-1.0, 1.0]]), params)
     assert float(innermost_state(s2).agents.theta[0]) > math.pi + 0.1  # turned
 
 
 def test_domain_randomization_within_ranges_and_differs_across_worlds():
     env, params = _env("env.randomize={dt: [0.15, 0.25], max_w: [1.0, 2.0]}")
     keys = jax.random.split(jax.random.PRNGKey(6), 64)
-    _, states = jax.vmap(env.reset, (0, None))(keys, params)
+    _, states = jax.jit(jax.vmap(env.reset, (0, None)))(keys, params)
     dr = states.inner  # EpisodeStats -> DomainRandomization
     dt, mw = np.asarray(dr.params.dt), np.asarray(dr.params.robot.max_w)
     assert (dt >= 0.15).all() and (dt <= 0.25).all() and dt.std() > 0.01
@@ -176,7 +227,7 @@ def test_domain_randomization_within_ranges_and_differs_across_worlds():
 def test_randomized_sensor_fields_reach_the_wrappers_that_use_them():
     # dropout drawn per world (none configured): the noise wrapper must see the draw
     env, params = _env("env.randomize={dropout: [0.5, 0.5]}", "env.sensors.dropout_value=zero")
-    obs, _ = env.reset(jax.random.PRNGKey(7), params)
+    obs, _ = jax.jit(env.reset)(jax.random.PRNGKey(7), params)
     lo, hi = env.unwrapped.layout.slices["lidar"]
     assert np.mean(np.asarray(obs[:, lo:hi]) == 0.0) == pytest.approx(0.5, abs=0.3)
 
@@ -226,14 +277,22 @@ def test_full_realism_stack_keeps_the_env_contract():
     assert NavEnv  # the bare env stays importable next to the wrappers
 
 
-def test_pedestrians_move_at_constant_velocity_bounce_and_are_seen():
-    env, params = _env(
-        "env.scenario.max_pedestrians=2",
-        "env.scenario.num_pedestrians=2",
-        "env.scenario.pedestrian_speed=0.5",
-        wrap=False,
-    )
-    _, state = env.reset(jax.random.PRNGKey(7), params)
+PEDS = ["env.scenario.max_pedestrians=2", "env.scenario.num_pedestrians=2"]
+
+
+@pytest.fixture(scope="module")
+def ped_env():
+    """The bare env with two constant-velocity pedestrians, its reset, step and lidar
+    scan jitted once: the pedestrians' speed is a params value, so the tests drawing
+    other speeds share these compiles."""
+    env, _ = _env(*PEDS, wrap=False)
+    return env, jax.jit(env.reset), jax.jit(env.step), jax.jit(env.scan)
+
+
+def test_pedestrians_move_at_constant_velocity_bounce_and_are_seen(ped_env):
+    _, params = _env(*PEDS, "env.scenario.pedestrian_speed=0.5", wrap=False)
+    env, reset, step, scan = ped_env
+    _, state = reset(jax.random.PRNGKey(7), params)
     peds = state.peds
     assert bool(peds.mask.all())
     np.testing.assert_allclose(np.linalg.norm(np.asarray(peds.vel), axis=-1), 0.5, rtol=1e-5)
@@ -241,7 +300,7 @@ def test_pedestrians_move_at_constant_velocity_bounce_and_are_seen():
     gaps = np.linalg.norm(np.asarray(peds.pos)[:, None] - np.asarray(a.pos)[None], axis=-1)
     assert (gaps > np.asarray(peds.radius)[:, None] + np.asarray(a.radius)[None]).all()
     # constant velocity between bounces
-    _, s1, *_ = jax.jit(env.step)(jax.random.PRNGKey(0), state, jnp.full((1, 2), -1.0), params)
+    _, s1, *_ = step(jax.random.PRNGKey(0), state, jnp.full((1, 2), -1.0), params)
     np.testing.assert_allclose(
         np.asarray(s1.peds.pos), np.asarray(peds.pos + peds.vel * params.dt), atol=1e-5
     )
@@ -251,7 +310,7 @@ def test_pedestrians_move_at_constant_velocity_bounce_and_are_seen():
         vel=jnp.array([[0.5, 0.0], [0.0, 0.5]]),
         radius=jnp.array([0.2, 0.2]),
     )
-    _, s2, *_ = env.step(jax.random.PRNGKey(0), state.replace(peds=wall), jnp.zeros((1, 2)), params)
+    _, s2, *_ = step(jax.random.PRNGKey(0), state.replace(peds=wall), jnp.zeros((1, 2)), params)
     assert float(s2.peds.vel[0, 0]) == -0.5 and float(s2.peds.pos[0, 0]) <= 3.8 + 1e-6
     # and the lidar sees them: put one 1 m straight ahead of the robot
     ahead = state.agents.pos[0] + jnp.array([jnp.cos(a.theta[0]), jnp.sin(a.theta[0])])
@@ -260,15 +319,15 @@ def test_pedestrians_move_at_constant_velocity_bounce_and_are_seen():
         circle_mask=jnp.zeros_like(state.world.circle_mask),
         segment_mask=jnp.zeros_like(state.world.segment_mask),
     )
-    ranges = env.scan(world, a, seen, params)
+    ranges = scan(world, a, seen, params)
     front = int(np.argmin(np.abs(np.asarray(beam_offsets(16, params.lidar.fov)))))
     assert float(ranges[0, front]) == pytest.approx(0.7 * float(a.range_scale[0]), abs=1e-4)
 
 
-def test_pedestrians_bounce_off_inner_walls_and_pillars():
-    peds = ["env.scenario.max_pedestrians=2", "env.scenario.num_pedestrians=2"]
-    env, params = _env(*peds, wrap=False)
-    _, state = env.reset(jax.random.PRNGKey(7), params)
+def test_pedestrians_bounce_off_inner_walls_and_pillars(ped_env):
+    _, params = _env(*PEDS, wrap=False)
+    _, reset, step, _ = ped_env
+    _, state = reset(jax.random.PRNGKey(7), params)
     w = state.world
     # one vertical wall at x = 2 and one pillar of radius 0.3 at (2, 3.2); nothing else
     world = w.replace(
@@ -283,7 +342,6 @@ def test_pedestrians_bounce_off_inner_walls_and_pillars():
         radius=jnp.array([0.25, 0.2]),
     )
     state = state.replace(world=world, peds=peds)
-    step = jax.jit(env.step)
     xs = []
     for t in range(5):  # each bounces once (by step 2) and is still heading back
         _, state, *_ = step(jax.random.PRNGKey(t), state, jnp.zeros((1, 2)), params)
@@ -314,8 +372,13 @@ def test_policy_driven_pedestrians_follow_the_policy_capped_at_their_speed():
         ],
     )
     env, params = jaxnav.make_env(cfg.env, wrap=False, pedestrian_policy=towards_robot)
-    _, state = env.reset(jax.random.PRNGKey(3), params)
-    _, s1, *_ = jax.jit(env.step)(jax.random.PRNGKey(0), state, jnp.zeros((1, 2)), params)
+
+    @jax.jit
+    def reset_and_step():
+        _, state = env.reset(jax.random.PRNGKey(3), params)
+        return state, env.step(jax.random.PRNGKey(0), state, jnp.zeros((1, 2)), params)[1]
+
+    state, s1 = reset_and_step()
     d = state.agents.pos[0] - state.peds.pos
     want = state.peds.pos + 0.4 * params.dt * d / jnp.linalg.norm(d, axis=-1, keepdims=True)
     np.testing.assert_allclose(np.asarray(s1.peds.pos), np.asarray(want), atol=1e-5)
@@ -331,21 +394,27 @@ def test_pedestrians_follow_waypoint_loops():
         "env.scenario.num_waypoints=2",
         wrap=False,
     )
-    _, state = env.reset(jax.random.PRNGKey(8), params)
-    peds = state.peds.replace(
-        pos=jnp.array([[1.0, 1.0]]),
-        speed=jnp.array([0.5]),
-        waypoints=jnp.array([[[1.25, 1.0], [1.25, 1.25]]]),
-        wp_index=jnp.zeros((1,), jnp.int32),
-    )
-    state = state.replace(peds=peds)
-    step = jax.jit(env.step)
-    path = []
-    for t in range(6):  # 0.1 m per step: reach (1.25, 1) after 3 steps, then turn up
-        _, state, *_ = step(jax.random.PRNGKey(t), state, jnp.full((1, 2), -1.0), params)
-        path.append(np.asarray(state.peds.pos[0]))
+
+    @jax.jit
+    def walk():
+        _, state = env.reset(jax.random.PRNGKey(8), params)
+        peds = state.peds.replace(
+            pos=jnp.array([[1.0, 1.0]]),
+            speed=jnp.array([0.5]),
+            waypoints=jnp.array([[[1.25, 1.0], [1.25, 1.25]]]),
+            wp_index=jnp.zeros((1,), jnp.int32),
+        )
+
+        def body(state, t):
+            _, state, *_ = env.step(jax.random.PRNGKey(t), state, jnp.full((1, 2), -1.0), params)
+            return state, state.peds.pos[0]
+
+        return jax.lax.scan(body, state.replace(peds=peds), jnp.arange(6))
+
+    state, path = walk()
     want = [[1.1, 1.0], [1.2, 1.0], [1.25, 1.0], [1.25, 1.1], [1.25, 1.2], [1.25, 1.25]]
-    np.testing.assert_allclose(np.stack(path), want, atol=1e-6)
+    # 0.1 m per step: reach (1.25, 1) after 3 steps, then turn up
+    np.testing.assert_allclose(np.asarray(path), want, atol=1e-6)
     assert int(state.peds.wp_index[0]) == 0  # the loop starts over
 
 
@@ -360,12 +429,22 @@ def test_csv_replay_reproduces_the_file(tmp_path):
         f"env.scenario.pedestrian_file={f}",
         wrap=False,
     )
-    _, state = env.reset(jax.random.PRNGKey(9), params)
-    step = jax.jit(env.step)
-    seen = {0: (np.asarray(state.peds.pos), np.asarray(state.peds.mask))}
-    for t in range(1, 11):  # dt = 0.2 s: the file's timestamps fall on steps 0, 2, 4, 5, 10
-        _, state, *_ = step(jax.random.PRNGKey(t), state, jnp.full((1, 2), -1.0), params)
-        seen[t] = (np.asarray(state.peds.pos), np.asarray(state.peds.mask))
+
+    @jax.jit
+    def replay():
+        _, state = env.reset(jax.random.PRNGKey(9), params)
+
+        def body(state, t):
+            _, state, *_ = env.step(jax.random.PRNGKey(t), state, jnp.full((1, 2), -1.0), params)
+            return state, (state.peds.pos, state.peds.mask)
+
+        first = (state.peds.pos[None], state.peds.mask[None])
+        rest = jax.lax.scan(body, state, jnp.arange(1, 11))[1]
+        return jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), first, rest)
+
+    # dt = 0.2 s: the file's timestamps fall on steps 0, 2, 4, 5, 10
+    pos, mask = (np.asarray(x) for x in replay())
+    seen = {t: (pos[t], mask[t]) for t in range(11)}
     np.testing.assert_allclose(seen[0][0][0], [1.0, 1.0], atol=1e-6)
     np.testing.assert_allclose(seen[5][0][0], [2.0, 1.0], atol=1e-6)
     np.testing.assert_allclose(seen[10][0][0], [2.0, 2.0], atol=1e-6)

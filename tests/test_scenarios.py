@@ -6,6 +6,7 @@ import jax
 import numpy as np
 import pytest
 import yaml
+from scipy import ndimage  # a dependency of jax itself
 
 import jaxnav
 from jaxnav.config import ConfigError
@@ -13,7 +14,6 @@ from jaxnav.scenarios import SCENARIOS as REGISTERED
 from jaxnav.scenarios.structured import STRUCTURED
 from jaxnav.scenarios.world_file import WorldFileError, world_to_yaml_data
 from jaxnav.sim import NavEnv
-from jaxnav.sim.geometry import point_segment_distance
 
 # every registered scenario with its own small example, plus variants worth their own run
 SCENARIOS = {name: list(sc.example) for name, sc in REGISTERED.items()}
@@ -32,8 +32,17 @@ def test_every_registered_scenario_is_tested():
     assert {"random-obstacles", "grid", "stage5"} <= set(REGISTERED)
 
 
+def _segment_distance(p, seg):
+    """float64 distance from points p (P, 2) to each segment of seg (S, 4): (P, S)."""
+    p, seg = np.asarray(p, np.float64), np.asarray(seg, np.float64)
+    ax, ay, abx, aby = seg[:, 0], seg[:, 1], seg[:, 2] - seg[:, 0], seg[:, 3] - seg[:, 1]
+    apx, apy = p[:, :1] - ax, p[:, 1:] - ay
+    t = np.clip((apx * abx + apy * aby) / np.maximum(abx * abx + aby * aby, 1e-12), 0, 1)
+    return np.hypot(apx - t * abx, apy - t * aby)
+
+
 def _check_world(world, agents, clearance=0.0):
-    seg = np.asarray(world.segments)[np.asarray(world.segment_mask)]
+    seg = np.asarray(world.segments, np.float64)[np.asarray(world.segment_mask)]
     circ = np.asarray(world.circles)[np.asarray(world.circle_mask)]
     b = np.asarray(world.bounds)
     pos, goal, r = (np.asarray(x) for x in (agents.pos, agents.goal, agents.radius))
@@ -41,8 +50,7 @@ def _check_world(world, agents, clearance=0.0):
         for p in (pos[i], goal[i]):
             assert b[0] + r[i] <= p[0] <= b[2] - r[i] and b[1] + r[i] <= p[1] <= b[3] - r[i]
             if len(seg):
-                d = np.asarray(point_segment_distance(p[None], seg[:, :2], seg[:, 2:]))
-                assert (d > r[i] + clearance - 1e-5).all()
+                assert (_segment_distance(p[None], seg) > r[i] + clearance - 1e-5).all()
             if len(circ):
                 assert (np.linalg.norm(circ[:, :2] - p, axis=-1) > circ[:, 2] + r[i]).all()
             for bx in np.asarray(world.boxes)[np.asarray(world.box_mask)]:
@@ -51,32 +59,32 @@ def _check_world(world, agents, clearance=0.0):
             assert np.linalg.norm(pos[i] - pos[j]) > r[i] + r[j]
 
 
-def _reachable(world, r: float, start, goal, res: float = 0.04) -> bool:
-    """Flood fill over a grid of disc centres (cell ``res`` m) that keep ``r`` off every
-    wall, pillar and bound: is the goal's cell connected to the start's?"""
-    seg = np.asarray(world.segments)[np.asarray(world.segment_mask)]
-    circ = np.asarray(world.circles)[np.asarray(world.circle_mask)]
+def _reachable(world, radii, starts, goals, res: float = 0.04) -> list[bool]:
+    """Flood fill over a grid of disc centres (cell ``res`` m) that keep each agent's
+    radius off every wall, pillar and bound: is each goal's cell connected to its start's?
+    (The start's cell itself need not be free: the fill spreads from it into its free
+    neighbours.)"""
+    seg = np.asarray(world.segments, np.float64)[np.asarray(world.segment_mask)]
+    circ = np.asarray(world.circles, np.float64)[np.asarray(world.circle_mask)]
     b = np.asarray(world.bounds, np.float64)
     xs, ys = np.arange(b[0], b[2], res) + res / 2, np.arange(b[1], b[3], res) + res / 2
     p = np.stack(np.meshgrid(xs, ys, indexing="ij"), -1).reshape(-1, 2)
-    free = (p > b[:2] + r).all(-1) & (p < b[2:] - r).all(-1)
-    for s in seg:  # float64 point-segment distance
-        a, ab = s[:2], s[2:] - s[:2]
-        t = np.clip(((p - a) @ ab) / max(ab @ ab, 1e-12), 0, 1)
-        free &= np.linalg.norm(p - (a + t[:, None] * ab), axis=-1) > r
-    for c in circ:
-        free &= np.linalg.norm(p - c[:2], axis=-1) > c[2] + r
-    free = free.reshape(len(xs), len(ys))
-    cell = lambda q: tuple(min(int((q[k] - b[k]) / res), free.shape[k] - 1) for k in (0, 1))
-    seen, todo = np.zeros_like(free), [cell(start)]
-    seen[todo[0]] = True
-    while todo:
-        i, j = todo.pop()
-        for n in ((i + 1, j), (i - 1, j), (i, j + 1), (i, j - 1)):
-            if 0 <= n[0] < len(xs) and 0 <= n[1] < len(ys) and free[n] and not seen[n]:
-                seen[n] = True
-                todo.append(n)
-    return bool(seen[cell(goal)])
+    # each cell centre's distance to the nearest wall and pillar, once for all agents
+    wall = _segment_distance(p, seg).min(-1) if len(seg) else np.full(len(p), np.inf)
+    pillar = np.full(len(p), np.inf)
+    if len(circ):
+        pillar = (np.linalg.norm(p[:, None] - circ[:, :2], axis=-1) - circ[:, 2]).min(-1)
+    shape = (len(xs), len(ys))
+    cell = lambda q: tuple(min(int((q[k] - b[k]) / res), shape[k] - 1) for k in (0, 1))
+    out = []
+    for r, start, goal in zip(radii, starts, goals):
+        free = (p > b[:2] + r).all(-1) & (p < b[2:] - r).all(-1) & (wall > r) & (pillar > r)
+        labels, _ = ndimage.label(free.reshape(shape))  # 4-connected regions, from 1
+        (i, j), g = cell(start), cell(goal)
+        near = [(i, j), (i + 1, j), (i - 1, j), (i, j + 1), (i, j - 1)]
+        start_regions = {labels[n] for n in near if 0 <= n[0] < shape[0] and 0 <= n[1] < shape[1]}
+        out.append(g == (i, j) or (labels[g] > 0 and labels[g] in start_regions))
+    return out
 
 
 @pytest.mark.parametrize("name", list(SCENARIOS))
@@ -89,13 +97,13 @@ def test_generators_yield_valid_worlds(name):
     worlds = jax.jit(jax.vmap(lambda k: env.generate(k, params)))(
         jax.random.split(jax.random.PRNGKey(0), n)
     )
+    worlds = jax.device_get(worlds)  # numpy from here on: no per-world device ops
     for w in range(n):
         world, agents, _ = jax.tree_util.tree_map(lambda x, w=w: x[w], worlds)
         _check_world(world, agents, clearance=0.0)
         if name in STRUCTURED:  # every goal reachable, with the robot's own radius
-            for i in range(agents.pos.shape[0]):
-                r = float(agents.radius[i]) * 0.999
-                assert _reachable(world, r, np.asarray(agents.pos[i]), np.asarray(agents.goal[i]))
+            radii = np.asarray(agents.radius, np.float64) * 0.999
+            assert all(_reachable(world, radii, agents.pos, agents.goal))
     if name == "turtlebot3-world":  # inside the hexagon, around the 3 x 3 pillars
         assert (np.asarray(worlds[0].segment_mask).sum(-1) == 6).all()
         assert (np.asarray(worlds[0].circle_mask).sum(-1) == 9).all()
@@ -148,7 +156,7 @@ def _world_yaml(tmp_path, data, name="w.yaml"):
 def test_yaml_round_trip(tmp_path, scenario):
     cfg = jaxnav.load_config(None, ["env.num_agents=2", *scenario])
     env = NavEnv(cfg.env)
-    world, agents, _ = env.generate(jax.random.PRNGKey(5), env.default_params())
+    world, agents, _ = jax.jit(env.generate)(jax.random.PRNGKey(5), env.default_params())
     data = world_to_yaml_data(
         world.segments,
         world.segment_mask,
@@ -174,7 +182,7 @@ def test_yaml_round_trip(tmp_path, scenario):
         ],
     )
     env2 = NavEnv(cfg2.env)
-    world2, agents2, _ = env2.generate(jax.random.PRNGKey(0), env2.default_params())
+    world2, agents2, _ = jax.jit(env2.generate)(jax.random.PRNGKey(0), env2.default_params())
     valid = lambda x, m: np.asarray(x)[np.asarray(m)]  # padding order is not kept
     for a, b in (
         (valid(world.segments, world.segment_mask), valid(world2.segments, world2.segment_mask)),
@@ -241,7 +249,7 @@ def test_good_world_file_loads_and_faces_goal(tmp_path):
     path = _world_yaml(tmp_path, GOOD)
     cfg = jaxnav.load_config(None, ["env.scenario.name=file", f"env.scenario.file={path}"])
     env, params = jaxnav.make_env(cfg.env, wrap=False)
-    _, state = env.reset(jax.random.PRNGKey(0), params)
+    _, state = jax.jit(env.reset)(jax.random.PRNGKey(0), params)
     assert float(state.agents.theta[0]) == pytest.approx(0.0)
     assert int(state.world.segment_mask.sum()) == 5  # 4 arena walls + 1
     assert float(state.agents.radius[0]) == pytest.approx(0.105)
