@@ -4,7 +4,8 @@ Each params group (:class:`RobotParams`, :class:`LidarParams`, ...) mirrors one 
 section: a group's field takes the same-named field of its section, as int32 where the
 config declares an int and float32 otherwise. Only what the config states differently
 is derived by hand (the robot preset, reward weights from a preset, latencies in whole
-steps). Adding a knob is then a config field plus a params field of the same name.
+steps). Adding a knob is then a config field plus a params field of the same name (a
+robot limit that the dynamics presets also define goes into ``DynamicsPreset`` too).
 """
 
 from __future__ import annotations
@@ -77,8 +78,12 @@ def env_params(cfg: EnvConfig, arena: Any = None, ped_track: tuple | None = None
         dt=jnp.float32(cfg.dt),
         max_steps=jnp.int32(cfg.max_steps),
         goal_tolerance=jnp.float32(cfg.goal_tolerance),
+        # the preset's limits with the config's overrides; a robot field no preset
+        # defines comes from env.robot like any other section's
         robot=section_params(
-            RobotParams, cfg.robot, **{k: f32(getattr(robot, k)) for k in _fields(RobotParams)}
+            RobotParams,
+            cfg.robot,
+            **{k: f32(getattr(robot, k)) for k in _fields(RobotParams) if hasattr(robot, k)},
         ),
         lidar=section_params(LidarParams, cfg.lidar),
         sensors=section_params(

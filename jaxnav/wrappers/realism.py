@@ -4,8 +4,8 @@ step key (pure, jittable, vmappable). Their parameters live in ``EnvParams`` so
 
 * :class:`DomainRandomization`: scalar ``EnvParams`` fields drawn per world at reset.
 * :class:`SafetyShield`: forward motion stopped when the nearest return in the front
-  arc is under ``shield_distance`` (turning allowed); interventions counted in
-  ``info["shield"]`` and rewarded with ``shield_penalty``.
+  arc (``params.safety.front_arc``) is under ``safety.stop_distance`` (turning allowed);
+  interventions counted in ``info["shield"]`` and rewarded with ``safety.penalty``.
 * :class:`ActuationLatency`: the command issued at step t is executed at t + k.
 * :class:`SensorNoise`: range noise with std ``a + b * range`` (clipped to the range
   limits), beam dropout, odometry noise on own velocity and goal.
@@ -87,9 +87,9 @@ class DomainRandomization(Wrapper):
 
 # -- safety shield ---------------------------------------------------------------------
 class SafetyShield(Wrapper):
-    """Zeroes the forward speed when the nearest return within ``shield_arc`` of the
-    heading is under ``shield_distance`` (continuous actions: the command that maps to
-    zero speed; discrete: the stop action for rows that drive forward)."""
+    """Zeroes the forward speed when the nearest return within ``params.safety.front_arc``
+    of the heading is under ``safety.stop_distance`` (continuous actions: the command
+    that maps to zero speed; discrete: the stop action for rows that drive forward)."""
 
     def step(self, key, state, action, params):
         env = self.unwrapped
