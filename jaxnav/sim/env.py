@@ -74,11 +74,7 @@ class NavEnv:
                 "env.scenario.pedestrian_motion",
                 "policy goes with make_env(cfg, pedestrian_policy=f), and f only with policy",
             )
-        self.motion_ctx = MotionContext(
-            sc.max_pedestrians,
-            sc.num_waypoints if sc.pedestrian_motion == "waypoints" else 0,
-            pedestrian_policy,
-        )
+        self.motion_ctx = MotionContext(sc.max_pedestrians, sc.num_waypoints, pedestrian_policy)
         self.ped_track = None
         if sc.pedestrian_motion == "replay":
             self.ped_track = load_pedestrian_csv(sc.pedestrian_file, max(sc.max_pedestrians, 1))

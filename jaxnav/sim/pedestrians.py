@@ -33,7 +33,7 @@ PedestrianPolicy = Callable[[jax.Array, EnvState, EnvParams], jax.Array]
 @dataclasses.dataclass(frozen=True)
 class MotionContext:
     """Static facts a motion model may use: the padded pedestrian count M, the loop
-    length for ``waypoints`` and the user's policy for ``policy``."""
+    length (only ``waypoints`` draws loops) and the user's policy for ``policy``."""
 
     max_pedestrians: int
     num_waypoints: int = 0
