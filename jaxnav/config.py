@@ -122,6 +122,11 @@ class ScenarioConfig:
     rooms: tuple[int, int] = (2, 2)  # rooms: rooms along x and y; corridor: rooms per side
     door_width: float = 0.9  # m, rooms / corridor / stage5 doorways
     corridor_width: float = 1.2  # m
+    # failures.npz of python -m jaxnav.eval: resets also draw its failed cases (worlds and
+    # agents; pedestrians are drawn afresh), each failure_weight times as often as a fresh
+    # world: with probability failure_weight / (1 + failure_weight)
+    failure_bank: str = ""
+    failure_weight: float = 3.0
 
     def __post_init__(self) -> None:
         _require(self.arena[0] > 0 and self.arena[1] > 0, "arena", "must be positive (m)")
@@ -165,6 +170,7 @@ class ScenarioConfig:
         _require(self.rooms[0] >= 1 and self.rooms[1] >= 1, "rooms", "must be >= 1 each")
         _require(self.door_width > 0, "door_width", "must be > 0 m")
         _require(self.corridor_width > 0, "corridor_width", "must be > 0 m")
+        _require(self.failure_weight >= 0, "failure_weight", "must be >= 0")
         from jaxnav.sim.pedestrians import MOTIONS
 
         motions = tuple(MOTIONS)

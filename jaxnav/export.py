@@ -58,6 +58,9 @@ def policy_metadata(cfg: Config, env, algorithm: str, policy_kind: str, arrays: 
         "jaxnav_version": jaxnav.__version__,
         # gaussian: action = clip(mean); tanh_gaussian: tanh(mean); categorical: argmax
         "network": {**to_dict(cfg.network), "policy": policy_kind},
+        # the whole env config: jaxnav.eval rebuilds the policy's sensors, robot and
+        # observation from it (the deploy side reads only the fields below)
+        "env": to_dict(cfg.env),
         "observation": {
             "size": env.obs_size,
             "slices": {k: list(v) for k, v in env.layout.slices.items()},

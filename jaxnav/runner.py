@@ -21,7 +21,8 @@ from jaxnav.algorithms import make_algorithm
 from jaxnav.algorithms.base import Learner
 from jaxnav.checkpoint import CheckpointDir
 from jaxnav.config import Config
-from jaxnav.evaluate import eval_key, held_out_env, make_evaluate
+from jaxnav.eval.periodic import held_out_env, make_periodic_evaluate
+from jaxnav.eval.rollout import eval_key
 from jaxnav.export import export_seeds
 from jaxnav.run_dir import RunDir, load_run
 from jaxnav.train_log import TrainLog
@@ -150,9 +151,12 @@ class _Session:
         self.spu = algo.steps_per_update
         # the state is donated: the replay buffer is updated in place
         self.chunk = jax.jit(over_seeds(algo.chunk, len(seeds)), donate_argnums=0)
-        # evaluation runs the bare simulator (one episode, no resets), maybe in other worlds
-        bare, bare_params = held_out_env(cfg, env.unwrapped, algo.env_params)
-        evaluate = make_evaluate(bare, bare_params, cfg.train.eval_worlds, bare.cfg.max_steps)
+        # evaluation runs the configured wrapper stack (one episode per world, no resets),
+        # maybe in other worlds (train.eval_env)
+        ev, ev_params = held_out_env(cfg, env.unwrapped)
+        evaluate = make_periodic_evaluate(
+            ev, ev_params, cfg.train.eval_worlds, ev.unwrapped.cfg.max_steps
+        )
 
         @jax.jit
         @jax.vmap

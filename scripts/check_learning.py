@@ -50,7 +50,8 @@ def main(argv: list[str]) -> int:
     import jax
 
     import jaxnav
-    from jaxnav.evaluate import eval_key, held_out_env, make_evaluate
+    from jaxnav.eval.periodic import held_out_env, make_periodic_evaluate
+    from jaxnav.eval.rollout import eval_key
     from jaxnav.run_dir import load_run
     from jaxnav.runner import run_training
     from jaxnav.train_log import read_metrics
@@ -72,8 +73,10 @@ def main(argv: list[str]) -> int:
     state = jax.tree_util.tree_map(lambda x: x[0], state)  # seed 0
     actor, stats = algo.policy_params(state)
     n = int_option(opts, "eval_worlds")
-    bare, bare_params = held_out_env(cfg, env.unwrapped, algo.env_params)
-    evaluate = make_evaluate(bare, bare_params, n, bare.cfg.max_steps)
+    # the configured wrapper stack (sensor noise, latency, shield) in held-out worlds
+    ev, ev_params = held_out_env(cfg, env.unwrapped)
+    bare = ev.unwrapped
+    evaluate = make_periodic_evaluate(ev, ev_params, n, bare.cfg.max_steps)
     # a key stream apart from both training and the periodic evaluations
     run = jax.jit(lambda key: evaluate(lambda obs: algo.act(actor, stats, obs), key))
     res = jax.device_get(run(jax.random.fold_in(eval_key(cfg.train.seed), 7)))

@@ -90,7 +90,7 @@ def test_cli_bad_override_exit_2_one_line(tmp_path):
 
 
 def test_eval_env_merges_onto_env_and_checks_spaces():
-    from jaxnav.evaluate import held_out_env
+    from jaxnav.eval.periodic import held_out_env
     from jaxnav.sim import NavEnv
 
     cfg = load_config("ppo_circle_swap.yaml")
@@ -99,7 +99,7 @@ def test_eval_env_merges_onto_env_and_checks_spaces():
     assert (ev.num_agents, ev.scenario.name, ev.scenario.swap_radius) == (6, "circle-swap", 3.0)
     assert ev.lidar == cfg.env.lidar and ev.scenario.arena == cfg.env.scenario.arena
     env = NavEnv(cfg.env)
-    other, params = held_out_env(cfg, env, env.default_params())
+    other, params = held_out_env(cfg, env)
     assert other.num_agents == 6 and other.obs_size == env.obs_size
     with pytest.raises(ConfigError, match="train.eval_env.bogus"):
         load_config("ppo_circle_swap.yaml", ["train.eval_env.bogus=1"])
@@ -108,7 +108,7 @@ def test_eval_env_merges_onto_env_and_checks_spaces():
         ("train.eval_env.lidar.num_beams=8", "train.eval_env: observation size"),
     ):
         with pytest.raises(ConfigError, match=key):
-            held_out_env(load_config("ppo_circle_swap.yaml", [bad]), env, None)
+            held_out_env(load_config("ppo_circle_swap.yaml", [bad]), env)
 
 
 def test_empty_assignment_is_the_empty_string():

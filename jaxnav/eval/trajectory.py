@@ -36,7 +36,8 @@ class Trajectories:
             "bounds" (E,4), "boxes" (E,K,4), "box_mask"} static geometry.
         shortest: (E, N) shortest collision-free path length on the static map (m), NaN
             where unknown (filled by :mod:`jaxnav.eval.shortest_path`).
-        obs: optional (E', T', N, D) observations of a subset of episodes (embedding).
+        obs: optional (E, T', N, D) observations recorded every few steps (embedding).
+        episode_return: optional (E, N) summed reward of each agent's episode.
     """
 
     dt: float
@@ -60,6 +61,7 @@ class Trajectories:
     world: dict[str, np.ndarray]
     shortest: np.ndarray | None = None
     obs: np.ndarray | None = None
+    episode_return: np.ndarray | None = None
 
     @property
     def num_episodes(self) -> int:
@@ -73,7 +75,8 @@ class Trajectories:
         """Episode ``e`` alone (leading axis kept, size 1)."""
         take = lambda x: x[e : e + 1] if isinstance(x, np.ndarray) else x
         fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
-        out = {k: ({n: take(a) for n, a in v.items()} if k == "world" else take(v)) for k, v in fields.items()}
-        if self.obs is not None and e >= self.obs.shape[0]:
-            out["obs"] = None
+        out = {
+            k: ({n: take(a) for n, a in v.items()} if k == "world" else take(v))
+            for k, v in fields.items()
+        }
         return Trajectories(**out)

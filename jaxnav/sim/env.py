@@ -100,9 +100,16 @@ class NavEnv:
 
     # -- params -------------------------------------------------------------------
     def default_params(self) -> EnvParams:
-        """EnvParams from the config (see :func:`jaxnav.sim.params.env_params`)."""
+        """EnvParams from the config (see :func:`jaxnav.sim.params.env_params`), with the
+        failure bank of ``env.scenario.failure_bank`` when one is configured."""
         arena = self.world_file.arena if self.world_file is not None else None
-        return env_params(self.cfg, arena, self.ped_track)
+        params = env_params(self.cfg, arena, self.ped_track)
+        if self.cfg.scenario.failure_bank:
+            from jaxnav.eval.failures import failure_bank
+
+            bank = failure_bank(self.cfg.scenario.failure_bank, self.spec, self.num_agents)
+            params = params.replace(failures=bank)
+        return params
 
     def make_bank(self, key: jax.Array, params: EnvParams, size: int) -> EnvParams:
         """Params whose resets draw from ``size`` pre-generated worlds (cheap resets)."""
@@ -111,12 +118,18 @@ class NavEnv:
         return params.replace(bank=bank)
 
     def generate(self, key: jax.Array, params: EnvParams) -> tuple[World, Agents, Pedestrians]:
-        """A fresh world: from the bank when params carry one, else from the scenario."""
+        """A fresh world: from the bank when params carry one, else from the scenario;
+        with a failure bank, one of its failed cases with probability w / (1 + w)."""
+        if params.failures is not None:
+            k_pick, k_case, key = jax.random.split(key, 3)
+            w = params.scenario.failure_weight
+            case = _draw(k_case, params.failures)
+            fresh = self.generate(key, params.replace(failures=None))
+            use = jax.random.bernoulli(k_pick, w / (1.0 + w))
+            return jax.tree_util.tree_map(lambda a, b: jnp.where(use, a, b), case, fresh)
         if params.bank is None:
             return self._generate(key, params, self.spec)
-        size = jax.tree_util.tree_leaves(params.bank)[0].shape[0]
-        i = jax.random.randint(key, (), 0, size)
-        return jax.tree_util.tree_map(lambda x: x[i], params.bank)
+        return _draw(key, params.bank)
 
     # -- sensing ------------------------------------------------------------------
     def scan(self, world: World, agents: Agents, peds: Pedestrians, params: EnvParams) -> jax.Array:
@@ -319,6 +332,13 @@ class NavEnv:
             "reward_terms": {t: weighted[:, k] for k, t in enumerate(TERMS)},
         }
         return obs, new_state, reward, terminated, truncated, info
+
+
+def _draw(key: jax.Array, bank: tuple) -> tuple:
+    """One entry, uniformly, of a pytree with a leading bank axis."""
+    size = jax.tree_util.tree_leaves(bank)[0].shape[0]
+    i = jax.random.randint(key, (), 0, size)
+    return jax.tree_util.tree_map(lambda x: x[i], bank)
 
 
 __all__ = ["NavEnv", "PedestrianPolicy"]

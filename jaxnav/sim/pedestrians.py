@@ -7,7 +7,10 @@ A model says how the pedestrians start an episode (``reset``) and how they move 
 * ``waypoints``: each disc walks a loop of ``num_waypoints`` random targets.
 * ``replay``: positions interpolated from recorded tracks (``params.ped_track``).
 * ``policy``: a user function ``(key, state, params) -> (M, 2)`` desired velocities
-  (see :data:`PedestrianPolicy`), capped at each disc's speed and moved like ``constant``.
+  (see :data:`PedestrianPolicy`), capped at each disc's speed and moved like ``constant``;
+  each disc carries a loop of ``num_waypoints`` targets (``peds.waypoints``, current one
+  ``peds.wp_index``, advanced when reached) the policy may steer to, as the ORCA crowd
+  of ``jaxnav.eval``'s ``crowd-N`` suites does.
 
 Add a model with :func:`register_motion` (for example a reactive crowd model).
 """
@@ -145,7 +148,14 @@ def _policy_step(key, state, params, ctx):
     want = ctx.policy(key, state, params)
     cap = state.peds.speed / jnp.maximum(norm(want), 1e-9)
     vel = want * jnp.minimum(cap, 1.0)[:, None]
-    return bounce(state.peds.replace(vel=vel), state.world, params.dt)
+    peds = bounce(state.peds.replace(vel=vel), state.world, params.dt)
+    if peds.waypoints.shape[1] == 0:
+        return peds
+    # the loop's targets are the policy's goals: move on once the disc covers one
+    k = peds.waypoints.shape[1]
+    target = jnp.take_along_axis(peds.waypoints, peds.wp_index[:, None, None], axis=1)[:, 0]
+    arrived = norm(target - peds.pos) <= peds.radius
+    return peds.replace(wp_index=jnp.where(arrived, (peds.wp_index + 1) % k, peds.wp_index))
 
 
 register_motion(
@@ -165,7 +175,17 @@ register_motion(
     )
 )
 register_motion(PedestrianMotion("replay", _replay_reset, _replay_step))
-register_motion(PedestrianMotion("policy", _spawn, _policy_step, needs_policy=True))
+register_motion(
+    PedestrianMotion(
+        "policy",
+        # loops of num_waypoints targets: goals a policy may steer to (peds.wp_index)
+        lambda key, params, world, agents, ctx: _spawn(
+            key, params, world, agents, ctx, ctx.num_waypoints
+        ),
+        _policy_step,
+        needs_policy=True,
+    )
+)
 
 
 __all__ = [

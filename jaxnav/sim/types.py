@@ -167,6 +167,7 @@ class ScenarioParams:
     num_pedestrians: jax.Array  # (2,) int32 drawn per world
     pedestrian_speed: jax.Array  # (2,) m/s
     pedestrian_radius: jax.Array  # (2,) m
+    failure_weight: jax.Array  # a failure-bank case's weight against a fresh world
 
 
 @struct.dataclass
@@ -198,3 +199,4 @@ class EnvParams:
     safety: SafetyParams
     bank: tuple | None = None  # (World, Agents, Pedestrians) with a leading bank axis
     ped_track: tuple | None = None  # replayed pedestrians: times (M, T) s, xy (M, T, 2) m
+    failures: tuple | None = None  # (World, Agents, Pedestrians) failed cases, leading axis

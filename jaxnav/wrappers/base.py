@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import zlib
 from typing import Any
+
+import jax
 
 
 class Wrapper:
@@ -35,3 +38,15 @@ def replace_innermost(state: Any, inner: Any) -> Any:
     if hasattr(state, "inner"):
         return state.replace(inner=replace_innermost(state.inner, inner))
     return inner
+
+
+def own_key(key: jax.Array, tag: str) -> jax.Array:
+    """A wrapper's own reset key, apart from the ``key`` it passes on unchanged.
+
+    Why: the inner env gets the very key the wrapper got, so the world, agents and
+    pedestrians a key resets to do not depend on which wrappers are configured — an
+    evaluation suite shows every controller and every sensor perturbation the same
+    worlds. ``tag`` names the wrapper (a large positive fold-in value, far from the small counters
+    ``jax.random.split`` derives from the same key).
+    """
+    return jax.random.fold_in(key, (zlib.crc32(tag.encode()) & 0x3FFFFFFF) | 0x10000000)

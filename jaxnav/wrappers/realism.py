@@ -25,7 +25,7 @@ from flax import struct
 from jaxnav.sim.dynamics import speed_to_action
 from jaxnav.sim.params import get_path, latency_steps, replace_path
 from jaxnav.sim.raycast import beam_offsets
-from jaxnav.wrappers.base import Wrapper, innermost_state
+from jaxnav.wrappers.base import Wrapper, innermost_state, own_key
 
 # env.randomize keys -> the EnvParams field each draws (scalars only)
 RANDOMIZABLE: dict[str, str] = {
@@ -75,9 +75,8 @@ class DomainRandomization(Wrapper):
         return params
 
     def reset(self, key, params):
-        k_draw, k_reset = jax.random.split(key)
-        drawn = self.draw(k_draw, params)
-        obs, inner = self._env.reset(k_reset, drawn)
+        drawn = self.draw(own_key(key, "randomization"), params)
+        obs, inner = self._env.reset(key, drawn)
         return obs, DRState(inner, drawn)
 
     def step(self, key, state, action, params):
@@ -164,8 +163,8 @@ class ActuationLatency(Wrapper):
         return stop
 
     def reset(self, key, params):
-        k_delay, k_reset = jax.random.split(key)
-        obs, inner = self._env.reset(k_reset, params)
+        k_delay = own_key(key, "actuation_latency")
+        obs, inner = self._env.reset(key, params)
         stop = self._stop(params, innermost_state(inner).agents)
         buf = jnp.repeat(stop[None], self.max_delay + 1, axis=0)
         return obs, LatencyState(inner, buf, _draw_delay(k_delay, params.sensors.act_delay))
@@ -186,8 +185,8 @@ class ObservationLatency(Wrapper):
         self.max_delay = max_delay
 
     def reset(self, key, params):
-        k_delay, k_reset = jax.random.split(key)
-        obs, inner = self._env.reset(k_reset, params)
+        k_delay = own_key(key, "observation_latency")
+        obs, inner = self._env.reset(key, params)
         buf = jnp.repeat(obs[None], self.max_delay + 1, axis=0)
         return obs, LatencyState(inner, buf, _draw_delay(k_delay, params.sensors.obs_delay))
 
@@ -248,8 +247,8 @@ class SensorNoise(Wrapper):
         return obs
 
     def reset(self, key, params):
-        k_reset, k_scan, k_odom = jax.random.split(key, 3)
-        obs, inner = self._env.reset(k_reset, params)
+        k_scan, k_odom = jax.random.split(own_key(key, "sensor_noise"))
+        obs, inner = self._env.reset(key, params)
         clean = innermost_state(inner).scans[:, -1]
         noisy = self._noisy_scan(k_scan, clean, params)
         frames = jnp.repeat(noisy[:, None], self.unwrapped.layout.frame_stack, axis=1)

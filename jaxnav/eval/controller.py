@@ -1,0 +1,206 @@
+"""One controller interface for trained policies, classical baselines and user planners.
+
+A controller is a pure function ``act(key, obs, state, params) -> action`` for one world
+(jittable; evaluation vmaps it over worlds):
+
+* ``key``: a PRNG key (stochastic controllers draw from it);
+* ``obs``: (N, D) the agents' observations, exactly what a trained policy sees (after
+  the configured sensor noise and latency);
+* ``state``: the bare simulator's :class:`~jaxnav.sim.types.EnvState` (true positions,
+  velocities, walls, pedestrians) — a classical planner reads it as a real robot reads
+  its tracker and map; a learned policy ignores it;
+* ``params``: the world's :class:`~jaxnav.sim.types.EnvParams` (with any domain
+  randomization already drawn);
+* returns the normalized action the env takes: (N, 2) in [-1, 1] (continuous) or (N,)
+  int indices (discrete).
+
+:func:`load_controller` turns what a user names on the command line (a run directory, a
+``policy.npz``, ``baseline=NAME``) into a :class:`Loaded` controller plus the env config
+the policy was trained with; :data:`BASELINES` is the registry of classical planners.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+
+from jaxnav.config import ConfigError, EnvConfig, NetworkConfig, from_dict
+
+Controller = Callable[[jax.Array, jax.Array, Any, Any], jax.Array]
+# make(env) -> Controller for a bare NavEnv (baselines need its kinematics and layout)
+ControllerFactory = Callable[[Any], Controller]
+
+
+@dataclasses.dataclass
+class Loaded:
+    """A controller ready to evaluate.
+
+    Attributes:
+        name: how it is labelled in tables (``ppo``, ``orca``, the policy file's stem).
+        make: builds the controller for the bare env of a suite.
+        env: the env config that sets sensors, robot, observation and actions (the
+            policy's own for trained policies; a suite's for baselines, None).
+        obs_size: the observation size the policy expects (None for baselines).
+        source: where it came from (a path, or ``baseline``).
+    """
+
+    name: str
+    make: ControllerFactory
+    env: EnvConfig | None
+    obs_size: int | None
+    source: str
+
+
+def from_policy_fn(fn: Callable[[jax.Array], jax.Array]) -> Controller:
+    """A controller from an observation-only policy ``fn(obs (N, D)) -> action``."""
+    return lambda key, obs, state, params: fn(obs)
+
+
+# -- baselines ---------------------------------------------------------------------------
+def _straight(env) -> Controller:
+    from jaxnav.baselines.greedy import greedy_action
+
+    return lambda key, obs, state, params: greedy_action(env, obs)
+
+
+def _orca(env) -> Controller:
+    from jaxnav.baselines.orca import orca_controller
+
+    return orca_controller(env)
+
+
+def _dwa(env) -> Controller:
+    from jaxnav.baselines.dwa import dwa_controller
+
+    return dwa_controller(env)
+
+
+BASELINES: dict[str, ControllerFactory] = {"straight": _straight, "orca": _orca, "dwa": _dwa}
+
+
+def register_baseline(name: str, make: ControllerFactory) -> None:
+    """Add a controller that ``baseline=NAME`` selects (``make(bare_env) -> act``)."""
+    BASELINES[name] = make
+
+
+# -- trained policies --------------------------------------------------------------------
+def _actor_module(kind: str, net_cfg, layout, num_actions: int | None):
+    from jaxnav.networks import CategoricalActor, GaussianActor, TanhGaussianActor, encoder_kwargs
+
+    enc = encoder_kwargs(net_cfg, layout)
+    if kind == "categorical":
+        return CategoricalActor(num_actions, enc)
+    if kind == "tanh_gaussian":
+        return TanhGaussianActor(2, enc)
+    return GaussianActor(2, enc)
+
+
+def head_action(kind: str, out) -> jax.Array:
+    """The deterministic action of an actor's output: argmax of the logits, tanh of the
+    squashed Gaussian's mean, or the Gaussian mean clipped to [-1, 1]."""
+    if kind == "categorical":
+        return jnp.argmax(out, axis=-1)
+    mean = out[0]
+    return jnp.tanh(mean) if kind == "tanh_gaussian" else jnp.clip(mean, -1.0, 1.0)
+
+
+def _policy_file(path: Path) -> Loaded:
+    from flax import traverse_util
+
+    from jaxnav.deploy.policy import PolicyFileError, load_policy
+    from jaxnav.sim.observation import ObsLayout
+
+    try:
+        pol = load_policy(path)
+    except (PolicyFileError, OSError, ValueError) as e:
+        raise ConfigError("policy", str(e).splitlines()[0]) from None
+    meta = pol.meta
+    # the env the policy was trained in: policy.json (since format 2 with "env"), else
+    # the run's config.yaml beside the file
+    beside = path.parent / "config.yaml"
+    if "env" in meta:
+        env_cfg = from_dict(EnvConfig, meta["env"], "policy.json env")
+    elif beside.exists():
+        from jaxnav.config import load_config
+
+        env_cfg = load_config(beside).env
+    else:
+        raise ConfigError(
+            "policy",
+            f"{path.with_suffix('.json')} does not record its env config and no config.yaml "
+            "is beside it: pass the run directory, or re-export with python -m jaxnav.export",
+        )
+    net_cfg = from_dict(
+        NetworkConfig, {k: v for k, v in meta["network"].items() if k != "policy"}, "network"
+    )
+    kind = meta["network"]["policy"]
+    o = meta["observation"]
+    layout = ObsLayout(o["num_beams"], o["frame_stack"], o["num_neighbors"])
+    table = meta["action"]["table"]
+    module = _actor_module(kind, net_cfg, layout, None if table is None else len(table))
+    w = pol.w
+    params = {
+        "params": traverse_util.unflatten_dict(
+            {
+                tuple(k.split("/")[1:]): jnp.asarray(v)
+                for k, v in w.items()
+                if k.startswith("actor/")
+            }
+        )
+    }
+    mean, var = jnp.asarray(w["obs_mean"]), jnp.asarray(w["obs_var"])
+    clip, eps = pol._clip, pol._eps
+
+    def make(env) -> Controller:
+        def act(key, obs, state, env_params):
+            x = jnp.clip((obs - mean) / jnp.sqrt(var + eps), -clip, clip)
+            return head_action(kind, module.apply(params, x))
+
+        return act
+
+    return Loaded(path.stem, make, env_cfg, pol.obs_dim, str(path))
+
+
+def _run_dir(path: Path, checkpoint: str) -> Loaded:
+    from jaxnav.run_dir import load_run
+
+    cfg, env, algo, state = load_run(path, checkpoint)
+    first = jax.tree_util.tree_map(lambda x: x[0], state)  # seed train.seed
+    actor, stats = algo.policy_params(first)
+
+    def make(bare) -> Controller:
+        return from_policy_fn(lambda obs: algo.act(actor, stats, obs))
+
+    return Loaded(f"{cfg.algo}:{path.name}", make, cfg.env, env.obs_size, str(path))
+
+
+def load_controller(policy: str = "", baseline: str = "", checkpoint: str = "latest") -> Loaded:
+    """What ``policy=`` (a run directory or a ``policy.npz``) or ``baseline=NAME`` names.
+
+    Raises:
+        ConfigError: naming ``policy`` / ``baseline`` for a missing file, an unreadable
+            policy or an unknown baseline.
+    """
+    if bool(policy) == bool(baseline):
+        raise ConfigError("policy", "give one of policy=RUN_DIR|PATH/policy.npz or baseline=NAME")
+    if baseline:
+        if baseline not in BASELINES:
+            raise ConfigError(
+                "baseline", f"unknown baseline {baseline!r} (known: {sorted(BASELINES)})"
+            )
+        return Loaded(baseline, BASELINES[baseline], None, None, "baseline")
+    path = Path(policy).expanduser()
+    if not path.exists():
+        raise ConfigError("policy", f"no such file or run directory: {path}")
+    if path.is_dir():
+        if not (path / "config.yaml").exists():
+            raise ConfigError("policy", f"{path} is not a run directory (no config.yaml)")
+        return _run_dir(path, checkpoint)
+    if path.suffix != ".npz":
+        raise ConfigError("policy", f"{path}: expected a run directory or a policy .npz file")
+    return _policy_file(path)
