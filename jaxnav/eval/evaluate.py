@@ -11,6 +11,7 @@ import time
 from typing import Any
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from jaxnav.config import EnvConfig, SensorConfig, to_dict
@@ -54,6 +55,7 @@ class SuiteResult:
     wall_s: float
     compile_s: float
     astar_s: float = 0.0
+    initial: tuple = ()
 
 
 def _pedestrian_policy(cfg: EnvConfig):
@@ -66,9 +68,10 @@ def _pedestrian_policy(cfg: EnvConfig):
 
 def rollout_suite(
     loaded: Loaded, cfg: EnvConfig, keys: jax.Array, obs_every: int = 0, label: str = ""
-) -> tuple[Trajectories, float, float]:
+) -> tuple[Trajectories, tuple, float, float]:
     """Run ``loaded`` in env ``cfg`` for one episode per key. Returns the trajectories,
-    the wall time (s, compile included) and the compile time (s)."""
+    the initial (World, Agents, Pedestrians) of each episode (host arrays), the wall time
+    (s, compile included) and the compile time (s)."""
     env, params = eval_env(cfg, _pedestrian_policy(cfg))
     check_observation(env, loaded.obs_size, f"{loaded.name} on {label or cfg.scenario.name}")
     controller = loaded.make(env.unwrapped)
@@ -78,7 +81,46 @@ def rollout_suite(
     t1 = time.perf_counter()
     record = jax.block_until_ready(compiled(keys))
     t2 = time.perf_counter()
-    return to_trajectories(record, cfg.dt), t2 - t0, t1 - t0
+    initial = jax.device_get(record["initial"])
+    return to_trajectories(record, cfg.dt), initial, t2 - t0, t1 - t0
+
+
+def probe(
+    loaded: Loaded, cfg: EnvConfig, traj: Trajectories, keys: np.ndarray, max_cases: int = 32
+) -> dict | None:
+    """The vulnerability probe (:func:`jaxnav.eval.failures.vulnerability`) on the
+    collisions of ``traj`` (at most ``max_cases`` episodes), replayed to recover the
+    states of the last second before each impact. None without collisions."""
+    from jaxnav.eval.failures import vulnerability
+
+    hit = np.argwhere(traj.collision_kind > 0)  # (P, 2) episode, agent
+    if hit.shape[0] == 0:
+        return None
+    episodes = np.unique(hit[:, 0])[:max_cases]
+    env, params = eval_env(cfg, _pedestrian_policy(cfg))
+    controller = loaded.make(env.unwrapped)
+    run = jax.jit(make_rollout(env, params, controller, cfg.max_steps, states=True))
+    rec = jax.device_get(run(jnp.asarray(keys[episodes])))
+    last = max(1, round(1.0 / cfg.dt))  # steps in the last second before impact
+    pick_e, pick_t, agent = [], [], []
+    for i, e in enumerate(episodes):
+        for n in np.flatnonzero(traj.collision_kind[e] > 0):
+            t_hit = int(traj.steps[e, n]) - 1  # the step during which it collided
+            for t in range(max(0, t_hit - last + 1), t_hit + 1):
+                pick_e.append(i), pick_t.append(t), agent.append(n)
+    take = lambda x: np.asarray(x)[np.asarray(pick_e), np.asarray(pick_t)]
+    states = jax.tree_util.tree_map(take, rec["state_before"])
+    obs = take(rec["obs_before"])
+    frac = jax.jit(lambda s, o, k: vulnerability(env.unwrapped, params, controller, s, o, k))(
+        states, jnp.asarray(obs), jax.random.PRNGKey(0)
+    )
+    frac = np.asarray(frac)[np.arange(len(agent)), np.asarray(agent)]
+    return {
+        "collisions": int(sum(int((traj.collision_kind[e] > 0).sum()) for e in episodes)),
+        "states": len(agent),
+        "fragile_fraction": float(np.nanmean(frac)),
+        "per_state": np.round(frac, 4).tolist(),
+    }
 
 
 def evaluate_suite(
@@ -99,14 +141,30 @@ def evaluate_suite(
     ``astar``: compute shortest paths on the static map (needs scikit-image; skipped
     for worlds with pedestrians, whose free space moves).
     """
-    from jaxnav.eval.metrics import aggregate, episode_metrics
-
     cfg = suite_env(suite, loaded.env, overrides)
     if sensors is not None:
         cfg = dataclasses.replace(cfg, sensors=sensors)
-    n = episodes or suite.episodes
-    keys = suite.keys(n, seed)
-    traj, wall, comp = rollout_suite(loaded, cfg, keys, obs_every, suite.name)
+    keys = suite.keys(episodes or suite.episodes, seed)
+    return evaluate_config(
+        loaded, cfg, keys, suite.name, suite.version, astar, keep_paths, obs_every
+    )
+
+
+def evaluate_config(
+    loaded: Loaded,
+    cfg: EnvConfig,
+    keys: jax.Array,
+    name: str,
+    version: int = 0,
+    astar: bool = True,
+    keep_paths: int = 12,
+    obs_every: int = 0,
+) -> SuiteResult:
+    """Evaluate ``loaded`` in env ``cfg``, one episode per key (a suite, or the failed
+    cases of a failures file); see :func:`evaluate_suite`."""
+    from jaxnav.eval.metrics import aggregate, episode_metrics
+
+    traj, initial, wall, comp = rollout_suite(loaded, cfg, keys, obs_every, name)
     paths: dict = {}
     astar_s = 0.0
     if astar and cfg.scenario.max_pedestrians == 0:
@@ -126,8 +184,8 @@ def evaluate_suite(
     per = episode_metrics(traj)
     return SuiteResult(
         loaded.name,
-        suite.name,
-        suite.version,
+        name,
+        version,
         cfg,
         traj,
         np.asarray(jax.device_get(keys)),
@@ -137,6 +195,7 @@ def evaluate_suite(
         wall,
         comp,
         astar_s,
+        initial,
     )
 
 

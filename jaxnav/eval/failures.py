@@ -158,7 +158,7 @@ def failure_bank(path: str, spec, num_agents: int) -> tuple:
 def vulnerability(
     env,
     params,
-    policy,
+    controller,
     states: Any,
     obs: jax.Array,
     key: jax.Array,
@@ -171,7 +171,8 @@ def vulnerability(
     Args:
         env: the bare env (a one-step check without wrappers: the state is exact).
         params: its params.
-        policy: ``act(obs (N, D)) -> action`` (observation-only).
+        controller: ``act(key, obs, state, params) -> action`` (see
+            :mod:`jaxnav.eval.controller`); only its observation is perturbed.
         states: bare EnvStates with a leading axis P (states of the last second before
             an impact).
         obs: (P, N, D) the observations the policy saw in those states.
@@ -190,7 +191,7 @@ def vulnerability(
         def trial(kk):
             eps = noise / scale * jax.random.normal(kk, (o.shape[0], hi - lo))
             pert = o.at[:, lo:hi].add(eps)
-            _, _, _, _, _, info = env.step(kk, state, policy(pert), params)
+            _, _, _, _, _, info = env.step(kk, state, controller(kk, pert, state, params), params)
             return info["collision"]
 
         hits = jax.vmap(trial)(jax.random.split(k, samples))  # (samples, N)

@@ -94,6 +94,7 @@ def make_rollout(
     max_steps: int,
     obs_every: int = 0,
     trajectories: bool = True,
+    states: bool = False,
 ) -> Callable[[jax.Array], dict]:
     """``run(keys (E, 2)) -> record`` playing one episode per key (jit it).
 
@@ -102,7 +103,9 @@ def make_rollout(
     the observation every that many steps (for embeddings). The record holds the arrays
     of :class:`~jaxnav.eval.trajectory.Trajectories` (as jax arrays) plus ``return``
     (E, N) and ``initial`` (the bare world, agents and pedestrians at reset).
-    ``trajectories=False`` keeps only the outcome (what :func:`summary` reads).
+    ``trajectories=False`` keeps only the outcome (what :func:`summary` reads);
+    ``states=True`` adds ``state_before`` / ``obs_before``, the bare state and the
+    observation at the start of every step (for the vulnerability probe; heavy).
     """
     bare = env.unwrapped
 
@@ -138,6 +141,8 @@ def make_rollout(
             }
             if obs_every:
                 out["obs"] = obs
+            if states:
+                out["state_before"], out["obs_before"] = sim, obs
             return (obs2, state2, ret), out
 
         n = bare.num_agents

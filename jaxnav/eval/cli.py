@@ -1,0 +1,220 @@
+"""``python -m jaxnav.eval``: controllers x suites, tables, eval.json, report.md, pictures.
+
+    python -m jaxnav.eval policy=RUN_DIR|PATH/policy.npz[,...] | baseline=NAME[,...] \\
+        suite=NAME[,NAME...] [episodes=N] [seed=S] [out=DIR] [robustness=true] [gif=K] \\
+        [embedding=pca|tsne|none] [probe=true] [astar=true] [checkpoint=latest|best|STEP] \\
+        [replay=failures.npz] [env.section.key=value ...]
+
+``policy`` and ``baseline`` may both be given (comma-separated lists): every controller
+runs every suite on the same worlds, side by side. ``env.*`` overrides apply to every
+suite's env last (e.g. ``env.dynamics=holonomic`` for a baseline). ``replay`` runs the
+failed cases of an earlier evaluation instead of suites.
+"""
+
+from __future__ import annotations
+
+import shlex
+import time
+from pathlib import Path
+
+from jaxnav.cli import int_option, split_args
+from jaxnav.config import ConfigError
+
+OPTIONS = {
+    "policy": "",
+    "baseline": "",
+    "suite": "",
+    "episodes": "",
+    "seed": "0",
+    "out": "",
+    "robustness": "false",
+    "gif": "0",
+    "embedding": "pca",
+    "probe": "true",
+    "astar": "true",
+    "checkpoint": "latest",
+    "replay": "",
+}
+
+
+def _bool(opts: dict, key: str) -> bool:
+    if opts[key] not in ("true", "false"):
+        raise ConfigError(key, f"expected true or false, got {opts[key]!r}")
+    return opts[key] == "true"
+
+
+def _env_overrides(rest: list[str]) -> dict:
+    """Nested env mapping from ``env.a.b=value`` arguments (checked when a suite's env
+    config is built)."""
+    for arg in rest:
+        if not arg.startswith("env."):
+            known = ", ".join(OPTIONS)
+            raise ConfigError(arg.split("=")[0], f"unknown option (options: {known}; or env.*)")
+    if not rest:
+        return {}
+    from omegaconf import OmegaConf
+    from omegaconf.errors import OmegaConfBaseException
+
+    try:
+        data = OmegaConf.to_container(OmegaConf.from_dotlist(rest))
+    except OmegaConfBaseException as e:
+        raise ConfigError("env", f"cannot parse overrides: {e}".splitlines()[0]) from None
+    return data["env"]
+
+
+def main(argv: list[str]) -> int:
+    opts, rest = split_args(argv, OPTIONS)
+    overrides = _env_overrides(rest)
+    episodes = None
+    if opts["episodes"]:
+        episodes = int_option(opts, "episodes")
+        if episodes < 1:
+            raise ConfigError("episodes", f"must be >= 1, got {episodes}")
+    seed = int_option(opts, "seed")
+    gif = int_option(opts, "gif")
+    if gif < 0:
+        raise ConfigError("gif", f"must be >= 0, got {gif}")
+    if opts["embedding"] not in ("pca", "tsne", "none"):
+        raise ConfigError("embedding", f"expected pca, tsne or none, got {opts['embedding']!r}")
+    flags = {k: _bool(opts, k) for k in ("robustness", "probe", "astar")}
+    if bool(opts["suite"]) == bool(opts["replay"]):
+        raise ConfigError("suite", "give suite=NAME[,NAME...] (or replay=failures.npz)")
+
+    from jaxnav.eval.controller import load_controller
+    from jaxnav.eval.failures import load_failures
+    from jaxnav.eval.suites import get_suite
+
+    # everything named is checked before anything runs
+    groups = load_failures(opts["replay"]) if opts["replay"] else []
+    suites = [get_suite(s.strip()) for s in opts["suite"].split(",") if s.strip()]
+    names = [("policy", p) for p in opts["policy"].split(",") if p]
+    names += [("baseline", b) for b in opts["baseline"].split(",") if b]
+    if not names:
+        raise ConfigError("policy", "give policy=RUN_DIR|PATH/policy.npz or baseline=NAME")
+    controllers = [
+        load_controller(**{kind: name}, checkpoint=opts["checkpoint"]) for kind, name in names
+    ]
+    out = Path(opts["out"] or f"evals/{time.strftime('%Y%m%d-%H%M%S')}")
+    out.mkdir(parents=True, exist_ok=True)
+    command = "python -m jaxnav.eval " + " ".join(shlex.quote(a) for a in argv)
+    return run(
+        controllers, suites, groups, out, episodes, seed, overrides, gif, opts, flags, command
+    )
+
+
+def run(controllers, suites, groups, out, episodes, seed, overrides, gif, opts, flags, command):
+    """Evaluate, then write the tables, files and pictures (see the module docstring)."""
+    import numpy as np
+
+    from jaxnav.eval import pictures
+    from jaxnav.eval.evaluate import evaluate_config, evaluate_suite, probe, robustness
+    from jaxnav.eval.failures import FailureGroup, failed_mask, save_failures, select
+    from jaxnav.eval.report import console_table, result_record, write_json, write_markdown
+
+    embed = opts["embedding"] != "none"
+    records, failed, pics, rows = [], [], {}, []
+    for loaded in controllers:
+        jobs = [(s.name, s) for s in suites] + [(f"{g.suite}@replay", g) for g in groups]
+        for name, job in jobs:
+            obs_every = 5 if embed and loaded.obs_size is not None else 0
+            if isinstance(job, FailureGroup):
+                res = evaluate_config(
+                    loaded, job.env, np.asarray(job.keys), name, job.version, flags["astar"]
+                )
+            else:
+                res = evaluate_suite(
+                    loaded, job, episodes, seed, overrides, flags["astar"], obs_every=obs_every
+                )
+            extra = {}
+            if flags["robustness"] and not isinstance(job, FailureGroup):
+                extra["robustness"] = robustness(loaded, job, episodes, seed, overrides)
+            if flags["probe"] and loaded.obs_size is not None:
+                found = probe(loaded, res.env, res.traj, res.keys)
+                if found is not None:
+                    extra["vulnerability"] = found
+            rec = result_record(res, extra)
+            records.append(rec)
+            rows.append({"controller": loaded.name, "suite": name, **_family(job), **res.aggregate})
+            bad = np.flatnonzero(failed_mask(res.traj.success))
+            if bad.size and not isinstance(job, FailureGroup):
+                failed.append(
+                    FailureGroup(
+                        name,
+                        res.version,
+                        res.env,
+                        np.asarray([loaded.name] * bad.size),
+                        bad,
+                        res.keys[bad],
+                        select(res.initial, bad),
+                    )
+                )
+            stem = f"{_slug(loaded.name)}_{_slug(name)}"
+            files = [
+                pictures.plot_trajectories(
+                    res.traj,
+                    out / f"traj_{stem}.png",
+                    title=f"{loaded.name} on {name}",
+                    astar_paths=res.astar_paths,
+                    goal_tolerance=res.env.goal_tolerance,
+                )
+            ]
+            for e in range(min(gif, res.traj.num_episodes)):
+                files.append(pictures.save_gif(res.traj, e, out / f"episode_{stem}_{e}.gif"))
+            if embed and res.traj.obs is not None:
+                files.append(_embedding(res.traj, out / f"embedding_{stem}.png", opts))
+            pics[f"{loaded.name} on {name}"] = [str(f) for f in files]
+            print(console_table([rec]).splitlines()[-1], flush=True)
+    if len(rows) > 0:
+        chart = pictures.plot_comparison(rows, out / "comparison.png", "controllers side by side")
+        pics = {"comparison": [str(chart)], **pics}
+    meta = {
+        "command": command,
+        "seed": seed,
+        "controllers": [{"name": c.name, "source": c.source} for c in controllers],
+        "suites": [s.name for s in suites] + [g.suite for g in groups],
+    }
+    if failed:
+        save_failures(out / "failures.npz", failed)
+    print()
+    print(console_table(records))
+    write_json(out / "eval.json", records, meta)
+    write_markdown(out / "report.md", records, meta, pics)
+    print(
+        f"\nwrote {out / 'eval.json'}, {out / 'report.md'}"
+        + (
+            f", {out / 'failures.npz'} ({sum(g.size for g in failed)} failed cases)"
+            if failed
+            else ""
+        )
+    )
+    return 0
+
+
+def _family(job) -> dict:
+    return {"family": getattr(job, "family", "replay")}
+
+
+def _slug(name: str) -> str:
+    return "".join(c if c.isalnum() or c in "-." else "-" for c in name).strip("-")
+
+
+def _embedding(traj, path: Path, opts: dict) -> Path:
+    """Observations recorded every 5 steps, coloured by episode outcome and time to
+    impact (s) of the agent that saw them."""
+    import numpy as np
+
+    from jaxnav.eval import pictures
+
+    obs = traj.obs  # (E, T', N, D), every 5 steps
+    e_, t_, n_, d = obs.shape
+    t_s = np.arange(t_) * 5 * traj.dt
+    alive = t_s[None, :, None] < (traj.steps[:, None, :] * traj.dt)  # seen while active
+    outcome = np.where(
+        traj.success, "success", np.where(traj.collision_kind > 0, "collision", "timeout")
+    )
+    hit_t = np.where(traj.collision_kind > 0, traj.steps * traj.dt, np.nan)  # (E, N)
+    tti = hit_t[:, None, :] - t_s[None, :, None]
+    labels = np.broadcast_to(outcome[:, None, :], alive.shape)
+    return pictures.plot_embedding(
+        obs[alive], labels[alive], tti[alive], path, method=opts["embedding"]
+    )
