@@ -215,9 +215,10 @@ def test_failure_bank_draws_failed_cases(tmp_path):
 
     cfg = _cfg().env
     straight = load_controller(baseline="straight")
-    res = evaluate_config(straight, cfg, get_suite("stage2").keys(6), "small", 1, astar=False)
-    idx = np.arange(6)
-    group = FailureGroup("small", 1, cfg, np.asarray(["s"] * 6), idx, res.keys, res.initial)
+    # the same program as the round-trip test's (12 episodes): one compile, cached
+    res = evaluate_config(straight, cfg, get_suite("stage2").keys(12), "small", 1, astar=False)
+    idx = np.arange(12)
+    group = FailureGroup("small", 1, cfg, np.asarray(["s"] * 12), idx, res.keys, res.initial)
     path = save_failures(tmp_path / "bank.npz", [group])
     bank_cfg = dataclasses.replace(
         cfg, scenario=dataclasses.replace(cfg.scenario, failure_bank=str(path), failure_weight=3.0)

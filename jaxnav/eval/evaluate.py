@@ -82,7 +82,7 @@ def rollout_suite(
     record = jax.block_until_ready(compiled(keys))
     t2 = time.perf_counter()
     initial = jax.device_get(record["initial"])
-    return to_trajectories(record, cfg.dt), initial, t2 - t0, t1 - t0
+    return to_trajectories(record, cfg.dt, cfg.goal_tolerance), initial, t2 - t0, t1 - t0
 
 
 def probe(
@@ -175,7 +175,10 @@ def evaluate_config(
         if shortest_paths is not None:
             t = time.perf_counter()
             try:
-                traj.shortest, paths = shortest_paths(traj, return_paths=keep_paths)
+                lengths, paths = shortest_paths(traj, return_paths=keep_paths)
+                # an episode ends on the goal's tolerance disc: so does the reference (the
+                # last leg of an any-angle shortest path is straight)
+                traj.shortest = np.maximum(lengths - cfg.goal_tolerance, 0.0)
             except ImportError:
                 traj.shortest = None
             astar_s = time.perf_counter() - t

@@ -15,9 +15,9 @@ robot's approach count).
 
 Choices where the issue left room (each also in its metric's docstring):
 
-* ``extra_time`` subtracts the straight-line time ``|goal - start| / max_v`` without
-  removing the goal tolerance (not recorded in Trajectories): it slightly overstates the
-  lower bound, so a perfect run can show a small negative extra time.
+* Straight-line and shortest-path references end where an episode ends: at the goal's
+  tolerance disc (``traj.goal_tolerance``), so ``extra_time``, ``extra_distance`` and the
+  A* ratio of a perfect run are 0, 0 and 1.
 * ``spl`` uses ``traj.shortest`` where finite, else the straight line (a lower bound of
   the shortest path, so it errs towards higher SPL on cluttered maps).
 * ``sharp_turns_per_10m``: the path is resampled every 0.1 m of arc length; a turn is a
@@ -161,8 +161,9 @@ def _masked_mean(x: np.ndarray, mask: np.ndarray) -> np.ndarray:
 
 
 def _straight_line(traj: Trajectories) -> np.ndarray:
-    """(E, N) |goal - start| (m)."""
-    return np.linalg.norm(np.asarray(traj.goal, float) - np.asarray(traj.start, float), axis=-1)
+    """(E, N) straight-line distance from the start to the goal's tolerance disc (m)."""
+    d = np.linalg.norm(np.asarray(traj.goal, float) - np.asarray(traj.start, float), axis=-1)
+    return np.maximum(d - traj.goal_tolerance, 0.0)
 
 
 def _kind(traj: Trajectories) -> np.ndarray:
@@ -205,8 +206,8 @@ def time_to_goal(traj: Trajectories) -> np.ndarray:
 
 
 def extra_time(traj: Trajectories) -> np.ndarray:
-    """Time to goal minus the straight-line time |goal - start| / max_v (s). The goal
-    tolerance is not subtracted (a perfect run can come out slightly negative)."""
+    """Time to goal minus the straight-line time to the goal's tolerance disc at the top
+    speed, (|goal - start| - tolerance) / max_v (s)."""
     return time_to_goal(traj) - _straight_line(traj) / np.asarray(traj.max_v, float)
 
 
@@ -219,7 +220,7 @@ def path_length(traj: Trajectories) -> np.ndarray:
 
 
 def extra_distance(traj: Trajectories) -> np.ndarray:
-    """Path length minus |goal - start| (m)."""
+    """Path length minus the straight line to the goal's tolerance disc (m)."""
     return path_length(traj) - _straight_line(traj)
 
 

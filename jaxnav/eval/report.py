@@ -57,7 +57,8 @@ def result_record(r: SuiteResult, extra: dict | None = None) -> dict:
 
     extra = extra or {}
     robust = extra.get("robustness")
-    drift = robust["drift"]["delta"]["mean"] if robust else None
+    # field acceptance wants the success lost under drift as a fraction (clean - drift)
+    drift = -robust["drift"]["delta"]["mean"] / 100 if robust else None
     t = r.traj
     return {
         "controller": r.controller,
@@ -155,7 +156,7 @@ def write_markdown(path: Path, records: list[dict], meta: dict, pictures: dict) 
         cells = []
         for c in checks:
             v = r["field_acceptance"][c]
-            verdict = {True: "pass", False: "**fail**", None: "n/a"}[v.get("pass")]
+            verdict = {True: "pass", False: "**fail**"}.get(v.get("pass"), "n/a")
             val = v.get("value")
             cells.append(verdict if _nan(val) else f"{verdict} ({val:.3g})")
         out.append(f"| {r['controller']} | {r['suite']} | " + " | ".join(cells) + " |")

@@ -189,7 +189,7 @@ def summary(record: dict, dt: float) -> dict:
     return out
 
 
-def to_trajectories(record: dict, dt: float) -> Trajectories:
+def to_trajectories(record: dict, dt: float, goal_tolerance: float = 0.0) -> Trajectories:
     """A host-side :class:`Trajectories` from a rollout record (time axis moved after
     the episode axis, the start prepended to positions)."""
     r = jax.device_get(record)
@@ -225,6 +225,7 @@ def to_trajectories(record: dict, dt: float) -> Trajectories:
         },
         obs=np.asarray(r["obs"]) if "obs" in r else None,
         episode_return=np.asarray(r["return"]),
+        goal_tolerance=float(goal_tolerance),
     )
 
 

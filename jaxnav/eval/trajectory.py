@@ -38,6 +38,7 @@ class Trajectories:
             where unknown (filled by :mod:`jaxnav.eval.shortest_path`).
         obs: optional (E, T', N, D) observations recorded every few steps (embedding).
         episode_return: optional (E, N) summed reward of each agent's episode.
+        goal_tolerance: m, an agent has arrived within this distance of its goal.
     """
 
     dt: float
@@ -62,6 +63,7 @@ class Trajectories:
     shortest: np.ndarray | None = None
     obs: np.ndarray | None = None
     episode_return: np.ndarray | None = None
+    goal_tolerance: float = 0.0
 
     @property
     def num_episodes(self) -> int:
