@@ -1,5 +1,6 @@
 """Classical controllers to compare against (and to drive demos)."""
 
 from jaxnav.baselines.greedy import greedy_action
+from jaxnav.baselines.orca import orca_controller
 
-__all__ = ["greedy_action"]
+__all__ = ["greedy_action", "orca_controller"]
