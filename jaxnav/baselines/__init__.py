@@ -2,5 +2,6 @@
 
 from jaxnav.baselines.dwa import dwa_controller
 from jaxnav.baselines.greedy import greedy_action
+from jaxnav.baselines.orca import orca_controller
 
-__all__ = ["dwa_controller", "greedy_action"]
+__all__ = ["dwa_controller", "greedy_action", "orca_controller"]

@@ -62,8 +62,9 @@ def _pedestrian_policy(cfg: EnvConfig):
     if cfg.scenario.pedestrian_motion != "policy":
         return None
     from jaxnav.baselines.orca import orca_pedestrian_policy
+    from jaxnav.sim.dynamics import robot_limits
 
-    return orca_pedestrian_policy
+    return orca_pedestrian_policy(robot_limits(cfg.dynamics, cfg.robot).kind)
 
 
 def rollout_suite(
