@@ -36,7 +36,9 @@ def simulate(seed: int = 0) -> list[tuple[float, int, float, float]]:
     rows = []
     for k in range(int(SECONDS / DT) + 1):
         if k % EVERY == 0:
-            rows += [(round(k * DT, 2), i, round(p[0], 3), round(p[1], 3)) for i, p in enumerate(pos)]
+            rows += [
+                (round(k * DT, 2), i, round(p[0], 3), round(p[1], 3)) for i, p in enumerate(pos)
+            ]
         d = goal - pos
         dist = np.linalg.norm(d, axis=1, keepdims=True)
         arrived = dist[:, 0] < 0.4

@@ -39,7 +39,9 @@ def render_failure(opts: dict) -> int:
     name = opts["controller"]
     kind, _, value = name.partition(":") if name.startswith("baseline:") else ("policy", "", name)
     loaded = load_controller(**{kind: value})
-    res = evaluate_config(loaded, g.env, np.asarray(g.keys[k : k + 1]), g.suite, astar=False)
+    res = evaluate_config(
+        loaded, g.env, np.asarray(g.keys[k : k + 1]), g.suite, astar=False, batch=g.batch
+    )
     out = Path(opts["out"])
     out.parent.mkdir(parents=True, exist_ok=True)
     title = f"{loaded.name} on {g.suite}, episode {int(g.episode[k])}"

@@ -195,6 +195,7 @@ def test_failures_round_trip_and_replay_bit_for_bit(tmp_path):
         bad,
         res.keys[bad],
         select(res.initial, bad),
+        batch=12,
     )
     path = save_failures(tmp_path / "failures.npz", [group])
     (back,) = load_failures(path)
@@ -203,7 +204,10 @@ def test_failures_round_trip_and_replay_bit_for_bit(tmp_path):
         jax.tree_util.tree_leaves(back.initial), jax.tree_util.tree_leaves(group.initial)
     ):
         np.testing.assert_array_equal(x, y)
-    again = evaluate_config(straight, back.env, np.asarray(back.keys), "replay", 1, astar=False)
+    assert back.batch == 12
+    again = evaluate_config(
+        straight, back.env, np.asarray(back.keys), "replay", 1, astar=False, batch=back.batch
+    )
     np.testing.assert_array_equal(again.traj.pos, res.traj.pos[bad])
     np.testing.assert_array_equal(again.traj.collision_kind, res.traj.collision_kind[bad])
     with pytest.raises(ConfigError, match="replay: no such file"):

@@ -119,7 +119,13 @@ def run(controllers, suites, groups, out, episodes, seed, overrides, gif, opts, 
             obs_every = 5 if embed and loaded.obs_size is not None else 0
             if isinstance(job, FailureGroup):
                 res = evaluate_config(
-                    loaded, job.env, np.asarray(job.keys), name, job.version, flags["astar"]
+                    loaded,
+                    job.env,
+                    np.asarray(job.keys),
+                    name,
+                    job.version,
+                    flags["astar"],
+                    batch=job.batch,
                 )
             else:
                 res = evaluate_suite(
@@ -146,6 +152,7 @@ def run(controllers, suites, groups, out, episodes, seed, overrides, gif, opts, 
                         bad,
                         res.keys[bad],
                         select(res.initial, bad),
+                        res.traj.num_episodes,
                     )
                 )
             stem = f"{_slug(loaded.name)}_{_slug(name)}"

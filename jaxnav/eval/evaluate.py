@@ -68,11 +68,25 @@ def _pedestrian_policy(cfg: EnvConfig):
 
 
 def rollout_suite(
-    loaded: Loaded, cfg: EnvConfig, keys: jax.Array, obs_every: int = 0, label: str = ""
+    loaded: Loaded,
+    cfg: EnvConfig,
+    keys: jax.Array,
+    obs_every: int = 0,
+    label: str = "",
+    batch: int | None = None,
 ) -> tuple[Trajectories, tuple, float, float]:
     """Run ``loaded`` in env ``cfg`` for one episode per key. Returns the trajectories,
     the initial (World, Agents, Pedestrians) of each episode (host arrays), the wall time
-    (s, compile included) and the compile time (s)."""
+    (s, compile included) and the compile time (s).
+
+    ``batch``: run that many worlds (the keys repeated) and keep the first ones. XLA may
+    round a batched matmul differently for another batch size, and over hundreds of
+    steps that can flip an outcome; replaying failed cases at the batch size of the
+    evaluation that found them reproduces them bit for bit.
+    """
+    n = int(np.shape(keys)[0])
+    if batch is not None and batch > n:
+        keys = jnp.asarray(np.resize(np.asarray(keys), (batch, *np.shape(keys)[1:])))
     env, params = eval_env(cfg, _pedestrian_policy(cfg))
     check_observation(env, loaded.obs_size, f"{loaded.name} on {label or cfg.scenario.name}")
     controller = loaded.make(env.unwrapped)
@@ -82,6 +96,7 @@ def rollout_suite(
     t1 = time.perf_counter()
     record = jax.block_until_ready(compiled(keys))
     t2 = time.perf_counter()
+    record = jax.tree_util.tree_map(lambda x: x[:n], record)
     initial = jax.device_get(record["initial"])
     return to_trajectories(record, cfg.dt, cfg.goal_tolerance), initial, t2 - t0, t1 - t0
 
@@ -102,11 +117,14 @@ def probe(
     controller = loaded.make(env.unwrapped)
     run = jax.jit(make_rollout(env, params, controller, cfg.max_steps, states=True))
     rec = jax.device_get(run(jnp.asarray(keys[episodes])))
+    # impact times from this rerun itself: a smaller batch may round differently (see
+    # rollout_suite), so the rerun's collisions are the ones whose states it holds
+    kinds, steps = np.asarray(rec["collision_kind"]), np.asarray(rec["steps"])
     last = max(1, round(1.0 / cfg.dt))  # steps in the last second before impact
     pick_e, pick_t, agent = [], [], []
-    for i, e in enumerate(episodes):
-        for n in np.flatnonzero(traj.collision_kind[e] > 0):
-            t_hit = int(traj.steps[e, n]) - 1  # the step during which it collided
+    for i in range(len(episodes)):
+        for n in np.flatnonzero(kinds[i] > 0):
+            t_hit = int(steps[i, n]) - 1  # the step during which it collided
             for t in range(max(0, t_hit - last + 1), t_hit + 1):
                 pick_e.append(i), pick_t.append(t), agent.append(n)
     take = lambda x: np.asarray(x)[np.asarray(pick_e), np.asarray(pick_t)]
@@ -117,7 +135,7 @@ def probe(
     )
     frac = np.asarray(frac)[np.arange(len(agent)), np.asarray(agent)]
     return {
-        "collisions": int(sum(int((traj.collision_kind[e] > 0).sum()) for e in episodes)),
+        "collisions": int((kinds > 0).sum()),
         "states": len(agent),
         "fragile_fraction": float(np.nanmean(frac)),
         "per_state": np.round(frac, 4).tolist(),
@@ -160,12 +178,14 @@ def evaluate_config(
     astar: bool = True,
     keep_paths: int = 12,
     obs_every: int = 0,
+    batch: int | None = None,
 ) -> SuiteResult:
     """Evaluate ``loaded`` in env ``cfg``, one episode per key (a suite, or the failed
-    cases of a failures file); see :func:`evaluate_suite`."""
+    cases of a failures file at their original ``batch`` size); see
+    :func:`evaluate_suite` and :func:`rollout_suite`."""
     from jaxnav.eval.metrics import aggregate, episode_metrics
 
-    traj, initial, wall, comp = rollout_suite(loaded, cfg, keys, obs_every, name)
+    traj, initial, wall, comp = rollout_suite(loaded, cfg, keys, obs_every, name, batch)
     paths: dict = {}
     astar_s = 0.0
     if astar and cfg.scenario.max_pedestrians == 0:

@@ -37,6 +37,8 @@ class FailureGroup:
         suite, version: the suite. env: the env config the cases ran in.
         controller: (F,) names. episode: (F,) indices in the suite. keys: (F, 2) uint32.
         initial: (World, Agents, Pedestrians) with a leading case axis F.
+        batch: the number of worlds of the rollout that found them (replays run at
+            this batch size: see :func:`jaxnav.eval.evaluate.rollout_suite`).
     """
 
     suite: str
@@ -46,6 +48,7 @@ class FailureGroup:
     episode: np.ndarray
     keys: np.ndarray
     initial: tuple
+    batch: int = 0
 
     @property
     def size(self) -> int:
@@ -73,6 +76,7 @@ def save_failures(path: str | Path, groups: list[FailureGroup]) -> Path:
         arrays[p + "controller"] = np.asarray(g.controller, dtype=str)
         arrays[p + "episode"] = np.asarray(g.episode, np.int64)
         arrays[p + "keys"] = np.asarray(g.keys, np.uint32)
+        arrays[p + "batch"] = np.asarray(g.batch or g.size)
         for (part, cls), value in zip(_PARTS, g.initial):
             for f in dataclasses.fields(cls):
                 arrays[f"{p}{part}/{f.name}"] = np.asarray(getattr(value, f.name))
@@ -114,6 +118,7 @@ def load_failures(path: str | Path, key: str = "replay") -> list[FailureGroup]:
                 data[p + "episode"],
                 data[p + "keys"],
                 tuple(parts),
+                int(data.get(p + "batch", 0)),
             )
         )
         i += 1
