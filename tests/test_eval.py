@@ -104,21 +104,32 @@ def _record(cfg, steps=12, worlds=3):
     return env, run(jax.random.split(jax.random.PRNGKey(0), worlds))
 
 
-def test_perturbations_reach_evaluation_observations_and_actions():
-    # actuation latency: nothing moves until the delayed command arrives (0.6 s = 3 steps);
-    # range noise: the observed lidar differs from the true scan (without, it equals it)
-    for extra, noisy in (
-        ((), False),
-        (("env.sensors.range_noise=[0.05,0.0]", "env.sensors.act_latency=[0.6,0.6]"), True),
-    ):
-        env, rec = _record(_cfg(*extra), steps=6)
+def test_each_robustness_perturbation_reaches_what_it_should():
+    from jaxnav.eval.evaluate import PERTURBATIONS, perturbed_sensors
+
+    sensors = perturbed_sensors(list(PERTURBATIONS))  # all combined, one compile
+    for cfg, on in ((_cfg(), False), (_cfg(), True)):
+        if on:
+            cfg = dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, sensors=sensors))
+        env, rec = _record(cfg, steps=6)
         pos, pos0 = np.asarray(rec["pos"]), np.asarray(rec["pos0"])
-        assert np.allclose(pos[:, :3], pos0[:, None]) == noisy
-        assert not np.allclose(pos[:, 5], pos0)
+        agents = rec["state_before"].agents
+        # latency (80 ms = 1 step at dt 0.2): the first command arrives a step late
+        assert np.allclose(pos[:, 0], pos0) == on
+        # drift and mounting offset: drawn into each robot's sensor at reset
+        np.testing.assert_allclose(agents.range_scale, 0.97 if on else 1.0)
+        np.testing.assert_allclose(agents.lidar_offset, 0.05 if on else 0.0)
         lo, hi = env.unwrapped.layout.slices["lidar"]
         seen = np.asarray(rec["obs"])[..., lo:hi]
-        true = np.asarray(rec["state_before"].scans)[:, :, :, -1] / 3.5
-        assert (np.abs(seen - true).max() > 1e-3) == noisy
+        true = np.asarray(rec["state_before"].scans)[..., -1, :] / 3.5
+        # dropout reported as inf; noise on the beams that returned
+        assert np.isinf(seen).any() == on
+        finite = np.isfinite(seen)
+        assert (np.abs(seen[finite] - true[finite]).max() > 1e-3) == on
+        # odometry noise on the goal distance the policy sees
+        g = env.unwrapped.layout.slices["goal"][0]
+        dist = np.linalg.norm(np.asarray(agents.goal) - np.asarray(agents.pos), axis=-1)
+        assert (np.abs(np.asarray(rec["obs"])[..., g] - dist).max() > 1e-3) == on
 
 
 def test_periodic_evaluation_runs_the_wrapper_stack():
@@ -164,6 +175,12 @@ def test_policy_file_controller_matches_numpy_deploy(tmp_path):
         got = np.asarray(loaded.make(env.unwrapped)(None, obs, None, None))
         np.testing.assert_allclose(got, load_policy(path).act(np.asarray(obs)), atol=1e-5)
         np.testing.assert_allclose(got, np.asarray(algo.act(actor, stats, obs)), atol=1e-5)
+    # an observation the policy cannot take: one line naming both sizes
+    from jaxnav.eval.evaluate import rollout_suite
+
+    wide = suite_env(get_suite("stage1"), loaded.env, {"lidar": {"num_beams": 12}})
+    with pytest.raises(ConfigError, match="suite: sac on stage1: the policy expects 17 observation values, the suite.s env builds 21"):
+        rollout_suite(loaded, wide, get_suite("stage1").keys(2), label="stage1")
 
 
 def test_load_controller_errors(tmp_path):
