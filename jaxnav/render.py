@@ -9,23 +9,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxnav.eval.pictures import COLORS as _COLORS  # one palette for all pictures
 from jaxnav.sim.env import NavEnv
 from jaxnav.sim.raycast import beam_offsets
 from jaxnav.sim.types import EnvParams, EnvState
 from jaxnav.wrappers import innermost_state
-
-_COLORS = (
-    "tab:blue",
-    "tab:orange",
-    "tab:green",
-    "tab:red",
-    "tab:purple",
-    "tab:brown",
-    "tab:pink",
-    "tab:olive",
-    "tab:cyan",
-    "tab:gray",
-)
 
 
 def rollout(

@@ -597,6 +597,33 @@ def _walls(state: EnvState) -> tuple[jax.Array, jax.Array]:
     return segs, mask
 
 
+def _solve_world(state, params, pos, vel, radius, pref, speed, mask, reciprocal, settings):
+    """:func:`orca_velocities` against the world's pillars, walls and box edges;
+    ``settings`` = (time_horizon, time_horizon_obst, max_neighbors, neighbor_dist,
+    max_obstacles)."""
+    horizon, horizon_obst, max_neighbors, neighbor_dist, max_obstacles = settings
+    segs, seg_mask = _walls(state)
+    return orca_velocities(
+        pos,
+        vel,
+        radius,
+        pref,
+        speed,
+        mask,
+        state.world.circles,
+        state.world.circle_mask,
+        segs,
+        seg_mask,
+        horizon,
+        horizon_obst,
+        params.dt,
+        max_neighbors,
+        neighbor_dist,
+        reciprocal,
+        max_obstacles,
+    )
+
+
 def _toward(target: jax.Array, pos: jax.Array, speed: jax.Array, dt: jax.Array) -> jax.Array:
     """(K, 2) velocity towards ``target`` at ``speed``, slowed to arrive exactly within
     the last step (RVO2 examples' preferred velocity, without overshooting)."""
@@ -659,6 +686,8 @@ def orca_controller(
         raise ValueError(f"orca_controller: unknown dynamics kind {kind!r}")
     table = env.table
 
+    settings = (time_horizon, time_horizon_obst, max_neighbors, neighbor_dist, max_obstacles)
+
     def act(key: jax.Array, obs: jax.Array, state: EnvState, params: EnvParams) -> jax.Array:
         a, peds = state.agents, state.peds
         n, m = a.pos.shape[0], peds.pos.shape[0]
@@ -680,26 +709,7 @@ def orca_controller(
         # robots plan with a slightly inflated disc: ORCA's optimum lies on the edge of
         # the allowed set (grazing contact), which float rounding turns into collisions
         radius = radius.at[:n].add(safety_margin)
-        segs, seg_mask = _walls(state)
-        u = orca_velocities(
-            pos,
-            vel,
-            radius,
-            pref,
-            a.max_v,
-            mask,
-            state.world.circles,
-            state.world.circle_mask,
-            segs,
-            seg_mask,
-            time_horizon,
-            time_horizon_obst,
-            params.dt,
-            max_neighbors,
-            neighbor_dist,
-            reciprocal,
-            max_obstacles,
-        )
+        u = _solve_world(state, params, pos, vel, radius, pref, a.max_v, mask, reciprocal, settings)
         if kind == "holonomic":
             frac = rotate(u, -a.theta) / a.max_v[:, None]
             cont = jnp.clip(frac, -1.0, 1.0)
@@ -755,6 +765,8 @@ def orca_pedestrian_policy(
     if kind not in ("holonomic", "diff"):
         raise ValueError(f"orca_pedestrian_policy: unknown dynamics kind {kind!r}")
 
+    settings = (time_horizon, time_horizon_obst, max_neighbors, neighbor_dist, max_obstacles)
+
     def policy(key: jax.Array, state: EnvState, params: EnvParams) -> jax.Array:
         a, peds = state.agents, state.peds
         n, m = a.pos.shape[0], peds.pos.shape[0]
@@ -772,26 +784,7 @@ def orca_pedestrian_policy(
         else:
             cur = norm(peds.vel)
             pref = peds.vel * (speed / jnp.maximum(cur, 1e-9))[:, None]
-        segs, seg_mask = _walls(state)
-        u = orca_velocities(
-            pos,
-            vel,
-            radius,
-            pref,
-            speed,
-            mask,
-            state.world.circles,
-            state.world.circle_mask,
-            segs,
-            seg_mask,
-            time_horizon,
-            time_horizon_obst,
-            params.dt,
-            max_neighbors,
-            neighbor_dist,
-            reciprocal,
-            max_obstacles,
-        )
+        u = _solve_world(state, params, pos, vel, radius, pref, speed, mask, reciprocal, settings)
         return jnp.where(peds.mask[:, None], u, 0.0)
 
     return policy

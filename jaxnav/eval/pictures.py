@@ -27,8 +27,8 @@ __all__ = [
     "save_gif",
 ]
 
-# Same palette as jaxnav.render._COLORS (copied: importing render pulls in JAX)
-_COLORS = (
+# the robots' colours (jaxnav.render uses them too)
+COLORS = (
     "tab:blue",
     "tab:orange",
     "tab:green",
@@ -40,8 +40,9 @@ _COLORS = (
     "tab:cyan",
     "tab:gray",
 )
-# jaxnav.sim.collision.KIND_NAMES (copied for the same reason; a test checks they agree)
+# jaxnav.sim.collision.KIND_NAMES (copied: importing it pulls in JAX; a test checks they agree)
 _KIND_NAMES = ("none", "wall", "pillar", "agent", "pedestrian", "bounds")
+_COLORS = COLORS
 OUTCOMES = ("success", "collision", "timeout")
 _OUTCOME_COLORS = {"success": "tab:green", "collision": "tab:red", "timeout": "tab:orange"}
 _OBSTACLE = "dimgray"
@@ -305,18 +306,9 @@ def plot_trajectories(
         Line2D([], [], marker="o", ls="", color=_COLORS[n % len(_COLORS)], ms=8, label=f"robot {n}")
         for n in range(min(traj.num_agents, len(_COLORS)))
     ]
-    fig.legend(
-        handles=handles,
-        loc="outside lower center",
-        ncols=max(2, min(len(handles), int(fig.get_figwidth() / 1.7))),  # wrap to fit
-        fontsize=10,
-        frameon=False,
-    )
-    if title:
-        fig.suptitle(title, fontsize=13)
-    fig.savefig(path, dpi=_DPI)
-    plt.close(fig)
-    return path
+    # wrap the legend to the figure's width
+    ncols = max(2, min(len(handles), int(fig.get_figwidth() / 1.7)))
+    return _finish(fig, plt, path, handles, ncols, title)
 
 
 # ----------------------------------------------------------------------------- GIF
@@ -630,18 +622,7 @@ def plot_comparison(rows: list[dict], path: str | Path, title: str = "") -> Path
         Patch(fc="gray", ec="gray", label="success"),
         Patch(fc="white", ec="gray", hatch="///", label="collision"),
     ]
-    fig.legend(
-        handles=handles,
-        loc="outside lower center",
-        ncols=min(len(handles), 8),
-        fontsize=10,
-        frameon=False,
-    )
-    if title:
-        fig.suptitle(title, fontsize=13)
-    fig.savefig(path, dpi=_DPI)
-    plt.close(fig)
-    return path
+    return _finish(fig, plt, path, handles, min(len(handles), 8), title)
 
 
 # ----------------------------------------------------------------------------- tables
@@ -663,6 +644,16 @@ def _cell(v: Any, digits: int) -> str:
     if isinstance(v, (int, float, np.number)) and not isinstance(v, bool):
         return f"{v:.{digits}f}" if np.isfinite(v) else "–"
     return str(v)
+
+
+def _finish(fig, plt, path: Path, handles: list, ncols: int, title: str) -> Path:
+    """Legend below the axes, title, save, close."""
+    fig.legend(handles=handles, loc="outside lower center", ncols=ncols, fontsize=10, frameon=False)
+    if title:
+        fig.suptitle(title, fontsize=13)
+    fig.savefig(path, dpi=_DPI)
+    plt.close(fig)
+    return path
 
 
 def markdown_table(
