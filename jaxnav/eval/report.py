@@ -121,6 +121,14 @@ def _nan(x) -> bool:
     return x is None or (isinstance(x, float) and not math.isfinite(x))
 
 
+def robustness_cell(name: str, v: dict) -> str:
+    """ "success (Δ points [95% CI])" of one robustness run ("success" alone for clean)."""
+    if name == "clean":
+        return f"{v['success']:.3f}"
+    d = v["delta"]
+    return f"{v['success']:.3f} ({d['mean']:+.1f} [{d['ci_low']:+.1f}, {d['ci_high']:+.1f}])"
+
+
 def write_markdown(path: Path, records: list[dict], meta: dict, pictures: dict) -> Path:
     """report.md: the tables (suite x metric, 95% CIs), field acceptance, robustness,
     failure probes and the pictures, readable on GitHub."""
@@ -171,16 +179,7 @@ def write_markdown(path: Path, records: list[dict], meta: dict, pictures: dict) 
             "| --- | --- |" + " ---: |" * len(names),
         ]
         for r in robust:
-            cells = []
-            for n in names:
-                v = r["robustness"][n]
-                d = v["delta"]
-                cells.append(
-                    f"{v['success']:.3f}"
-                    if n == "clean"
-                    else f"{v['success']:.3f} ({d['mean']:+.1f} [{d['ci_low']:+.1f}, "
-                    f"{d['ci_high']:+.1f}])"
-                )
+            cells = [robustness_cell(n, r["robustness"][n]) for n in names]
             out.append(f"| {r['controller']} | {r['suite']} | " + " | ".join(cells) + " |")
         out.append("")
     probes = [r for r in records if r.get("vulnerability")]
