@@ -2,8 +2,8 @@
 
     python scripts/make_crowd_track.py [out.csv]
 
-12 pedestrians walk across an 8 x 8 m square between random points near opposite
-edges (0.6-1.3 m/s preferred speed), avoiding each other with a social-force model
+6 pedestrians walk across an 8 x 8 m square between random points near opposite
+edges (0.4-0.9 m/s preferred speed), avoiding each other with a social-force model
 (Helbing & Molnar 1995: goal attraction with relaxation time 0.5 s, exponential
 repulsion A = 2 m/s^2, B = 0.3 m between discs of radius 0.25 m), for 120 s; positions
 are written every 0.4 s (the 2.5 Hz of the ETH/UCY annotations) as ``t, id, x, y``.
@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-SIDE, N, RADIUS, DT, SECONDS, EVERY = 8.0, 12, 0.25, 0.1, 120.0, 4
+SIDE, N, RADIUS, DT, SECONDS, EVERY = 8.0, 6, 0.25, 0.1, 120.0, 4
 
 
 def _edge_point(rng: np.random.Generator, side: int) -> np.ndarray:
@@ -31,7 +31,7 @@ def simulate(seed: int = 0) -> list[tuple[float, int, float, float]]:
     sides = rng.integers(0, 4, N)
     pos = np.stack([_edge_point(rng, s) for s in sides])
     goal = np.stack([_edge_point(rng, s ^ 1) for s in sides])  # the opposite edge
-    speed = rng.uniform(0.6, 1.3, N)
+    speed = rng.uniform(0.4, 0.9, N)
     vel = np.zeros((N, 2))
     rows = []
     for k in range(int(SECONDS / DT) + 1):

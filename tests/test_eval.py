@@ -179,7 +179,10 @@ def test_policy_file_controller_matches_numpy_deploy(tmp_path):
     from jaxnav.eval.evaluate import rollout_suite
 
     wide = suite_env(get_suite("stage1"), loaded.env, {"lidar": {"num_beams": 12}})
-    with pytest.raises(ConfigError, match="suite: sac on stage1: the policy expects 17 observation values, the suite.s env builds 21"):
+    msg = (
+        "suite: sac on stage1: the policy expects 17 observation values, the suite.s env builds 21"
+    )
+    with pytest.raises(ConfigError, match=msg):
         rollout_suite(loaded, wide, get_suite("stage1").keys(2), label="stage1")
 
 

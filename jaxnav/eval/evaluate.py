@@ -121,12 +121,12 @@ def probe(
     # rollout_suite), so the rerun's collisions are the ones whose states it holds
     kinds, steps = np.asarray(rec["collision_kind"]), np.asarray(rec["steps"])
     last = max(1, round(1.0 / cfg.dt))  # steps in the last second before impact
-    pick_e, pick_t, agent = [], [], []
+    pick_e, pick_t, agent, before = [], [], [], []
     for i in range(len(episodes)):
         for n in np.flatnonzero(kinds[i] > 0):
             t_hit = int(steps[i, n]) - 1  # the step during which it collided
             for t in range(max(0, t_hit - last + 1), t_hit + 1):
-                pick_e.append(i), pick_t.append(t), agent.append(n)
+                pick_e.append(i), pick_t.append(t), agent.append(n), before.append(t_hit - t)
     take = lambda x: np.asarray(x)[np.asarray(pick_e), np.asarray(pick_t)]
     states = jax.tree_util.tree_map(take, rec["state_before"])
     obs = take(rec["obs_before"])
@@ -138,6 +138,11 @@ def probe(
         "collisions": int((kinds > 0).sum()),
         "states": len(agent),
         "fragile_fraction": float(np.nanmean(frac)),
+        # the step of impact itself is fragile by construction; earlier ones tell how
+        # soon the policy's choice became irreversible
+        "by_steps_before_impact": {
+            int(b): float(np.nanmean(frac[np.asarray(before) == b])) for b in sorted(set(before))
+        },
         "per_state": np.round(frac, 4).tolist(),
     }
 

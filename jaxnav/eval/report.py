@@ -191,14 +191,16 @@ def write_markdown(path: Path, records: list[dict], meta: dict, pictures: dict) 
             "perturbed many times (Gaussian, std 0.02 m on every range): the fraction of "
             "perturbed states whose action still collides on the next step.",
             "",
-            "| controller | suite | collisions probed | states | fragile fraction |",
-            "| --- | --- | ---: | ---: | ---: |",
+            "| controller | suite | collisions probed | states | fragile fraction | "
+            "by steps before impact (0 = the impact step) |",
+            "| --- | --- | ---: | ---: | ---: | --- |",
         ]
         for r in probes:
             v = r["vulnerability"]
+            by = ", ".join(f"{k}: {f:.2f}" for k, f in v["by_steps_before_impact"].items())
             out.append(
                 f"| {r['controller']} | {r['suite']} | {v['collisions']} | {v['states']} | "
-                f"{v['fragile_fraction']:.3f} |"
+                f"{v['fragile_fraction']:.3f} | {by} |"
             )
         out.append("")
     if pictures:

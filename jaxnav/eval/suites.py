@@ -253,13 +253,13 @@ register_suite(
                 "num_circles": [0, 0],
                 "num_walls": [0, 0],
                 "min_goal_distance": 4.0,
-                "max_pedestrians": 12,
+                "max_pedestrians": 6,
                 "pedestrian_motion": "replay",
                 "pedestrian_file": str(DATA / "crowd.csv"),
             },
         },
         horizon_m=8.0,
-        description="one robot crossing an 8 m square among 12 pedestrians replayed from "
+        description="one robot crossing an 8 m square among 6 pedestrians replayed from "
         "a recorded track (replay:PATH.csv for your own)",
     )
 )
