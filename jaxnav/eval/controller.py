@@ -100,19 +100,11 @@ def _actor_module(kind: str, net_cfg, layout, num_actions: int | None):
     return GaussianActor(2, enc)
 
 
-def head_action(kind: str, out) -> jax.Array:
-    """The deterministic action of an actor's output: argmax of the logits, tanh of the
-    squashed Gaussian's mean, or the Gaussian mean clipped to [-1, 1]."""
-    if kind == "categorical":
-        return jnp.argmax(out, axis=-1)
-    mean = out[0]
-    return jnp.tanh(mean) if kind == "tanh_gaussian" else jnp.clip(mean, -1.0, 1.0)
-
-
 def _policy_file(path: Path) -> Loaded:
     from flax import traverse_util
 
     from jaxnav.deploy.policy import PolicyFileError, load_policy
+    from jaxnav.networks.distributions import deterministic_action
     from jaxnav.sim.observation import ObsLayout
 
     try:
@@ -159,7 +151,7 @@ def _policy_file(path: Path) -> Loaded:
     def make(env) -> Controller:
         def act(key, obs, state, env_params):
             x = jnp.clip((obs - mean) / jnp.sqrt(var + eps), -clip, clip)
-            return head_action(kind, module.apply(params, x))
+            return deterministic_action(kind, module.apply(params, x))
 
         return act
 

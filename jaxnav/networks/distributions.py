@@ -28,3 +28,13 @@ def categorical_log_prob(a: jax.Array, logits: jax.Array) -> jax.Array:
 def categorical_entropy(logits: jax.Array) -> jax.Array:
     logp = jax.nn.log_softmax(logits)
     return -jnp.sum(jnp.exp(logp) * logp, axis=-1)
+
+
+def deterministic_action(kind: str, out) -> jax.Array:
+    """The deterministic action of an actor's output, by policy head (the ``policy``
+    of policy.json): argmax of ``categorical`` logits, tanh of the ``tanh_gaussian``
+    mean, the ``gaussian`` mean clipped to [-1, 1] (``out`` is (mean, ...) for both)."""
+    if kind == "categorical":
+        return jnp.argmax(out, axis=-1)
+    mean = out[0]
+    return jnp.tanh(mean) if kind == "tanh_gaussian" else jnp.clip(mean, -1.0, 1.0)

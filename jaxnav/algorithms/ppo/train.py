@@ -24,6 +24,7 @@ from jaxnav.networks import CategoricalActor, Critic, GaussianActor, RunningStat
 from jaxnav.networks.distributions import (
     categorical_entropy,
     categorical_log_prob,
+    deterministic_action,
     gaussian_entropy,
     gaussian_log_prob,
 )
@@ -102,9 +103,7 @@ class PPO(BaseLearner):
         """Deterministic action for raw observations (..., D): the mean (clipped to
         [-1, 1]) or the most likely discrete action."""
         out = self.actor.apply(actor_params, self.normalize(obs_stats, obs))
-        if self.discrete:
-            return jnp.argmax(out, axis=-1)
-        return jnp.clip(out[0], -1.0, 1.0)
+        return deterministic_action(self.policy_kind, out)
 
     def _dist(self, actor_params, obs_n):
         return self.actor.apply(actor_params, obs_n)

@@ -29,6 +29,7 @@ from jaxnav.algorithms.sac.losses import (
 )
 from jaxnav.config import Config
 from jaxnav.networks import QCritic, RunningStats, TanhGaussianActor, encoder_kwargs
+from jaxnav.networks.distributions import deterministic_action
 
 
 class Transition(NamedTuple):
@@ -91,8 +92,8 @@ class SAC(BaseLearner):
     # -- policy ---------------------------------------------------------------------
     def act(self, actor_params, obs_stats: RunningStats, obs: jax.Array) -> jax.Array:
         """Deterministic action tanh(mean) for raw observations (..., D)."""
-        mean, _ = self.actor.apply(actor_params, self.normalize(obs_stats, obs))
-        return jnp.tanh(mean)
+        out = self.actor.apply(actor_params, self.normalize(obs_stats, obs))
+        return deterministic_action(self.policy_kind, out)
 
     def _policy(self, actor_params, obs_n, key):
         mean, raw = self.actor.apply(actor_params, obs_n)
