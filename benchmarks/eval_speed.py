@@ -35,9 +35,9 @@ def main(argv: list[str]) -> int:
     import numpy as np
 
     from jaxnav.eval.controller import load_controller
+    from jaxnav.eval.evaluate import reference_paths
     from jaxnav.eval.metrics import aggregate, episode_metrics
     from jaxnav.eval.rollout import eval_env, make_rollout, to_trajectories
-    from jaxnav.eval.shortest_path import shortest_paths
     from jaxnav.eval.suites import get_suite, suite_env
 
     t_start = time.perf_counter()
@@ -59,7 +59,7 @@ def main(argv: list[str]) -> int:
     t3 = time.perf_counter()
     traj = to_trajectories(record, cfg.dt, cfg.goal_tolerance)
     t4 = time.perf_counter()
-    traj.shortest, _ = shortest_paths(traj)
+    traj.shortest, _ = reference_paths(traj, cfg)
     t5 = time.perf_counter()
     agg = aggregate(episode_metrics(traj), traj)
     t6 = time.perf_counter()

@@ -14,7 +14,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxnav.config import EnvConfig, SensorConfig, to_dict
+from jaxnav.config import EnvConfig, SensorConfig, from_dict, to_dict
 from jaxnav.eval.controller import Loaded
 from jaxnav.eval.rollout import check_observation, eval_env, make_rollout, to_trajectories
 from jaxnav.eval.suites import Suite, suite_env
@@ -67,6 +67,30 @@ def _pedestrian_policy(cfg: EnvConfig):
     return orca_pedestrian_policy(robot_limits(cfg.dynamics, cfg.robot).kind)
 
 
+def _env_and_controller(loaded: Loaded, cfg: EnvConfig, label: str = ""):
+    """The evaluation env of ``cfg`` (ORCA pedestrians for ``pedestrian_motion=policy``),
+    its params and ``loaded``'s controller for it; the observation size is checked."""
+    env, params = eval_env(cfg, _pedestrian_policy(cfg))
+    check_observation(env, loaded.obs_size, f"{loaded.name} on {label or cfg.scenario.name}")
+    return env, params, loaded.make(env.unwrapped)
+
+
+def reference_paths(
+    traj: Trajectories, cfg: EnvConfig, keep_paths: int = 0
+) -> tuple[np.ndarray | None, dict]:
+    """(E, N) shortest static-map path lengths to the goal's tolerance disc (None without
+    scikit-image) and up to ``keep_paths`` episodes' paths for the pictures."""
+    from jaxnav.eval.shortest_path import shortest_paths
+
+    try:
+        lengths, paths = shortest_paths(traj, return_paths=keep_paths)
+    except ImportError:  # the [eval] extra is missing
+        return None, {}
+    # an episode ends on the goal's tolerance disc: so does the reference (the last leg
+    # of an any-angle shortest path is straight)
+    return np.maximum(lengths - cfg.goal_tolerance, 0.0), paths
+
+
 def rollout_suite(
     loaded: Loaded,
     cfg: EnvConfig,
@@ -87,9 +111,7 @@ def rollout_suite(
     n = int(np.shape(keys)[0])
     if batch is not None and batch > n:
         keys = jnp.asarray(np.resize(np.asarray(keys), (batch, *np.shape(keys)[1:])))
-    env, params = eval_env(cfg, _pedestrian_policy(cfg))
-    check_observation(env, loaded.obs_size, f"{loaded.name} on {label or cfg.scenario.name}")
-    controller = loaded.make(env.unwrapped)
+    env, params, controller = _env_and_controller(loaded, cfg, label)
     run = jax.jit(make_rollout(env, params, controller, cfg.max_steps, obs_every))
     t0 = time.perf_counter()
     compiled = run.lower(keys).compile()
@@ -113,8 +135,7 @@ def probe(
     if hit.shape[0] == 0:
         return None
     episodes = np.unique(hit[:, 0])[:max_cases]
-    env, params = eval_env(cfg, _pedestrian_policy(cfg))
-    controller = loaded.make(env.unwrapped)
+    env, params, controller = _env_and_controller(loaded, cfg)
     run = jax.jit(make_rollout(env, params, controller, cfg.max_steps, states=True))
     rec = jax.device_get(run(jnp.asarray(keys[episodes])))
     # impact times from this rerun itself: a smaller batch may round differently (see
@@ -193,21 +214,10 @@ def evaluate_config(
     traj, initial, wall, comp = rollout_suite(loaded, cfg, keys, obs_every, name, batch)
     paths: dict = {}
     astar_s = 0.0
-    if astar and cfg.scenario.max_pedestrians == 0:
-        try:
-            from jaxnav.eval.shortest_path import shortest_paths
-        except ImportError:  # pragma: no cover - the [eval] extra is missing
-            shortest_paths = None
-        if shortest_paths is not None:
-            t = time.perf_counter()
-            try:
-                lengths, paths = shortest_paths(traj, return_paths=keep_paths)
-                # an episode ends on the goal's tolerance disc: so does the reference (the
-                # last leg of an any-angle shortest path is straight)
-                traj.shortest = np.maximum(lengths - cfg.goal_tolerance, 0.0)
-            except ImportError:
-                traj.shortest = None
-            astar_s = time.perf_counter() - t
+    if astar and cfg.scenario.max_pedestrians == 0:  # moving obstacles: no static map
+        t = time.perf_counter()
+        traj.shortest, paths = reference_paths(traj, cfg, keep_paths)
+        astar_s = time.perf_counter() - t
     if traj.shortest is None:
         traj.shortest = np.full(traj.radius.shape, np.nan, np.float32)
     per = episode_metrics(traj)
@@ -228,18 +238,11 @@ def evaluate_config(
     )
 
 
-def clean_sensors() -> SensorConfig:
-    """Perfect sensors and actuators (the robustness sweep's reference)."""
-    return SensorConfig()
-
-
 def perturbed_sensors(names: list[str]) -> SensorConfig:
     """Perfect sensors with the perturbations ``names`` of :data:`PERTURBATIONS`."""
     data = to_dict(SensorConfig())
     for name in names:
         data.update(PERTURBATIONS[name])
-    from jaxnav.config import from_dict
-
     return from_dict(SensorConfig, data, "env.sensors")
 
 
