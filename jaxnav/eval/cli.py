@@ -20,6 +20,8 @@ from pathlib import Path
 from jaxnav.cli import int_option, split_args
 from jaxnav.config import ConfigError
 
+# embeddings: the observation every this many steps (1 s at the default dt of 0.2 s)
+OBS_EVERY = 5
 OPTIONS = {
     "policy": "",
     "baseline": "",
@@ -116,7 +118,7 @@ def run(controllers, suites, groups, out, episodes, seed, overrides, gif, opts, 
     for loaded in controllers:
         jobs = [(s.name, s) for s in suites] + [(f"{g.suite}@replay", g) for g in groups]
         for name, job in jobs:
-            obs_every = 5 if embed and loaded.obs_size is not None else 0
+            obs_every = OBS_EVERY if embed and loaded.obs_size is not None else 0
             if isinstance(job, FailureGroup):
                 res = evaluate_config(
                     loaded,
@@ -206,15 +208,15 @@ def _slug(name: str) -> str:
 
 
 def _embedding(traj, path: Path, opts: dict) -> Path:
-    """Observations recorded every 5 steps, coloured by episode outcome and time to
+    """Observations recorded every OBS_EVERY steps, coloured by episode outcome and time to
     impact (s) of the agent that saw them."""
     import numpy as np
 
     from jaxnav.eval import pictures
 
-    obs = traj.obs  # (E, T', N, D), every 5 steps
+    obs = traj.obs  # (E, T', N, D), every OBS_EVERY steps
     e_, t_, n_, d = obs.shape
-    t_s = np.arange(t_) * 5 * traj.dt
+    t_s = np.arange(t_) * OBS_EVERY * traj.dt
     alive = t_s[None, :, None] < (traj.steps[:, None, :] * traj.dt)  # seen while active
     outcome = np.where(
         traj.success, "success", np.where(traj.collision_kind > 0, "collision", "timeout")

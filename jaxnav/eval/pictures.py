@@ -42,9 +42,8 @@ COLORS = (
 )
 # jaxnav.sim.collision.KIND_NAMES (copied: importing it pulls in JAX; a test checks they agree)
 _KIND_NAMES = ("none", "wall", "pillar", "agent", "pedestrian", "bounds")
-_COLORS = COLORS
 OUTCOMES = ("success", "collision", "timeout")
-_OUTCOME_COLORS = {"success": "tab:green", "collision": "tab:red", "timeout": "tab:orange"}
+_OUTCOMECOLORS = {"success": "tab:green", "collision": "tab:red", "timeout": "tab:orange"}
 _OBSTACLE = "dimgray"
 _PED = "gold"  # pedestrians in the GIF, as in jaxnav.render
 # trajectory maps: viridis ends in yellow, so pedestrians there are grey, not gold
@@ -181,7 +180,7 @@ def _draw_episode(
     every = max(1, round(disc_every / dt))
     lc = None
     for n in range(traj.num_agents):
-        col = _COLORS[n % len(_COLORS)]
+        col = COLORS[n % len(COLORS)]
         k = int(np.clip(traj.steps[e, n], 0, traj.pos.shape[1] - 1))
         p = traj.pos[e, : k + 1, n]
         r = float(traj.radius[e, n])
@@ -270,7 +269,7 @@ def plot_trajectories(
         lc = _draw_episode(ax, traj, e, norm, astar_paths, goal_tolerance, disc_every)
         mappable = lc if lc is not None else mappable
         label = labels[e]
-        color = _OUTCOME_COLORS.get(_base_outcome(label), "black")
+        color = _OUTCOMECOLORS.get(_base_outcome(label), "black")
         ax.set_title(f"ep {e}: {label}", fontsize=12, color=color)
         ax.tick_params(labelsize=9)
         if i + ncols >= len(eps):  # bottom panel of its column
@@ -303,8 +302,8 @@ def plot_trajectories(
     if astar_paths:
         handles.append(Line2D([], [], color="black", ls="--", lw=1.2, label="A* path"))
     handles += [
-        Line2D([], [], marker="o", ls="", color=_COLORS[n % len(_COLORS)], ms=8, label=f"robot {n}")
-        for n in range(min(traj.num_agents, len(_COLORS)))
+        Line2D([], [], marker="o", ls="", color=COLORS[n % len(COLORS)], ms=8, label=f"robot {n}")
+        for n in range(min(traj.num_agents, len(COLORS)))
     ]
     # wrap the legend to the figure's width
     ncols = max(2, min(len(handles), int(fig.get_figwidth() / 1.7)))
@@ -356,7 +355,7 @@ def save_gif(
             peds.append((m, c))
     robots = []
     for n in range(traj.num_agents):
-        col = _COLORS[n % len(_COLORS)]
+        col = COLORS[n % len(COLORS)]
         g = traj.goal[e, n]
         ax.plot(*g, "*", color=col, ms=13, mec="black", mew=0.8)
         (trail,) = ax.plot([], [], color=col, lw=1.2, alpha=0.7)
@@ -491,7 +490,7 @@ def plot_embedding(
     names = [o for o in OUTCOMES if o in set(labels)] + sorted(set(labels) - set(OUTCOMES))
     for i, name in enumerate(names):
         sel = labels == name
-        col = _OUTCOME_COLORS.get(name, _COLORS[(i + 4) % len(_COLORS)])
+        col = _OUTCOMECOLORS.get(name, COLORS[(i + 4) % len(COLORS)])
         ax0.scatter(*z[sel].T, s=size, color=col, alpha=0.6, lw=0, label=f"{name} ({sel.sum()})")
     ax0.legend(title="episode outcome (points)", fontsize=10, markerscale=2)
     ax0.set_title("by episode outcome", fontsize=12)
@@ -580,7 +579,7 @@ def plot_comparison(rows: list[dict], path: str | Path, title: str = "") -> Path
         layout="constrained",
         gridspec_kw={"width_ratios": [1.6, 1.0]},
     )
-    colors = {c: _COLORS[i % len(_COLORS)] for i, c in enumerate(controllers)}
+    colors = {c: COLORS[i % len(COLORS)] for i, c in enumerate(controllers)}
     nc = len(controllers)
     for fi, fam in enumerate(families):
         ax_rate, ax_time = axes[fi]
