@@ -127,6 +127,16 @@ class ScenarioConfig:
     # world: with probability failure_weight / (1 + failure_weight)
     failure_bank: str = ""
     failure_weight: float = 3.0
+    # name=map: a ROS map (map.yaml + PGM/PNG, as map_server reads it) as the world, or
+    # several (maps=[a.yaml, b.yaml]: each world draws one); unknown cells are obstacles
+    # or free space (map_unknown)
+    map: str = ""
+    maps: tuple[str, ...] = ()
+    map_unknown: str = "obstacle"
+    # name=map: fixed starts [[x, y, heading], ...] and goals [[x, y], ...] (m, rad, in
+    # the map's frame), one per agent; empty: drawn in the reachable free space
+    starts: tuple[tuple[float, ...], ...] = ()
+    goals: tuple[tuple[float, ...], ...] = ()
 
     def __post_init__(self) -> None:
         _require(self.arena[0] > 0 and self.arena[1] > 0, "arena", "must be positive (m)")
@@ -178,6 +188,15 @@ class ScenarioConfig:
         _require(
             self.name != "file" or bool(self.file), "file", "name=file needs scenario.file=PATH"
         )
+        _require(
+            self.name != "map" or bool(self.map) != bool(self.maps),
+            "map",
+            "name=map needs scenario.map=PATH.yaml or scenario.maps=[a.yaml, ...] (one of them)",
+        )
+        _require(self.map_unknown in ("obstacle", "free"), "map_unknown", "obstacle or free")
+        _require(all(len(s) == 3 for s in self.starts), "starts", "rows of [x, y, heading]")
+        _require(all(len(g) == 2 for g in self.goals), "goals", "rows of [x, y]")
+        _require(len(self.starts) == len(self.goals), "goals", "one goal per start")
 
 
 @dataclass(frozen=True)

@@ -46,6 +46,25 @@ def rollout(
     return run(key)
 
 
+def draw_grid(ax, grids, g: int) -> None:
+    """Draw map ``g`` of ``grids`` (:class:`jaxnav.sim.grid.GridMaps`): blocked cells
+    dark grey, free cells white, in world coordinates."""
+    res = float(grids.resolution[g])
+    w, h = (np.asarray(grids.size[g]) / res).round().astype(int)
+    blocked = np.asarray(grids.blocked[g])[1 : h + 1, 1 : w + 1]
+    x0, y0 = np.asarray(grids.origin[g], float)
+    ax.imshow(
+        blocked,
+        origin="lower",
+        cmap="Greys",
+        vmin=0,
+        vmax=1.4,
+        extent=(x0, x0 + w * res, y0, y0 + h * res),
+        interpolation="nearest",
+        zorder=0,
+    )
+
+
 def draw_state(
     ax,
     env: NavEnv,
@@ -65,6 +84,8 @@ def draw_state(
     ax.set_xlim(b[0] - 0.1, b[2] + 0.1)
     ax.set_ylim(b[1] - 0.1, b[3] + 0.1)
     ax.set_aspect("equal")
+    if params.grids is not None and int(w.grid) >= 0:
+        draw_grid(ax, params.grids, int(w.grid))
     for s, m in zip(np.asarray(w.segments), np.asarray(w.segment_mask)):
         if m:
             ax.plot([s[0], s[2]], [s[1], s[3]], color="black", lw=2)

@@ -14,8 +14,10 @@ import jax
 import jax.numpy as jnp
 
 from jaxnav.scenarios import generators as _generators  # noqa: F401  (registers)
+from jaxnav.scenarios import map_world as _map_world  # noqa: F401  (registers)
 from jaxnav.scenarios import structured as _structured  # noqa: F401  (registers)
 from jaxnav.scenarios.common import ScenarioSpec, draw_agent_limits, empty_pedestrians, make_agents
+from jaxnav.scenarios.map_file import MapFileError, OccupancyMap, load_map, save_map
 from jaxnav.scenarios.registry import SCENARIOS, Generator, Scenario, register, scenario, spec_of
 from jaxnav.scenarios.world_file import WorldFile, WorldFileError, load_world_file
 from jaxnav.sim.types import EnvParams, World
@@ -49,13 +51,17 @@ def file_generator(wf: WorldFile) -> Generator:
 __all__ = [
     "SCENARIOS",
     "Generator",
+    "MapFileError",
+    "OccupancyMap",
     "Scenario",
     "ScenarioSpec",
     "WorldFile",
     "WorldFileError",
     "file_generator",
+    "load_map",
     "load_world_file",
     "register",
+    "save_map",
     "scenario",
     "spec_of",
 ]

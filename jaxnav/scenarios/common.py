@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
+from typing import Any
 
 import jax
 import jax.numpy as jnp
 
 from jaxnav.sim.geometry import box_distance, norm, point_segment_distance
+from jaxnav.sim.grid import grid_nearest
 from jaxnav.sim.types import Agents, EnvParams, Pedestrians, World
 
 NUM_CANDIDATES = 32  # candidates per placement; the first valid one is taken
@@ -33,6 +35,8 @@ class ScenarioSpec:
     door_width: float = 0.9  # m
     corridor_width: float = 1.2  # m
     grid_primitive: str = "boxes"  # grid scenario: blocks as boxes or as 4 segments each
+    starts: tuple = ()  # map scenario: fixed [x, y, heading] per agent
+    goals: tuple = ()  # map scenario: fixed [x, y] per agent
 
 
 def choose_distinct(key: jax.Array, n: int, k: int) -> jax.Array:
@@ -91,9 +95,12 @@ def empty_pedestrians(m: int, k: int = 0) -> Pedestrians:
     )
 
 
-def clear_of_world(world: World, points: jax.Array, margin: jax.Array) -> jax.Array:
+def clear_of_world(
+    world: World, points: jax.Array, margin: jax.Array, grids: Any = None
+) -> jax.Array:
     """(...,) True where a disc of radius ``margin`` (shaped like points[..., 0]) at
-    ``points`` (..., 2) is inside the bounds and off every wall, pillar and box."""
+    ``points`` (..., 2) is inside the bounds and off every wall, pillar and box (and,
+    with ``grids``, every blocked cell of the world's map)."""
     b, m = world.bounds, margin[..., None]
     inside = jnp.all((points >= b[0:2] + m) & (points <= b[2:4] - m), -1)
     seg = world.segments
@@ -104,7 +111,11 @@ def clear_of_world(world: World, points: jax.Array, margin: jax.Array) -> jax.Ar
     off_pillars = jnp.all((d_circ > m) | ~world.circle_mask, axis=-1)
     d_box = box_distance(points[..., None, :], world.boxes)  # (..., K)
     off_boxes = jnp.all((d_box > m) | ~world.box_mask, axis=-1)
-    return inside & off_walls & off_pillars & off_boxes
+    ok = inside & off_walls & off_pillars & off_boxes
+    if grids is not None:
+        d_grid, _ = grid_nearest(grids, jnp.maximum(world.grid, 0), points)
+        ok = ok & ((d_grid > margin) | (world.grid < 0))
+    return ok
 
 
 def spawn_pedestrians(
@@ -142,7 +153,9 @@ def spawn_pedestrians(
     points = jnp.concatenate([agents.pos, agents.goal])  # (2N, 2)
     point_r = jnp.concatenate([agents.radius, agents.radius])
     gap = norm(cand[:, :, None] - points[None, None]) - radius[:, None, None] - point_r
-    fits = clear_of_world(world, cand, jnp.broadcast_to(radius[:, None], cand.shape[:2]))
+    fits = clear_of_world(
+        world, cand, jnp.broadcast_to(radius[:, None], cand.shape[:2]), params.grids
+    )
     ok = jnp.all(gap > params.scenario.clearance, axis=-1) & fits  # (M, K)
     pick = jnp.argmax(ok, axis=-1)  # the first clear candidate (else the first one)
     pos = jnp.take_along_axis(cand, pick[:, None, None], axis=1)[:, 0]
@@ -255,8 +268,12 @@ def place_in_free_space(
     min_goal_distance: jax.Array,
     clearance: jax.Array,
     free: Callable[[jax.Array, jax.Array], jax.Array],
+    draw: Callable[[jax.Array, int, jax.Array], jax.Array] | None = None,
 ) -> tuple[jax.Array, jax.Array]:
     """Starts and goals (N, 2) in a structured world's free space, inside [lo, hi].
+
+    ``draw(key, k, margin) -> (k, 2)`` proposes candidates (default: uniform in [lo, hi]
+    shrunk by the margin), e.g. only where a map's free space is.
 
     ``free(points (K, 2), margin (K,)) -> (K,)`` says where a disc of radius margin fits
     (e.g. :func:`clear_of_world`). Agent i takes the first of FREE_CANDIDATES starts that
@@ -270,6 +287,11 @@ def place_in_free_space(
     keys = jax.random.split(key, n)
     first = 1e9 - jnp.arange(FREE_CANDIDATES, dtype=jnp.float32) * 1e3  # earliest wins
 
+    def propose(k, count, m):
+        if draw is not None:
+            return draw(k, count, m)
+        return jax.random.uniform(k, (count, 2), minval=lo + m, maxval=hi - m)
+
     def place(i, carry):
         starts, goals = carry
         k1, k2 = jax.random.split(keys[i])
@@ -282,10 +304,10 @@ def place_in_free_space(
             gap = norm(cand[:, None] - taken[None]) - need
             return jnp.minimum(jnp.min(jnp.where(earlier, gap, jnp.inf), axis=-1), 1e3)
 
-        cand_s = jax.random.uniform(k1, (FREE_CANDIDATES, 2), minval=lo + m, maxval=hi - m)
+        cand_s = propose(k1, FREE_CANDIDATES, m)
         fit_s, gap_s = free(cand_s, margins), spacing(cand_s, starts)
         js = jnp.argmax(jnp.where(fit_s & (gap_s >= 0), first, fit_s * 1e4 + gap_s))
-        cand_g = jax.random.uniform(k2, (FREE_CANDIDATES, 2), minval=lo + m, maxval=hi - m)
+        cand_g = propose(k2, FREE_CANDIDATES, m)
         fit_g, gap_g = free(cand_g, margins), spacing(cand_g, goals)
         far = norm(cand_g - cand_s[js]) >= min_goal_distance
         jg = jnp.argmax(

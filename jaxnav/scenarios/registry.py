@@ -89,6 +89,8 @@ def spec_of(cfg: EnvConfig) -> ScenarioSpec:
         door_width=sc.door_width,
         corridor_width=sc.corridor_width,
         grid_primitive=sc.grid_primitive,
+        starts=sc.starts,
+        goals=sc.goals,
     )
 
 

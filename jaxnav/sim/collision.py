@@ -10,6 +10,8 @@ are caught) or leaves the arena.
 
 from __future__ import annotations
 
+from typing import Any
+
 import jax
 import jax.numpy as jnp
 
@@ -18,6 +20,7 @@ from jaxnav.sim.geometry import (
     point_segment_distance_sq,
     segment_segment_distance_sq,
 )
+from jaxnav.sim.grid import grid_swept_hit
 from jaxnav.sim.types import World
 
 KIND_NONE, KIND_WALL, KIND_PILLAR, KIND_AGENT, KIND_PEDESTRIAN, KIND_BOUNDS = range(6)
@@ -41,6 +44,7 @@ def swept_collision(
     ped_p1: jax.Array,
     ped_radius: jax.Array,
     ped_mask: jax.Array,
+    grids: Any = None,
 ) -> jax.Array:
     """Collision kind of each robot over the step.
 
@@ -50,6 +54,8 @@ def swept_collision(
         world: walls, pillars and bounds.
         ped_p0, ped_p1: (M, 2) pedestrian centres before and after; ped_radius (M,);
             ped_mask (M,).
+        grids: the params' :class:`jaxnav.sim.grid.GridMaps`, for a map world: its
+            blocked cells count as walls.
 
     Returns:
         (N,) int32 kind: KIND_WALL, KIND_PILLAR, KIND_AGENT, KIND_PEDESTRIAN or
@@ -78,6 +84,9 @@ def swept_collision(
         inside = jnp.all((p1[:, None] >= b[..., 0:2]) & (p1[:, None] <= b[..., 2:4]), -1)
         touch = (jnp.min(de, axis=-1) < r * r) | inside
         wall = wall | jnp.any(touch & world.box_mask[None, :], axis=-1)
+    if grids is not None:
+        on_map = grid_swept_hit(grids, jnp.maximum(world.grid, 0), p0, p1, radius)
+        wall = wall | (on_map & (world.grid >= 0))
     circ = world.circles
     if circ.shape[0] > 0:
         dc = point_segment_distance_sq(circ[None, :, 0:2], p0[:, None, :], p1[:, None, :])

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from jaxnav.config import ConfigError, EnvConfig
 from jaxnav.scenarios import file_generator, scenario, spec_of
@@ -27,6 +28,7 @@ from jaxnav.sim.dynamics import (
     world_velocity,
 )
 from jaxnav.sim.geometry import norm, point_segment_distance
+from jaxnav.sim.grid import cast_rays_grid, ray_steps
 from jaxnav.sim.observation import ObsLayout, build_observation, neighbor_features
 from jaxnav.sim.params import env_params
 from jaxnav.sim.pedestrians import MOTIONS, MotionContext, PedestrianPolicy
@@ -68,6 +70,14 @@ class NavEnv:
             registered = scenario(sc.name)
             registered.check(cfg, self.spec)
             self._generate = registered.generate
+        self.grids, self.maps, self.grid_steps = None, [], 0
+        if sc.name == "map":
+            from jaxnav.scenarios.map_world import load_maps
+
+            self.grids, self.maps = load_maps(cfg, self.robot.radius[1], self._max_step())
+            # lidar steps: the farthest a drifting sensor's beam reaches, finest map
+            reach = cfg.lidar.max_range / min(cfg.sensors.range_scale[0], 1.0)
+            self.grid_steps = ray_steps(reach, float(np.min(np.asarray(self.grids.resolution))))
         self.motion = MOTIONS[sc.pedestrian_motion]
         if (pedestrian_policy is not None) != self.motion.needs_policy:
             raise ConfigError(
@@ -82,6 +92,11 @@ class NavEnv:
         self.layout = ObsLayout(
             cfg.lidar.num_beams, cfg.observation.frame_stack, cfg.observation.num_neighbors
         )
+
+    def _max_step(self) -> float:
+        """m, the farthest a robot moves in one step (holonomic: both axes at top speed)."""
+        v = float(np.max(np.abs(self.robot.max_v)))
+        return v * self.cfg.dt * (np.sqrt(2.0) if self.kind == "holonomic" else 1.0)
 
     # -- sizes --------------------------------------------------------------------
     @property
@@ -103,7 +118,7 @@ class NavEnv:
         """EnvParams from the config (see :func:`jaxnav.sim.params.env_params`), with the
         failure bank of ``env.scenario.failure_bank`` when one is configured."""
         arena = self.world_file.arena if self.world_file is not None else None
-        params = env_params(self.cfg, arena, self.ped_track)
+        params = env_params(self.cfg, arena, self.ped_track).replace(grids=self.grids)
         if self.cfg.scenario.failure_bank:
             from jaxnav.eval.failures import failure_bank
 
@@ -165,6 +180,8 @@ class NavEnv:
             )
 
         ranges = jax.vmap(one)(jnp.arange(n), agents.pos, agents.theta)
+        if params.grids is not None:
+            ranges = jnp.minimum(ranges, self._scan_grid(world, agents, params, co, so))
         # a drifting range scale (a miscalibrated sensor): the reading is scale * truth,
         # then the range limit; a beam without return still reads exactly max_range
         scale = agents.range_scale[:, None]
@@ -172,6 +189,26 @@ class NavEnv:
         return jnp.where(ranges < limit / scale, jnp.minimum(ranges * scale, limit), limit).astype(
             jnp.float32
         )
+
+    def _scan_grid(self, world, agents, params, co, so) -> jax.Array:
+        """(N, B) true ranges to the world's map cells (inf for a world without a map)."""
+        g = jnp.maximum(world.grid, 0)
+
+        def one(i, origin, theta):
+            heading = theta + agents.lidar_offset[i]
+            ch, sh = jnp.cos(heading), jnp.sin(heading)
+            return cast_rays_grid(
+                params.grids,
+                g,
+                origin,
+                ch * co - sh * so,
+                sh * co + ch * so,
+                params.lidar.max_range / agents.range_scale[i],
+                self.grid_steps,
+            )
+
+        ranges = jax.vmap(one)(jnp.arange(self.num_agents), agents.pos, agents.theta)
+        return jnp.where(world.grid >= 0, ranges, jnp.inf)
 
     def observe(self, state: EnvState, params: EnvParams) -> tuple[jax.Array, jax.Array]:
         """(N, obs_dim) observation and (N,) edge gap to the nearest other disc."""
@@ -283,7 +320,15 @@ class NavEnv:
         p1, th1 = integrate(a.pos, a.theta, vel, self.kind, params.dt)
         peds = self.move_pedestrians(key, state, params)
         kind = swept_collision(
-            a.pos, p1, a.radius, world, state.peds.pos, peds.pos, peds.radius, peds.mask
+            a.pos,
+            p1,
+            a.radius,
+            world,
+            state.peds.pos,
+            peds.pos,
+            peds.radius,
+            peds.mask,
+            params.grids,
         )
         collided = active & (kind != KIND_NONE)
         reached = (

@@ -19,12 +19,14 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
+from typing import Any
 
 import jax
 import jax.numpy as jnp
 
 from jaxnav.scenarios.common import empty_pedestrians, spawn_pedestrians
 from jaxnav.sim.geometry import norm, segment_closest_point
+from jaxnav.sim.grid import grid_nearest
 from jaxnav.sim.types import Agents, EnvParams, EnvState, Pedestrians, World
 
 # f(key, state, params) -> (M, 2) desired pedestrian velocities (m/s, world frame); pure
@@ -69,21 +71,27 @@ def register_motion(motion: PedestrianMotion) -> PedestrianMotion:
     return motion
 
 
-def bounce(peds: Pedestrians, world: World, dt: jax.Array) -> Pedestrians:
+def bounce(peds: Pedestrians, world: World, dt: jax.Array, grids: Any = None) -> Pedestrians:
     """Constant-velocity discs, one step on. A disc whose next position would touch a wall,
-    box or pillar while moving towards it stays put this step and reflects its velocity
-    about the contact normal (the nearest contact); discs also bounce off the bounds."""
+    box, pillar (or a blocked cell of the world's map, with ``grids``) while moving towards
+    it stays put this step and reflects its velocity about the contact normal (the nearest
+    contact); discs also bounce off the bounds."""
     pos = peds.pos + peds.vel * dt
     seg, box = world.segments, world.boxes
     q = segment_closest_point(pos[:, None], seg[None, :, :2], seg[None, :, 2:])  # (M, S, 2)
     q_box = jnp.clip(pos[:, None], box[None, :, 0:2], box[None, :, 2:4])  # (M, K, 2)
-    centres = world.circles[None, :, :2]
-    normals = pos[:, None] - jnp.concatenate(
-        [q, q_box, jnp.broadcast_to(centres, q.shape[:1] + centres.shape[1:])], 1
-    )
+    centres = jnp.broadcast_to(world.circles[None, :, :2], q.shape[:1] + world.circles[:, :2].shape)
+    contacts = [q, q_box, centres]
+    size = [jnp.zeros(seg.shape[0] + box.shape[0]), world.circles[:, 2]]
+    mask = [world.segment_mask, world.box_mask, world.circle_mask]
+    if grids is not None:  # the nearest blocked cell, as one more contact
+        _, q_grid = grid_nearest(grids, jnp.maximum(world.grid, 0), pos)
+        contacts.append(q_grid[:, None])
+        size.append(jnp.zeros(1))
+        mask.append((world.grid >= 0)[None])
+    normals = pos[:, None] - jnp.concatenate(contacts, 1)
     dist = norm(normals)
-    size = jnp.concatenate([jnp.zeros(seg.shape[0] + box.shape[0]), world.circles[:, 2]])
-    mask = jnp.concatenate([world.segment_mask, world.box_mask, world.circle_mask])
+    size, mask = jnp.concatenate(size), jnp.concatenate(mask)
     gap = jnp.where(mask[None], dist - size[None], jnp.inf) - peds.radius[:, None]  # (M, P)
     j = jnp.argmin(gap, axis=-1)
     n = jnp.take_along_axis(normals, j[:, None, None], axis=1)[:, 0]
@@ -148,7 +156,7 @@ def _policy_step(key, state, params, ctx):
     want = ctx.policy(key, state, params)
     cap = state.peds.speed / jnp.maximum(norm(want), 1e-9)
     vel = want * jnp.minimum(cap, 1.0)[:, None]
-    peds = bounce(state.peds.replace(vel=vel), state.world, params.dt)
+    peds = bounce(state.peds.replace(vel=vel), state.world, params.dt, params.grids)
     if peds.waypoints.shape[1] == 0:
         return peds
     # the loop's targets are the policy's goals: move on once the disc covers one
@@ -162,7 +170,7 @@ register_motion(
     PedestrianMotion(
         "constant",
         _spawn,
-        lambda key, state, params, ctx: bounce(state.peds, state.world, params.dt),
+        lambda key, state, params, ctx: bounce(state.peds, state.world, params.dt, params.grids),
     )
 )
 register_motion(

@@ -7,6 +7,8 @@ padded entry has a mask; a masked entry is never hit by a ray and never collides
 
 from __future__ import annotations
 
+from typing import Any
+
 import jax
 import jax.numpy as jnp
 from flax import struct
@@ -26,6 +28,8 @@ class World:
             shelves); a ray meets a box's boundary as it would its 4 edges as walls, at
             about a quarter of the cost. Empty by default.
         box_mask: (K,) bool.
+        grid: () int32, the occupancy grid of ``EnvParams.grids`` this world stands in
+            (a map world: its cells are obstacles too), -1 for none.
     """
 
     segments: jax.Array
@@ -35,6 +39,7 @@ class World:
     bounds: jax.Array
     boxes: jax.Array = struct.field(default_factory=lambda: jnp.zeros((0, 4), jnp.float32))
     box_mask: jax.Array = struct.field(default_factory=lambda: jnp.zeros((0,), bool))
+    grid: jax.Array = struct.field(default_factory=lambda: jnp.int32(-1))
 
 
 @struct.dataclass
@@ -200,3 +205,4 @@ class EnvParams:
     bank: tuple | None = None  # (World, Agents, Pedestrians) with a leading bank axis
     ped_track: tuple | None = None  # replayed pedestrians: times (M, T) s, xy (M, T, 2) m
     failures: tuple | None = None  # (World, Agents, Pedestrians) failed cases, leading axis
+    grids: Any = None  # jaxnav.sim.grid.GridMaps of map worlds, shared by every world

@@ -1,0 +1,319 @@
+"""Occupancy-grid worlds: exact lidar by grid traversal, swept disc collisions, clearance.
+
+A map world's grid lives once in ``EnvParams.grids`` (:class:`GridMaps`: every map of the
+run, padded to one shape) and each world only names its map (``World.grid``, -1 for
+none), so thousands of worlds on one building share one copy of it.
+
+The lidar walks the cell boundaries a ray crosses in order (Amanatides-Woo DDA) and
+returns the exact distance to the boundary of the first blocked cell, every cell a
+closed box. The walk has a static length (:func:`ray_steps`), so it vectorizes over
+beams, robots and worlds. Traversal arithmetic is in cell units relative to the map's
+corner, so float32 keeps sub-millimetre precision on building-scale maps.
+
+Empty-space skipping (a chessboard distance transform: leave a whole free square per
+step) was measured and left out: on CPU its step costs about 4x a DDA step and the
+worst ray in a batch of thousands still grazes a wall for tens of steps, so at 6 m and
+5 cm it was no faster (see benchmarks/RESULTS.md, "Map worlds").
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from jaxnav.sim.geometry import point_segment_distance_sq
+
+# relative tolerance under which a ray counts as passing through a cell corner (as the
+# primitives' watertight joints, so float32 rounding never slips between two cells)
+_CORNER_EPS = 1e-6
+# GridMaps.cells_bits: bit 0 the cell itself, then its neighbours
+_PLUS_X, _MINUS_X, _PLUS_Y, _MINUS_Y = 1, 2, 3, 4
+
+
+def neighbour_bits(blocked: np.ndarray) -> np.ndarray:
+    """(..., H, W) int32 bits of a padded grid (..., H, W) bool: bit 0 the cell, bits
+    1-4 its +x, -x, +y, -y neighbours (cells outside count as blocked)."""
+    b = np.pad(blocked, [(0, 0)] * (blocked.ndim - 2) + [(1, 1), (1, 1)], constant_values=True)
+    c = b[..., 1:-1, 1:-1].astype(np.int32)
+    c |= b[..., 1:-1, 2:].astype(np.int32) << _PLUS_X
+    c |= b[..., 1:-1, :-2].astype(np.int32) << _MINUS_X
+    c |= b[..., 2:, 1:-1].astype(np.int32) << _PLUS_Y
+    c |= b[..., :-2, 1:-1].astype(np.int32) << _MINUS_Y
+    return c
+
+
+@struct.dataclass
+class GridMaps:
+    """The occupancy grids of a run's map worlds (G maps, padded to Hp x Wp cells).
+
+    Attributes:
+        blocked: (G, Hp, Wp) bool; index ``[g, iy + 1, ix + 1]`` is cell (ix, iy) of map
+            g, with a blocked border of one cell all round (and blocked padding), so a ray
+            or a disc never leaves the array.
+        cells_bits: (G, Hp, Wp) int32, the same cells as bits: 1 blocked, and whether the
+            neighbour at +x, -x, +y, -y is blocked (the lidar's corner test).
+        origin: (G, 2) world position (m) of cell (0, 0)'s lower-left corner.
+        resolution: (G,) m per cell.
+        cells: (G, L, 2) int32 cell indices (ix, iy) where a robot may start or end
+            (free for the largest robot disc plus clearance, in the map's largest such
+            connected region, so every goal is reachable from every start), padded.
+        num_cells: (G,) int32 valid entries of ``cells``.
+        size: (G, 2) float32 map extent (m), width and height.
+        window: static; cells per side of the patch a robot's swept disc can touch in
+            one step (collisions).
+        clear_window: static; cells per side of the patch searched for the nearest
+            blocked cell (placement, pedestrians, clearance).
+    """
+
+    blocked: jax.Array
+    cells_bits: jax.Array
+    origin: jax.Array
+    resolution: jax.Array
+    cells: jax.Array
+    num_cells: jax.Array
+    size: jax.Array
+    window: int = struct.field(pytree_node=False, default=4)
+    clear_window: int = struct.field(pytree_node=False, default=4)
+
+
+def placement_cells(blocked: np.ndarray, resolution: float, margin: float) -> np.ndarray:
+    """(L, 2) int32 cells (ix, iy) of the largest 4-connected region whose cell centres
+    are at least ``margin`` (m) from every blocked cell (and the map edge)."""
+    from scipy import ndimage
+
+    padded = np.pad(blocked, 1, constant_values=True)
+    # distance from each cell centre to the nearest blocked cell's boundary: the
+    # Euclidean transform between centres less half a cell (exact along rows and
+    # columns, a slight underestimate otherwise: conservative)
+    d = ndimage.distance_transform_edt(~padded)[1:-1, 1:-1] - 0.5
+    ok = (d * resolution >= margin - 1e-6) & ~blocked
+    labels, count = ndimage.label(ok)
+    if count == 0:
+        return np.zeros((0, 2), np.int32)
+    sizes = np.bincount(labels.ravel())[1:]
+    iy, ix = np.nonzero(labels == 1 + int(np.argmax(sizes)))
+    return np.stack([ix, iy], -1).astype(np.int32)
+
+
+def build_grids(
+    blocked: Sequence[np.ndarray],
+    resolution: Sequence[float],
+    origin: Sequence[Sequence[float]],
+    margin: float,
+    reach: float,
+    clear: float = 0.0,
+) -> GridMaps:
+    """:class:`GridMaps` of several maps.
+
+    Args:
+        blocked: per map, (H, W) bool, row 0 the lowest y.
+        resolution: per map, m per cell.
+        origin: per map, (x, y) of cell (0, 0)'s lower-left corner (m).
+        margin: m a start or goal keeps from blocked cells (largest radius + clearance).
+        reach: m, the largest distance from a robot's centre at the start of a step to a
+            point its disc covers during the step (radius + step length); sizes
+            :attr:`GridMaps.window`.
+        clear: m, the distance up to which :func:`grid_nearest` is exact (at least the
+            margin); sizes :attr:`GridMaps.clear_window`.
+    """
+    hp = max(b.shape[0] for b in blocked) + 2
+    wp = max(b.shape[1] for b in blocked) + 2
+    grids, cells = [], []
+    for b, res in zip(blocked, resolution):
+        b = np.asarray(b, bool)
+        full = np.ones((hp, wp), bool)
+        full[1 : b.shape[0] + 1, 1 : b.shape[1] + 1] = b
+        grids.append(full)
+        cells.append(placement_cells(b, float(res), margin))
+    most = max(1, max(len(c) for c in cells))
+    padded = np.zeros((len(cells), most, 2), np.int32)
+    for i, c in enumerate(cells):
+        padded[i, : len(c)] = c
+    finest = min(resolution)
+    return GridMaps(
+        blocked=jnp.asarray(np.stack(grids)),
+        cells_bits=jnp.asarray(neighbour_bits(np.stack(grids))),
+        origin=jnp.asarray(np.asarray(origin, np.float32)[:, :2]),
+        resolution=jnp.asarray(np.asarray(resolution, np.float32)),
+        cells=jnp.asarray(padded),
+        num_cells=jnp.asarray([len(c) for c in cells], jnp.int32),
+        size=jnp.asarray(
+            [[b.shape[1] * r, b.shape[0] * r] for b, r in zip(blocked, resolution)], jnp.float32
+        ),
+        window=2 * math.ceil(reach / finest) + 2,
+        clear_window=2 * math.ceil(max(clear, margin) / finest) + 4,
+    )
+
+
+def _lookup(grids: GridMaps, g: jax.Array, ix: jax.Array, iy: jax.Array) -> jax.Array:
+    """Whether cells (ix, iy) of map g (any shape) are blocked; outside the map: True."""
+    _, hp, wp = grids.blocked.shape
+    inside = (ix >= -1) & (ix < wp - 1) & (iy >= -1) & (iy < hp - 1)
+    flat = grids.blocked.reshape(-1)
+    idx = (g * hp + jnp.clip(iy + 1, 0, hp - 1)) * wp + jnp.clip(ix + 1, 0, wp - 1)
+    return jnp.where(inside, flat[idx], True)
+
+
+def ray_steps(max_range: float, resolution: float) -> int:
+    """Cell boundaries a ray of ``max_range`` (m) can cross on a grid of ``resolution``
+    (m): at most ``range * (|cos| + |sin|) / res`` plus one per axis, and
+    ``|cos| + |sin| <= sqrt(2)``."""
+    return math.floor(math.sqrt(2.0) * max_range / resolution + 1e-6) + 2
+
+
+def cast_rays_grid(
+    grids: GridMaps,
+    g: jax.Array,
+    origin: jax.Array,
+    dx: jax.Array,
+    dy: jax.Array,
+    max_range: jax.Array | float,
+    steps: int,
+) -> jax.Array:
+    """Distance along rays from ``origin`` (2,) in unit directions (dx, dy) (R,) to the
+    first blocked cell of map ``g``; ``max_range`` (m) where none is nearer; 0 from
+    inside a blocked cell. (R,) float32.
+
+    ``steps`` (static) is the number of cell boundaries walked: :func:`ray_steps` of the
+    largest range and finest resolution makes the result exact.
+    """
+    res = grids.resolution[g]
+    o = (jnp.asarray(origin, jnp.float32) - grids.origin[g]) / res  # cell units
+    tiny = jnp.float32(1e-30)
+    inv_x = 1.0 / jnp.where(jnp.abs(dx) < tiny, tiny, dx)
+    inv_y = 1.0 / jnp.where(jnp.abs(dy) < tiny, tiny, dy)
+    _, hp, wp = grids.cells_bits.shape
+    flat = grids.cells_bits.reshape(-1)
+    ix = jnp.clip(jnp.floor(o[0]).astype(jnp.int32), -1, wp - 2)
+    iy = jnp.clip(jnp.floor(o[1]).astype(jnp.int32), -1, hp - 2)
+    right, up = dx >= 0, dy >= 0
+    # the ray parameter (cells) at the current cell's next x and y boundaries, and the
+    # parameter between successive boundaries
+    t_x = ((ix + right).astype(jnp.float32) - o[0]) * inv_x
+    t_y = ((iy + up).astype(jnp.float32) - o[1]) * inv_y
+    d_x, d_y = jnp.abs(inv_x), jnp.abs(inv_y)
+    step_x = jnp.where(right, 1, -1)
+    step_y = jnp.where(up, wp, -wp)
+    # which neighbour bit a corner crossing touches besides the cell entered
+    bit_x = jnp.where(right, _PLUS_X, _MINUS_X)
+    bit_y = jnp.where(up, _PLUS_Y, _MINUS_Y)
+    idx = jnp.broadcast_to(g * (hp * wp) + (iy + 1) * wp + ix + 1, dx.shape)
+    bits = flat[idx]
+    t = jnp.where((bits & 1) == 1, 0.0, jnp.inf)
+
+    def body(_, carry):
+        t, idx, bits, t_x, t_y = carry
+        across_x = t_x <= t_y
+        t_next = jnp.minimum(t_x, t_y)
+        # through a cell corner (t_x == t_y) the ray also touches the cell beside the one
+        # it enters: a closed blocked box there is hit at the corner. Its bit is in the
+        # current cell's neighbour bits, so a step costs one gather.
+        tie = jnp.abs(t_x - t_y) <= _CORNER_EPS * jnp.maximum(t_next, 1.0)
+        beside = (bits >> jnp.where(across_x, bit_y, bit_x)) & 1
+        idx = idx + jnp.where(across_x, step_x, step_y)
+        t_x = jnp.where(across_x, t_x + d_x, t_x)
+        t_y = jnp.where(across_x, t_y, t_y + d_y)
+        bits = flat[idx]
+        # the first hit is the smallest: boundaries come in increasing t, and a ray that
+        # has hit may walk on (the gather clamps its index) without changing it
+        hit = ((bits & 1) == 1) | (tie & (beside == 1))
+        return jnp.minimum(t, jnp.where(hit, t_next, jnp.inf)), idx, bits, t_x, t_y
+
+    # partly unrolled: fully unrolled long chains fuse badly on CPU (measured)
+    carry = (t, idx, bits, t_x, t_y)
+    t, *_ = jax.lax.fori_loop(0, steps, body, carry, unroll=min(steps, 8))
+    return jnp.minimum(t * res, jnp.asarray(max_range, jnp.float32)).astype(jnp.float32)
+
+
+def _window(grids: GridMaps, g: jax.Array, lo: jax.Array, w: int):
+    """The w x w cells from the cell holding ``lo`` (..., 2) (cell units): their
+    (..., w*w, 2) lower-left corners and (..., w*w) blocked flags."""
+    base = jnp.floor(lo).astype(jnp.int32)
+    ar = jnp.arange(w, dtype=jnp.int32)
+    gx, gy = jnp.meshgrid(ar, ar, indexing="xy")
+    off = jnp.stack([gx.reshape(-1), gy.reshape(-1)], -1)  # (w*w, 2)
+    cell = base[..., None, :] + off
+    blocked = _lookup(grids, g, cell[..., 0], cell[..., 1])
+    return cell.astype(jnp.float32), blocked
+
+
+def grid_nearest(grids: GridMaps, g: jax.Array, points: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """Distance (m) from points (..., 2) to the nearest blocked cell of map g, and the
+    nearest point of it (..., 2) (m).
+
+    Exact up to ``clear_window / 2 - 1`` cells (at least the placement margin and
+    :data:`jaxnav.scenarios.map_world.CLEARANCE_EXACT`); a point farther than that from
+    every blocked cell reads that distance (a lower bound), and its nearest point is
+    1e6 m away (no contact).
+    """
+    res = grids.resolution[g]
+    p = (points - grids.origin[g]) / res
+    half = grids.clear_window // 2
+    corner, blocked = _window(grids, g, p - half, grids.clear_window)
+    q = jnp.clip(p[..., None, :], corner, corner + 1.0)  # closest point of each cell box
+    d2 = jnp.where(blocked, jnp.sum((p[..., None, :] - q) ** 2, -1), jnp.inf)
+    j = jnp.argmin(d2, axis=-1)
+    best = jnp.take_along_axis(d2, j[..., None], -1)[..., 0]
+    near = jnp.take_along_axis(q, j[..., None, None], -2)[..., 0, :] * res + grids.origin[g]
+    found = best <= (half - 1.0) ** 2
+    dist = jnp.sqrt(jnp.minimum(best, (half - 1.0) ** 2)) * res
+    return dist, jnp.where(found[..., None], near, points + 1e6)
+
+
+def grid_swept_hit(
+    grids: GridMaps, g: jax.Array, p0: jax.Array, p1: jax.Array, radius: jax.Array
+) -> jax.Array:
+    """(N,) True where a disc of ``radius`` (N,) swept from p0 to p1 (N, 2) touches a
+    blocked cell of map g (the chord's distance to the cell's box below the radius)."""
+    res = grids.resolution[g]
+    a = (p0 - grids.origin[g]) / res
+    b = (p1 - grids.origin[g]) / res
+    r = radius / res
+    lo = jnp.minimum(a, b) - r[:, None]
+    corner, blocked = _window(grids, g, lo, grids.window)  # (N, w*w, 2)
+    d2 = segment_box_distance_sq(a[:, None], b[:, None], corner, corner + 1.0)
+    return jnp.any(blocked & (d2 < (r * r)[:, None]), axis=-1)
+
+
+def segment_box_distance_sq(a: jax.Array, b: jax.Array, lo: jax.Array, hi: jax.Array) -> jax.Array:
+    """Squared distance between segments a-b and solid axis-aligned boxes [lo, hi]
+    (all (..., 2)); 0 where they meet. Between a segment and a convex polygon that do
+    not meet, the distance is attained at an endpoint or at a box corner."""
+    # slab test of the segment (parameter s in [0, 1]) against the box
+    d = b - a
+    tiny = jnp.float32(1e-30)
+    inv = 1.0 / jnp.where(jnp.abs(d) < tiny, tiny, d)
+    t0, t1 = (lo - a) * inv, (hi - a) * inv
+    enter = jnp.max(jnp.minimum(t0, t1), -1)
+    leave = jnp.min(jnp.maximum(t0, t1), -1)
+    meets = (enter <= leave) & (leave >= 0) & (enter <= 1)
+    ends = jnp.minimum(
+        jnp.sum((a - jnp.clip(a, lo, hi)) ** 2, -1), jnp.sum((b - jnp.clip(b, lo, hi)) ** 2, -1)
+    )
+    corners = [
+        lo,
+        hi,
+        jnp.stack([lo[..., 0], hi[..., 1]], -1),
+        jnp.stack([hi[..., 0], lo[..., 1]], -1),
+    ]
+    for c in corners:
+        ends = jnp.minimum(ends, point_segment_distance_sq(c, a, b))
+    return jnp.where(meets, 0.0, ends)
+
+
+__all__ = [
+    "GridMaps",
+    "build_grids",
+    "cast_rays_grid",
+    "grid_nearest",
+    "grid_swept_hit",
+    "neighbour_bits",
+    "placement_cells",
+    "ray_steps",
+    "segment_box_distance_sq",
+]
