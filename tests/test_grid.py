@@ -22,7 +22,8 @@ from jaxnav.sim.grid import (
 
 H, W, RES = 12, 16, 0.25  # one grid shape for every case: one compile per function
 MAX_RANGE = 3.0
-STEPS = ray_steps(MAX_RANGE, RES)
+STEPS = ray_steps(MAX_RANGE, RES)  # 18: the plain walk
+FINE = 0.04  # the same cells finer, 1.2 m range: 44 boundaries, the skipping walk
 
 
 def _cell_boxes(blocked: np.ndarray, res: float, origin) -> np.ndarray:
@@ -62,26 +63,39 @@ def _bordered(blocked):  # the map's outside as cells, for the box reference
     return b
 
 
-_cast = jax.jit(
-    jax.vmap(
-        lambda grids, o, a: cast_rays_grid(grids, 0, o, jnp.cos(a), jnp.sin(a), MAX_RANGE, STEPS),
-        (None, 0, None),
+def _caster(res: float, max_range: float, steps: int | None = None):
+    bound = ray_steps(max_range, res)
+    return jax.jit(
+        jax.vmap(
+            lambda grids, o, a: cast_rays_grid(
+                grids, 0, o, jnp.cos(a), jnp.sin(a), max_range, bound, steps, leftover=6
+            ),
+            (None, 0, None),
+        )
     )
-)
 
 
-@pytest.mark.parametrize("seed", range(4))
-def test_grid_lidar_matches_float64_boxes(seed):
+_cast = _caster(RES, MAX_RANGE)
+# 2 skipping steps for all, then 6 of the 64 rays gathered, then the rest
+FINE_RANGE = 1.2
+_cast_fine = _caster(FINE, FINE_RANGE, steps=2)
+
+
+@pytest.mark.parametrize("fine", [False, True], ids=["plain", "skipping"])
+@pytest.mark.parametrize("seed", range(3))
+def test_grid_lidar_matches_float64_boxes(seed, fine):
     rng = np.random.default_rng(seed)
-    blocked = _random_map(seed, fill=0.08 + 0.1 * seed)
+    blocked = _random_map(seed, fill=0.04 + 0.1 * seed)
+    res, cast = (FINE, _cast_fine) if fine else (RES, _cast)
+    max_range = FINE_RANGE if fine else MAX_RANGE
     origin = np.array([-1.3, 2.1])
-    grids = _grids(blocked, origin)
-    boxes = _cell_boxes(_bordered(blocked), RES, origin - RES)
+    grids = build_grids([blocked], [res], [origin], margin=0.2, reach=0.3)
+    boxes = _cell_boxes(_bordered(blocked), res, origin - res)
     free = np.argwhere(~blocked)[rng.integers(0, (~blocked).sum(), 24)]
-    starts = origin + (free[:, ::-1] + rng.uniform(0.01, 0.99, (24, 2))) * RES
+    starts = origin + (free[:, ::-1] + rng.uniform(0.01, 0.99, (24, 2))) * res
     angles = rng.uniform(-np.pi, np.pi, 64).astype(np.float32)
-    got = np.asarray(_cast(grids, jnp.asarray(starts, jnp.float32), jnp.asarray(angles)))
-    want = np.stack([ref_ranges(boxes, s, angles.astype(np.float64), MAX_RANGE) for s in starts])
+    got = np.asarray(cast(grids, jnp.asarray(starts, jnp.float32), jnp.asarray(angles)))
+    want = np.stack([ref_ranges(boxes, s, angles.astype(np.float64), max_range) for s in starts])
     np.testing.assert_allclose(got, want, atol=2e-5)
 
 

@@ -10,10 +10,12 @@ closed box. The walk has a static length (:func:`ray_steps`), so it vectorizes o
 beams, robots and worlds. Traversal arithmetic is in cell units relative to the map's
 corner, so float32 keeps sub-millimetre precision on building-scale maps.
 
-Empty-space skipping (a chessboard distance transform: leave a whole free square per
-step) was measured and left out: on CPU its step costs about 4x a DDA step and the
-worst ray in a batch of thousands still grazes a wall for tens of steps, so at 6 m and
-5 cm it was no faster (see benchmarks/RESULTS.md, "Map worlds").
+Long walks (fine maps, long range) skip empty space: each free cell also stores the
+radius k of the largest free square of (2k + 1)^2 cells centred on it (a chessboard
+distance transform, once per map) and a step leaves that whole square. A plain step is
+the k = 0 case, so every step still ends on a cell boundary and a hit stays exact.
+Most rays then end within a few steps; the few that graze walls finish in a loop over
+a gathered fraction of the lanes (see :func:`cast_rays_grid`).
 """
 
 from __future__ import annotations
@@ -33,18 +35,33 @@ from jaxnav.sim.geometry import point_segment_distance_sq
 _CORNER_EPS = 1e-6
 # GridMaps.cells_bits: bit 0 the cell itself, then its neighbours
 _PLUS_X, _MINUS_X, _PLUS_Y, _MINUS_Y = 1, 2, 3, 4
+_SKIP_SHIFT = 5  # bits above: the free square's radius k (cells), -1 for a blocked cell
 
 
 def neighbour_bits(blocked: np.ndarray) -> np.ndarray:
     """(..., H, W) int32 bits of a padded grid (..., H, W) bool: bit 0 the cell, bits
-    1-4 its +x, -x, +y, -y neighbours (cells outside count as blocked)."""
+    1-4 its +x, -x, +y, -y neighbours (cells outside count as blocked), the bits from
+    ``_SKIP_SHIFT`` up its :func:`free_square_radius`."""
     b = np.pad(blocked, [(0, 0)] * (blocked.ndim - 2) + [(1, 1), (1, 1)], constant_values=True)
     c = b[..., 1:-1, 1:-1].astype(np.int32)
     c |= b[..., 1:-1, 2:].astype(np.int32) << _PLUS_X
     c |= b[..., 1:-1, :-2].astype(np.int32) << _MINUS_X
     c |= b[..., 2:, 1:-1].astype(np.int32) << _PLUS_Y
     c |= b[..., :-2, 1:-1].astype(np.int32) << _MINUS_Y
-    return c
+    k = np.stack([free_square_radius(x) for x in blocked.reshape(-1, *blocked.shape[-2:])])
+    return c | (k.reshape(blocked.shape) << _SKIP_SHIFT)
+
+
+def free_square_radius(blocked: np.ndarray) -> np.ndarray:
+    """(H, W) int32: for a free cell the radius k of the largest free square of
+    (2k+1) x (2k+1) cells centred on it (cells outside count as blocked); -1 for a
+    blocked cell. A ray leaves that square in one step."""
+    from scipy import ndimage
+
+    padded = np.pad(~blocked, 1, constant_values=False)
+    # chessboard distance (cells) from each free cell to the nearest blocked one
+    d = ndimage.distance_transform_cdt(padded, metric="chessboard")[1:-1, 1:-1]
+    return np.where(blocked, -1, d - 1).astype(np.int32)
 
 
 @struct.dataclass
@@ -98,6 +115,26 @@ def placement_cells(blocked: np.ndarray, resolution: float, margin: float) -> np
     sizes = np.bincount(labels.ravel())[1:]
     iy, ix = np.nonzero(labels == 1 + int(np.argmax(sizes)))
     return np.stack([ix, iy], -1).astype(np.int32)
+
+
+def cells_to_boxes(blocked: np.ndarray, resolution: float, origin=(0.0, 0.0)) -> np.ndarray:
+    """(K, 4) solid boxes ``xmin, ymin, xmax, ymax`` (m) covering exactly the blocked
+    cells (H, W) (row 0 the lowest y): each row's runs of blocked cells, merged with the
+    same run in the rows above. Greedy, not minimal; the brute-force form of a map (the
+    benchmarks' comparison, and baselines that want primitives)."""
+    blocked = np.asarray(blocked, bool)
+    boxes, open_runs = [], {}  # (x0, x1) -> y0 of a run still growing upwards
+    for y in range(blocked.shape[0] + 1):
+        row = blocked[y] if y < blocked.shape[0] else np.zeros(blocked.shape[1], bool)
+        edges = np.diff(np.concatenate([[0], row.astype(np.int8), [0]]))
+        runs = set(zip(np.nonzero(edges == 1)[0].tolist(), np.nonzero(edges == -1)[0].tolist()))
+        for run in list(open_runs):
+            if run not in runs:
+                boxes.append((run[0], open_runs.pop(run), run[1], y))
+        for run in runs:
+            open_runs.setdefault(run, y)
+    b = np.asarray(boxes, np.float64).reshape(-1, 4) * resolution
+    return (b + np.tile(np.asarray(origin, np.float64)[:2], 2)).astype(np.float32)
 
 
 def build_grids(
@@ -166,6 +203,11 @@ def ray_steps(max_range: float, resolution: float) -> int:
     return math.floor(math.sqrt(2.0) * max_range / resolution + 1e-6) + 2
 
 
+# above this many boundaries per ray the lidar skips empty space (on CPU a skipping step
+# costs about 3.5x a plain one, so short walks stay plain: benchmarks/map_worlds.py)
+SKIP_ABOVE = 32
+
+
 def cast_rays_grid(
     grids: GridMaps,
     g: jax.Array,
@@ -173,14 +215,21 @@ def cast_rays_grid(
     dx: jax.Array,
     dy: jax.Array,
     max_range: jax.Array | float,
-    steps: int,
+    bound: int,
+    steps: int | None = None,
+    leftover: int | None = None,
 ) -> jax.Array:
     """Distance along rays from ``origin`` (2,) in unit directions (dx, dy) (R,) to the
     first blocked cell of map ``g``; ``max_range`` (m) where none is nearer; 0 from
-    inside a blocked cell. (R,) float32.
+    inside a blocked cell. (R,) float32, exact.
 
-    ``steps`` (static) is the number of cell boundaries walked: :func:`ray_steps` of the
-    largest range and finest resolution makes the result exact.
+    ``bound`` (static): :func:`ray_steps` of the largest range and finest resolution.
+    Up to :data:`SKIP_ABOVE` every ray walks ``bound`` boundaries (plain DDA). Beyond,
+    each step leaves the free square around the cell (the cell's radius k; a plain step
+    is k = 0): every ray takes ``steps`` (default 24) such steps in one pass, the
+    ``leftover`` (default R / 6) first rays still going (they graze walls) are gathered
+    and finish in a loop over those lanes only, and any beyond them in a loop over all
+    rays that runs only when some ray needs it.
     """
     res = grids.resolution[g]
     o = (jnp.asarray(origin, jnp.float32) - grids.origin[g]) / res  # cell units
@@ -192,42 +241,113 @@ def cast_rays_grid(
     ix = jnp.clip(jnp.floor(o[0]).astype(jnp.int32), -1, wp - 2)
     iy = jnp.clip(jnp.floor(o[1]).astype(jnp.int32), -1, hp - 2)
     right, up = dx >= 0, dy >= 0
-    # the ray parameter (cells) at the current cell's next x and y boundaries, and the
-    # parameter between successive boundaries
-    t_x = ((ix + right).astype(jnp.float32) - o[0]) * inv_x
-    t_y = ((iy + up).astype(jnp.float32) - o[1]) * inv_y
-    d_x, d_y = jnp.abs(inv_x), jnp.abs(inv_y)
-    step_x = jnp.where(right, 1, -1)
-    step_y = jnp.where(up, wp, -wp)
-    # which neighbour bit a corner crossing touches besides the cell entered
-    bit_x = jnp.where(right, _PLUS_X, _MINUS_X)
-    bit_y = jnp.where(up, _PLUS_Y, _MINUS_Y)
+    limit = jnp.asarray(max_range, jnp.float32) / res
+    # per ray: |d| (cells of x per unit t), the parameter between successive x (y)
+    # boundaries, the flat-index steps, the neighbour bits ahead and behind
+    rays = dict(
+        ax=jnp.abs(dx),
+        ay=jnp.abs(dy),
+        d_x=jnp.abs(inv_x),
+        d_y=jnp.abs(inv_y),
+        step_x=jnp.where(right, 1, -1),
+        step_y=jnp.where(up, wp, -wp),
+        ahead_x=jnp.where(right, _PLUS_X, _MINUS_X),
+        ahead_y=jnp.where(up, _PLUS_Y, _MINUS_Y),
+        back_x=jnp.where(right, _MINUS_X, _PLUS_X),
+        back_y=jnp.where(up, _MINUS_Y, _PLUS_Y),
+    )
     idx = jnp.broadcast_to(g * (hp * wp) + (iy + 1) * wp + ix + 1, dx.shape)
     bits = flat[idx]
-    t = jnp.where((bits & 1) == 1, 0.0, jnp.inf)
+    state = (
+        jnp.where((bits & 1) == 1, 0.0, jnp.inf),  # the hit (cells), inf while going
+        idx,
+        bits,
+        # the ray parameter (cells) at the current cell's next x and y boundaries
+        ((ix + right).astype(jnp.float32) - o[0]) * inv_x,
+        ((iy + up).astype(jnp.float32) - o[1]) * inv_y,
+    )
 
-    def body(_, carry):
-        t, idx, bits, t_x, t_y = carry
+    def plain(state, r):
+        t, idx, bits, t_x, t_y = state
         across_x = t_x <= t_y
         t_next = jnp.minimum(t_x, t_y)
         # through a cell corner (t_x == t_y) the ray also touches the cell beside the one
-        # it enters: a closed blocked box there is hit at the corner. Its bit is in the
-        # current cell's neighbour bits, so a step costs one gather.
+        # it enters: a closed blocked box there is hit at the corner. It is a neighbour
+        # of the current cell, so its bit is at hand and a step costs one gather.
         tie = jnp.abs(t_x - t_y) <= _CORNER_EPS * jnp.maximum(t_next, 1.0)
-        beside = (bits >> jnp.where(across_x, bit_y, bit_x)) & 1
-        idx = idx + jnp.where(across_x, step_x, step_y)
-        t_x = jnp.where(across_x, t_x + d_x, t_x)
-        t_y = jnp.where(across_x, t_y, t_y + d_y)
+        beside = (bits >> jnp.where(across_x, r["ahead_y"], r["ahead_x"])) & 1
+        idx = idx + jnp.where(across_x, r["step_x"], r["step_y"])
+        t_x = jnp.where(across_x, t_x + r["d_x"], t_x)
+        t_y = jnp.where(across_x, t_y, t_y + r["d_y"])
         bits = flat[idx]
+        hit = ((bits & 1) == 1) | (tie & (beside == 1)) | (t_next >= limit)
         # the first hit is the smallest: boundaries come in increasing t, and a ray that
         # has hit may walk on (the gather clamps its index) without changing it
-        hit = ((bits & 1) == 1) | (tie & (beside == 1))
         return jnp.minimum(t, jnp.where(hit, t_next, jnp.inf)), idx, bits, t_x, t_y
 
-    # partly unrolled: fully unrolled long chains fuse badly on CPU (measured)
-    carry = (t, idx, bits, t_x, t_y)
-    t, *_ = jax.lax.fori_loop(0, steps, body, carry, unroll=min(steps, 8))
-    return jnp.minimum(t * res, jnp.asarray(max_range, jnp.float32)).astype(jnp.float32)
+    def skip(state, r):
+        t, idx, bits, t_x, t_y = state
+        # leave the free square of radius k around the cell: its far x side is k
+        # boundaries beyond the next one
+        k = jnp.maximum(bits >> _SKIP_SHIFT, 0).astype(jnp.float32)
+        t_exit = jnp.minimum(t_x + k * r["d_x"], t_y + k * r["d_y"])
+        # boundaries crossed on each axis up to t_exit (the exit side's k + 1 exactly)
+        n_x = jnp.clip(jnp.floor((t_exit - t_x) * r["ax"]) + 1.0, 0.0, k + 1.0)
+        n_y = jnp.clip(jnp.floor((t_exit - t_y) * r["ay"]) + 1.0, 0.0, k + 1.0)
+        idx = idx + n_x.astype(jnp.int32) * r["step_x"] + n_y.astype(jnp.int32) * r["step_y"]
+        t_x = t_x + n_x * r["d_x"]
+        t_y = t_y + n_y * r["d_y"]
+        bits = flat[idx]
+        # through a cell corner (both axes crossed at t_exit) the ray also touches the two
+        # cells beside the one entered, its neighbours behind it (in its bits)
+        eps = _CORNER_EPS * jnp.maximum(t_exit, 1.0)
+        corner = (jnp.abs(t_x - r["d_x"] - t_exit) <= eps) & (
+            jnp.abs(t_y - r["d_y"] - t_exit) <= eps
+        )
+        beside = ((bits >> r["back_x"]) | (bits >> r["back_y"])) & 1
+        hit = ((bits & 1) == 1) | (corner & (beside == 1)) | (t_exit >= limit)
+        return jnp.minimum(t, jnp.where(hit, t_exit, jnp.inf)), idx, bits, t_x, t_y
+
+    if bound <= SKIP_ABOVE:
+        # partly unrolled: long unrolled chains fuse badly on CPU (measured)
+        state = jax.lax.fori_loop(
+            0, bound, lambda _, s: plain(s, rays), state, unroll=min(bound, 8)
+        )
+    else:
+        steps = min(24 if steps is None else steps, bound)
+        leftover = max(1, dx.shape[-1] // 6) if leftover is None else leftover
+        state = jax.lax.fori_loop(0, steps, lambda _, s: skip(s, rays), state, unroll=4)
+        state = _finish(state, rays, skip, bound - steps, leftover)
+    return jnp.minimum(state[0] * res, jnp.asarray(max_range, jnp.float32)).astype(jnp.float32)
+
+
+def _finish(state, rays, step, most: int, leftover: int):
+    """Step the rays still going (``state[0]`` inf) until they end, at most ``most``
+    steps: the first ``leftover`` of them gathered, then any others (see
+    :func:`cast_rays_grid`)."""
+
+    def run(state, rays, going):
+        def cond(c):
+            return (c[0] < most) & jnp.any(going & jnp.isinf(c[1][0]))
+
+        def body(c):
+            return c[0] + 1, step(c[1], rays)
+
+        return jax.lax.while_loop(cond, body, (jnp.int32(0), state))[1]
+
+    n = state[0].shape[-1]
+    if 0 < leftover < n:
+        going = jnp.isinf(state[0])
+        (pick,) = jnp.nonzero(going, size=leftover, fill_value=n)
+        valid = pick < n
+        take = lambda x: x[jnp.minimum(pick, n - 1)]  # noqa: E731
+        sub = run(
+            jax.tree_util.tree_map(take, state),
+            jax.tree_util.tree_map(take, rays),
+            valid,
+        )
+        state = jax.tree_util.tree_map(lambda x, y: x.at[pick].set(y, mode="drop"), state, sub)
+    return run(state, rays, jnp.ones(state[0].shape, bool))
 
 
 def _window(grids: GridMaps, g: jax.Array, lo: jax.Array, w: int):
@@ -310,6 +430,7 @@ __all__ = [
     "GridMaps",
     "build_grids",
     "cast_rays_grid",
+    "cells_to_boxes",
     "grid_nearest",
     "grid_swept_hit",
     "neighbour_bits",
