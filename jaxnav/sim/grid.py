@@ -290,10 +290,15 @@ def cast_rays_grid(
         # leave the free square of radius k around the cell: its far x side is k
         # boundaries beyond the next one
         k = jnp.maximum(bits >> _SKIP_SHIFT, 0).astype(jnp.float32)
-        t_exit = jnp.minimum(t_x + k * r["d_x"], t_y + k * r["d_y"])
-        # boundaries crossed on each axis up to t_exit (the exit side's k + 1 exactly)
+        exit_x, exit_y = t_x + k * r["d_x"], t_y + k * r["d_y"]
+        across_x = exit_x <= exit_y
+        t_exit = jnp.minimum(exit_x, exit_y)
+        # boundaries crossed on each axis up to t_exit: the exit side's k + 1 exactly (by
+        # construction, not by rounding), the other side's counted
         n_x = jnp.clip(jnp.floor((t_exit - t_x) * r["ax"]) + 1.0, 0.0, k + 1.0)
         n_y = jnp.clip(jnp.floor((t_exit - t_y) * r["ay"]) + 1.0, 0.0, k + 1.0)
+        n_x = jnp.where(across_x, k + 1.0, n_x)
+        n_y = jnp.where(across_x, n_y, k + 1.0)
         idx = idx + n_x.astype(jnp.int32) * r["step_x"] + n_y.astype(jnp.int32) * r["step_y"]
         t_x = t_x + n_x * r["d_x"]
         t_y = t_y + n_y * r["d_y"]
