@@ -27,6 +27,9 @@ MARKER = "COMMITTED"
 # them Dense_0, Dense_1, ... in that order before the layers were named explicitly.
 _HEAD_ORDER = ("mean", "raw_log_std", "logits", "value", "q")
 _AUTO = re.compile(r"(Encoder|Dense|Conv)_(\d+)")
+# State fields added after snapshots were written: an older snapshot restores with these
+# taken from the template (their defaults), e.g. a world's map index (-1: no map).
+_ADDED = re.compile(r"(^|/)world/grid$")
 
 
 def _flat(state: Any) -> dict[str, np.ndarray]:
@@ -97,7 +100,8 @@ class CheckpointDir:
     def restore(self, step: int, template: Any) -> tuple[Any, dict]:
         """Restore snapshot ``step`` into the structure of ``template``. Snapshots written
         before the networks named their layers (flax's automatic ``Encoder_0/Dense_0``
-        names) are read with their paths renamed."""
+        names) are read with their paths renamed, and those from before a state field
+        of :data:`_ADDED` existed take it from the template."""
         path = self.path(step)
         target = _flat(template)
         try:
@@ -165,6 +169,11 @@ def _legacy_restore(directory: Path, target: dict) -> dict | None:
         return None
     names = set(target)
     renamed = {legacy_path(k, names): v for k, v in stored.items()}
-    if set(renamed) != names:
+    missing = names - set(renamed)
+    if set(renamed) - names or any(not _ADDED.search(k) for k in missing):
         return None
-    return {k: np.asarray(renamed[k]).astype(np.asarray(v).dtype) for k, v in target.items()}
+    return {
+        k: np.asarray(renamed[k]).astype(np.asarray(v).dtype)
+        for k, v in target.items()
+        if k not in missing
+    }

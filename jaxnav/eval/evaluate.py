@@ -120,7 +120,8 @@ def rollout_suite(
     t2 = time.perf_counter()
     record = jax.tree_util.tree_map(lambda x: x[:n], record)
     initial = jax.device_get(record["initial"])
-    return to_trajectories(record, cfg.dt, cfg.goal_tolerance), initial, t2 - t0, t1 - t0
+    traj = to_trajectories(record, cfg.dt, cfg.goal_tolerance, params.grids)
+    return traj, initial, t2 - t0, t1 - t0
 
 
 def probe(

@@ -22,6 +22,7 @@ from jaxnav.eval.trajectory import Trajectories
 from jaxnav.sim.collision import KIND_NAMES
 from jaxnav.sim.dynamics import world_velocity
 from jaxnav.sim.geometry import box_distance, norm, point_segment_distance
+from jaxnav.sim.grid import cells_to_boxes, grid_nearest
 from jaxnav.sim.types import Agents, EnvParams, Pedestrians, World
 from jaxnav.wrappers import innermost_state
 
@@ -58,9 +59,13 @@ def world_params(state: Any, params: EnvParams) -> EnvParams:
     return params
 
 
-def clearances(world: World, agents: Agents, peds: Pedestrians) -> tuple[jax.Array, jax.Array]:
+def clearances(
+    world: World, agents: Agents, peds: Pedestrians, grids: Any = None
+) -> tuple[jax.Array, jax.Array]:
     """(N,) gap from each agent's disc edge to the nearest obstacle, bound or other disc,
-    and (N,) gap to the nearest other disc (robot or pedestrian; inf if none). Metres."""
+    and (N,) gap to the nearest other disc (robot or pedestrian; inf if none). Metres.
+    With ``grids`` a map world's blocked cells count (exact up to
+    :data:`jaxnav.scenarios.map_world.CLEARANCE_EXACT`, a lower bound beyond)."""
     p, r = agents.pos, agents.radius
     inf = jnp.inf
     seg = point_segment_distance(
@@ -78,6 +83,9 @@ def clearances(world: World, agents: Agents, peds: Pedestrians) -> tuple[jax.Arr
     static = jnp.minimum(
         jnp.min(jnp.concatenate([seg, circ, box], axis=1), axis=1, initial=inf), bound
     )
+    if grids is not None:
+        on_map, _ = grid_nearest(grids, jnp.maximum(world.grid, 0), p)
+        static = jnp.minimum(static, jnp.where(world.grid >= 0, on_map, inf))
     n = p.shape[0]
     pair = norm(p[:, None] - p[None]) - r[:, None] - r[None]
     pair = jnp.where(jnp.eye(n, dtype=bool), inf, pair)
@@ -125,7 +133,7 @@ def make_rollout(
                 return (obs2, state2, ret), {"active": info["active"]}
             s2 = innermost_state(state2)
             a = s2.agents
-            clear, gap = clearances(s2.world, a, s2.peds)
+            clear, gap = clearances(s2.world, a, s2.peds, params.grids)
             out = {
                 "pos": a.pos,
                 "theta": a.theta,
@@ -189,11 +197,18 @@ def summary(record: dict, dt: float) -> dict:
     return out
 
 
-def to_trajectories(record: dict, dt: float, goal_tolerance: float = 0.0) -> Trajectories:
+def to_trajectories(
+    record: dict, dt: float, goal_tolerance: float = 0.0, grids: Any = None
+) -> Trajectories:
     """A host-side :class:`Trajectories` from a rollout record (time axis moved after
-    the episode axis, the start prepended to positions)."""
+    the episode axis, the start prepended to positions). A map world's blocked cells
+    (``grids``) join its boxes, merged (:func:`jaxnav.sim.grid.cells_to_boxes`), so
+    reference paths and pictures see them as any box."""
     r = jax.device_get(record)
     world, agents, peds = r["initial"]
+    boxes, box_mask = np.asarray(world.boxes), np.asarray(world.box_mask)
+    if grids is not None:
+        boxes, box_mask = _with_map_boxes(boxes, box_mask, np.asarray(world.grid), grids)
     cat = lambda first, rest: np.concatenate([np.asarray(first)[:, None], np.asarray(rest)], 1)
     return Trajectories(
         dt=float(dt),
@@ -220,13 +235,33 @@ def to_trajectories(record: dict, dt: float, goal_tolerance: float = 0.0) -> Tra
             "circles": np.asarray(world.circles),
             "circle_mask": np.asarray(world.circle_mask),
             "bounds": np.asarray(world.bounds),
-            "boxes": np.asarray(world.boxes),
-            "box_mask": np.asarray(world.box_mask),
+            "boxes": boxes,
+            "box_mask": box_mask,
         },
         obs=np.asarray(r["obs"]) if "obs" in r else None,
         episode_return=np.asarray(r["return"]),
         goal_tolerance=float(goal_tolerance),
     )
+
+
+def _with_map_boxes(boxes, box_mask, grid, grids) -> tuple[np.ndarray, np.ndarray]:
+    """(E, K', 4) boxes and (E, K') mask with each episode's map cells appended."""
+    per_map = {}
+    for g in np.unique(grid[grid >= 0]):
+        res = float(grids.resolution[g])
+        w, h = (np.asarray(grids.size[g]) / res).round().astype(int)
+        cells = np.asarray(grids.blocked[g])[1 : h + 1, 1 : w + 1]
+        per_map[int(g)] = cells_to_boxes(cells, res, np.asarray(grids.origin[g]))
+    extra = max((len(b) for b in per_map.values()), default=0)
+    e, k = box_mask.shape
+    out = np.zeros((e, k + extra, 4), np.float32)
+    mask = np.zeros((e, k + extra), bool)
+    out[:, :k], mask[:, :k] = boxes, box_mask
+    for i, g in enumerate(grid):
+        if g >= 0:
+            b = per_map[int(g)]
+            out[i, k : k + len(b)], mask[i, k : k + len(b)] = b, True
+    return out, mask
 
 
 def check_observation(env, obs_size: int | None, what: str) -> None:

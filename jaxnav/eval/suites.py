@@ -115,7 +115,23 @@ def suite_env(
 
 
 def get_suite(name: str) -> Suite:
-    """The suite called ``name``; ``replay:PATH.csv`` replays a user's crowd track."""
+    """The suite called ``name``; ``replay:PATH.csv`` replays a user's crowd track,
+    ``map:PATH.yaml`` runs a single robot on a user's ROS map (starts and goals drawn in
+    its reachable free space; the time limit from the map's width plus height)."""
+    if name.startswith("map:"):
+        from jaxnav.scenarios.map_file import load_map
+        from jaxnav.scenarios.map_world import resolve_map
+
+        path = resolve_map(name.split(":", 1)[1])
+        w, h = load_map(path).size
+        return Suite(
+            name,
+            "single",
+            {"num_agents": 1, "scenario": {"name": "map", "map": path}},
+            horizon_m=float(w + h),
+            episodes=300,
+            description=f"a robot on the ROS map {path} ({w:g} x {h:g} m)",
+        )
     if name.startswith("replay:"):
         path = Path(name.split(":", 1)[1]).expanduser()
         if not path.exists():
