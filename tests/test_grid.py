@@ -10,7 +10,9 @@ import pytest
 
 import jaxnav
 from jaxnav.config import ConfigError
+from jaxnav.eval.suites import get_suite
 from jaxnav.scenarios.map_file import OccupancyMap, save_map
+from jaxnav.scenarios.map_world import map_world
 from jaxnav.sim.collision import KIND_WALL
 from jaxnav.sim.grid import (
     build_grids,
@@ -173,12 +175,19 @@ def test_swept_hit_and_nearest_match_references():
 
 
 @pytest.fixture(scope="module")
-def map_env():
+def map_env(tmp_path_factory):
+    # two maps: the shipped office and a small room (padded to the office's grid)
+    small = np.zeros((40, 50), bool)
+    small[18:22, 10:40] = True
+    room = save_map(
+        OccupancyMap(small, np.zeros_like(small), 0.1, (5.0, -2.0, 0.0)),
+        tmp_path_factory.mktemp("maps") / "room.yaml",
+    )
     cfg = jaxnav.load_config(
         None,
         [
             "env.scenario.name=map",
-            "env.scenario.map=maps/office.yaml",
+            f"env.scenario.maps=[maps/office.yaml,{room}]",
             "env.num_agents=2",
             "env.lidar.num_beams=16",
             "env.scenario.max_pedestrians=2",
@@ -186,19 +195,29 @@ def map_env():
         ],
     )
     env, params = jaxnav.make_env(cfg.env, wrap=False)
-    return cfg, env, params
+    keys = jax.random.split(jax.random.PRNGKey(3), 32)
+    obs, state = jax.jit(jax.vmap(env.reset, (0, None)))(keys, params)
+    return cfg, env, params, obs, state
 
 
 def test_map_scenario_places_reachable_clear_starts_and_goals(map_env):
     from scipy import ndimage
 
-    cfg, env, params = map_env
-    keys = jax.random.split(jax.random.PRNGKey(3), 32)
-    obs, state = jax.jit(jax.vmap(env.reset, (0, None)))(keys, params)
-    # the grid is shared: worlds hold only its index, no per-world copy of the cells
-    assert state.world.grid.shape == (32,) and (np.asarray(state.world.grid) == 0).all()
+    cfg, env, params, obs, state = map_env
+    # the grids are shared: worlds hold only an index, no per-world copy of the cells
+    g = np.asarray(state.world.grid)
+    assert state.world.grid.shape == (32,) and set(g.tolist()) == {0, 1}
     assert all(x.size < 32 * 200 for x in jax.tree_util.tree_leaves(state.world))
-    blocked = np.asarray(params.grids.blocked[0])[1:-1, 1:-1]
+    assert params.grids.blocked.shape == (2, 162, 202)  # the office's 160 x 200 + border
+    room = g == 1  # the small room: its own bounds, starts on either side of its wall
+    np.testing.assert_allclose(
+        np.asarray(state.world.bounds)[room], [[5.0, -2.0, 10.0, 2.0]] * room.sum()
+    )
+    pos = np.asarray(state.agents.pos)[room]
+    assert ((pos[..., 0] > 5.0) & (pos[..., 0] < 10.0) & (np.abs(pos[..., 1]) < 2.0)).all()
+    sel = ~room
+    state = jax.tree_util.tree_map(lambda x: x[sel], state)
+    blocked = np.asarray(params.grids.blocked[0])[1:161, 1:201]
     boxes = _cell_boxes(blocked, 0.05, (0.0, 0.0))
     margin = cfg.env.scenario.clearance
     labels, _ = ndimage.label(ndimage.distance_transform_edt(~blocked) * 0.05 > 0.12)
@@ -215,8 +234,9 @@ def test_map_scenario_places_reachable_clear_starts_and_goals(map_env):
 
 
 def test_map_robot_driving_into_a_wall_collides_as_wall(map_env):
-    cfg, env, params = map_env
-    _, state = jax.jit(env.reset)(jax.random.PRNGKey(0), params)
+    cfg, env, params, _, states = map_env
+    state = jax.tree_util.tree_map(lambda x: x[0], states)
+    state = state.replace(world=map_world(params.grids, 0, env.spec))  # the office
     # put robot 0 just below the corridor's lower wall (y 3.3-3.4 m), facing it
     a = state.agents
     a = a.replace(
@@ -225,13 +245,12 @@ def test_map_robot_driving_into_a_wall_collides_as_wall(map_env):
         vel=a.vel.at[0].set(jnp.array([0.2, 0.0])),
     )
     state = state.replace(agents=a)
-    ranges = jax.jit(env.scan)(state.world, state.agents, state.peds, params)
+    _, state, *_, info = jax.jit(env.step)(jax.random.PRNGKey(1), state, jnp.ones((2, 2)), params)
+    assert int(info["collision_kind"][0]) == KIND_WALL
+    # the collided robot stayed put: its new scan sees the wall 1 cm beyond its disc
     ahead = env.num_beams // 2  # a full-circle lidar's beam B/2 looks straight ahead
     gap = float(a.radius[0]) + 0.01  # from the lidar at the robot's centre
-    np.testing.assert_allclose(float(ranges[0, ahead]), gap, atol=2e-3)
-    step = jax.jit(env.step)
-    _, state, *_, info = step(jax.random.PRNGKey(1), state, jnp.ones((2, 2)), params)
-    assert int(info["collision_kind"][0]) == KIND_WALL
+    np.testing.assert_allclose(float(state.scans[0, -1, ahead]), gap, atol=2e-3)
 
 
 def test_map_config_errors_name_the_field(tmp_path):
@@ -248,3 +267,10 @@ def test_map_config_errors_name_the_field(tmp_path):
         jaxnav.make_env(
             jaxnav.load_config(None, ["env.scenario.name=map", f"env.scenario.map={path}"]).env
         )
+
+
+def test_map_suite_names_the_map_and_fails_cleanly():
+    suite = get_suite("map:maps/office.yaml")
+    assert suite.env["scenario"]["name"] == "map" and suite.horizon_m == 18.0
+    with pytest.raises(ConfigError, match="nope.yaml.*not found"):
+        get_suite("map:nope.yaml")
