@@ -85,8 +85,12 @@ def _time(fn, *args, repeats: int):
     return compile_s, statistics.median(times), np.asarray(out)
 
 
-def lidar_case(name: str, blocked: np.ndarray, res: float, repeats: int, brute=True) -> dict:
-    """The grid lidar vs brute force over merged boxes on one map."""
+def lidar_case(
+    name: str, blocked: np.ndarray, res: float, repeats: int, brute: str = "merged"
+) -> dict:
+    """The grid lidar vs brute force over the blocked cells as boxes on one map:
+    ``brute`` ``cells`` (a box per cell, as the grid scenario builds its room),
+    ``merged`` (:func:`cells_to_boxes`) or ``""`` (none)."""
     rng = np.random.default_rng(1)
     h, w = blocked.shape
     grids = build_grids([blocked], [res], [(0.0, 0.0)], margin=0.3, reach=0.35)
@@ -111,7 +115,11 @@ def lidar_case(name: str, blocked: np.ndarray, res: float, repeats: int, brute=T
         "grid_rays_per_s": ROBOTS * BEAMS / t_grid,
     }
     if brute:
-        boxes = jnp.asarray(cells_to_boxes(blocked, res))
+        if brute == "cells":
+            iy, ix = np.nonzero(blocked)
+            boxes = jnp.asarray(np.stack([ix, iy, ix + 1, iy + 1], -1) * res, jnp.float32)
+        else:
+            boxes = jnp.asarray(cells_to_boxes(blocked, res))
         walls = jnp.asarray([[0, 0, w, 0], [w, 0, w, h], [w, h, 0, h], [0, h, 0, 0]]) * res
 
         def brute_fn(o):
@@ -122,7 +130,7 @@ def lidar_case(name: str, blocked: np.ndarray, res: float, repeats: int, brute=T
 
         c_b, t_b, r_b = _time(brute_fn, origins, repeats=repeats)
         row.update(
-            merged_boxes=int(boxes.shape[0]),
+            brute_boxes=f"{int(boxes.shape[0])} {brute}",
             brute_compile_s=round(c_b, 2),
             brute_ms=round(t_b * 1e3, 2),
             speedup=round(t_b / t_grid, 2),
@@ -179,16 +187,17 @@ def main() -> int:
     slam = slam_like(building)
     results = {"device": jax.devices()[0].device_kind, "jax": jax.__version__, "lidar": []}
     lid = results["lidar"]
-    lid.append(lidar_case("room 11 x 11 m, 36 boxes", room_cells(), 1.0, args.repeats))
+    room = room_cells()
+    lid.append(lidar_case("room 11 x 11 m, 36 cells", room, 1.0, args.repeats, "cells"))
     lid.append(lidar_case("building, clean", building, 0.05, args.repeats))
     lid.append(lidar_case("building, SLAM-like", slam, 0.05, args.repeats))
     # how the cost grows: resolution, then size
     scaling = []
     for res in (0.1, 0.05, 0.025):
         m = boxes_map(building_boxes(), 20.0, 20.0) if res == 0.05 else _at(res)
-        scaling.append(lidar_case(f"building at {res * 100:g} cm", m.blocked(), res, 3, False))
+        scaling.append(lidar_case(f"building at {res * 100:g} cm", m.blocked(), res, 3, ""))
     tiled = np.tile(building, (2, 2))
-    scaling.append(lidar_case("building tiled 2 x 2 (40 m)", tiled, 0.05, 3, False))
+    scaling.append(lidar_case("building tiled 2 x 2 (40 m)", tiled, 0.05, 3, ""))
     results["scaling"] = scaling
     for row in lid + scaling:
         print(json.dumps(row), flush=True)

@@ -65,12 +65,12 @@ def _bordered(blocked):  # the map's outside as cells, for the box reference
     return b
 
 
-def _caster(res: float, max_range: float, steps: int | None = None):
+def _caster(res: float, max_range: float, steps: int | None = None, leftover: int | None = 6):
     bound = ray_steps(max_range, res)
     return jax.jit(
         jax.vmap(
             lambda grids, o, a: cast_rays_grid(
-                grids, 0, o, jnp.cos(a), jnp.sin(a), max_range, bound, steps, leftover=6
+                grids, 0, o, jnp.cos(a), jnp.sin(a), max_range, bound, steps, leftover
             ),
             (None, 0, None),
         )
@@ -81,14 +81,18 @@ _cast = _caster(RES, MAX_RANGE)
 # 2 skipping steps for all, then 6 of the 64 rays gathered, then the rest
 FINE_RANGE = 1.2
 _cast_fine = _caster(FINE, FINE_RANGE, steps=2)
+# the default stages after 2 steps: 21 rays gathered for 16 steps, then 5 until done
+_cast_stages = _caster(FINE, FINE_RANGE, steps=2, leftover=None)
 
 
-@pytest.mark.parametrize("fine", [False, True], ids=["plain", "skipping"])
+@pytest.mark.parametrize("walk", ["plain", "skipping", "stages"])
 @pytest.mark.parametrize("seed", range(3))
-def test_grid_lidar_matches_float64_boxes(seed, fine):
+def test_grid_lidar_matches_float64_boxes(seed, walk):
     rng = np.random.default_rng(seed)
     blocked = _random_map(seed, fill=0.04 + 0.1 * seed)
-    res, cast = (FINE, _cast_fine) if fine else (RES, _cast)
+    fine = walk != "plain"
+    res = FINE if fine else RES
+    cast = {"plain": _cast, "skipping": _cast_fine, "stages": _cast_stages}[walk]
     max_range = FINE_RANGE if fine else MAX_RANGE
     origin = np.array([-1.3, 2.1])
     grids = build_grids([blocked], [res], [origin], margin=0.2, reach=0.3)

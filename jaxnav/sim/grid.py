@@ -206,6 +206,7 @@ def ray_steps(max_range: float, resolution: float) -> int:
 # above this many boundaries per ray the lidar skips empty space (on CPU a skipping step
 # costs about 3.5x a plain one, so short walks stay plain: benchmarks/map_worlds.py)
 SKIP_ABOVE = 32
+FIRST_STEPS = 16  # skipping steps every ray takes before the unfinished ones are gathered
 
 
 def cast_rays_grid(
@@ -226,10 +227,13 @@ def cast_rays_grid(
     ``bound`` (static): :func:`ray_steps` of the largest range and finest resolution.
     Up to :data:`SKIP_ABOVE` every ray walks ``bound`` boundaries (plain DDA). Beyond,
     each step leaves the free square around the cell (the cell's radius k; a plain step
-    is k = 0): every ray takes ``steps`` (default 24) such steps in one pass, the
-    ``leftover`` (default R / 6) first rays still going (they graze walls) are gathered
-    and finish in a loop over those lanes only, and any beyond them in a loop over all
-    rays that runs only when some ray needs it.
+    is k = 0). Most rays end within a few such steps and a few graze walls for tens, so
+    every ray takes ``steps`` (default :data:`FIRST_STEPS`) of them, then the first R / 3
+    still going are gathered for 16 more, then the first R / 12 still going until they
+    end (``leftover``: one stage of that many until they end instead), and any others
+    in a loop over all rays that runs only when some ray needs it. The stages hold the
+    worst robot of 1024 on a 20 m building at 5 cm and 6 m range, clean or SLAM-like,
+    with room to spare (benchmarks/map_worlds.py).
     """
     res = grids.resolution[g]
     o = (jnp.asarray(origin, jnp.float32) - grids.origin[g]) / res  # cell units
@@ -319,19 +323,24 @@ def cast_rays_grid(
             0, bound, lambda _, s: plain(s, rays), state, unroll=min(bound, 8)
         )
     else:
-        steps = min(24 if steps is None else steps, bound)
-        leftover = max(1, dx.shape[-1] // 6) if leftover is None else leftover
+        n = dx.shape[-1]
+        steps = min(FIRST_STEPS if steps is None else steps, bound)
+        if leftover is None:  # most rays end within a few steps: ever fewer lanes
+            stages = ((max(1, n // 3), 16), (max(1, n // 12), None))
+        else:
+            stages = ((leftover, None),)
         state = jax.lax.fori_loop(0, steps, lambda _, s: skip(s, rays), state, unroll=4)
-        state = _finish(state, rays, skip, bound - steps, leftover)
+        state = _finish(state, rays, skip, bound, stages)
     return jnp.minimum(state[0] * res, jnp.asarray(max_range, jnp.float32)).astype(jnp.float32)
 
 
-def _finish(state, rays, step, most: int, leftover: int):
-    """Step the rays still going (``state[0]`` inf) until they end, at most ``most``
-    steps: the first ``leftover`` of them gathered, then any others (see
-    :func:`cast_rays_grid`)."""
+def _finish(state, rays, step, most: int, stages):
+    """Step the rays still going (``state[0]`` inf) until they end (each at most ``most``
+    more steps): per stage ``(lanes, steps)``, the first ``lanes`` of them gathered and
+    stepped ``steps`` times (``None``: until they end), then any others in a loop over
+    all rays that runs only when some ray needs it (see :func:`cast_rays_grid`)."""
 
-    def run(state, rays, going):
+    def until_done(state, rays, going):
         def cond(c):
             return (c[0] < most) & jnp.any(going & jnp.isinf(c[1][0]))
 
@@ -341,18 +350,19 @@ def _finish(state, rays, step, most: int, leftover: int):
         return jax.lax.while_loop(cond, body, (jnp.int32(0), state))[1]
 
     n = state[0].shape[-1]
-    if 0 < leftover < n:
-        going = jnp.isinf(state[0])
-        (pick,) = jnp.nonzero(going, size=leftover, fill_value=n)
-        valid = pick < n
-        take = lambda x: x[jnp.minimum(pick, n - 1)]  # noqa: E731
-        sub = run(
-            jax.tree_util.tree_map(take, state),
-            jax.tree_util.tree_map(take, rays),
-            valid,
-        )
-        state = jax.tree_util.tree_map(lambda x, y: x.at[pick].set(y, mode="drop"), state, sub)
-    return run(state, rays, jnp.ones(state[0].shape, bool))
+    for lanes, steps in stages:
+        if not 0 < lanes < n:
+            continue
+        (pick,) = jnp.nonzero(jnp.isinf(state[0]), size=lanes, fill_value=n)
+        take = lambda x, pick=pick: x[jnp.minimum(pick, n - 1)]  # noqa: E731
+        sub, sub_rays = jax.tree_util.tree_map(take, (state, rays))
+        if steps is None:
+            sub = until_done(sub, sub_rays, pick < n)
+        else:
+            sub = jax.lax.fori_loop(0, steps, lambda _, s, r=sub_rays: step(s, r), sub, unroll=4)
+        put = lambda x, y, pick=pick: x.at[pick].set(y, mode="drop")  # noqa: E731
+        state = jax.tree_util.tree_map(put, state, sub)
+    return until_done(state, rays, jnp.ones(state[0].shape, bool))
 
 
 def _window(grids: GridMaps, g: jax.Array, lo: jax.Array, w: int):
