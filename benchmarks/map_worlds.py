@@ -182,15 +182,29 @@ def main() -> int:
     ap.add_argument("--out", type=Path, help="folder for results.json (and the plot)")
     ap.add_argument("--plot", action="store_true", help="cost against map size, PNG")
     ap.add_argument("--skip-env", action="store_true", help="only the lidar part")
+    ap.add_argument("--skip-lidar", action="store_true", help="only the env-steps/s part")
     args = ap.parse_args()
     building = boxes_map(building_boxes(), 20.0, 20.0).blocked()
     slam = slam_like(building)
     results = {"device": jax.devices()[0].device_kind, "jax": jax.__version__, "lidar": []}
+    if not args.skip_lidar:
+        lidar_rows(results, building, slam, args.repeats)
+    if not args.skip_env:
+        results["env"] = env_rows(building, slam, args.repeats)
+    if args.out:
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "results.json").write_text(json.dumps(results, indent=1))
+        if args.plot and results["lidar"]:
+            plot(results, args.out / "map_lidar_scaling.png")
+    return 0
+
+
+def lidar_rows(results: dict, building: np.ndarray, slam: np.ndarray, repeats: int) -> None:
     lid = results["lidar"]
     room = room_cells()
-    lid.append(lidar_case("room 11 x 11 m, 36 cells", room, 1.0, args.repeats, "cells"))
-    lid.append(lidar_case("building, clean", building, 0.05, args.repeats))
-    lid.append(lidar_case("building, SLAM-like", slam, 0.05, args.repeats))
+    lid.append(lidar_case("room 11 x 11 m, 36 cells", room, 1.0, repeats, "cells"))
+    lid.append(lidar_case("building, clean", building, 0.05, repeats))
+    lid.append(lidar_case("building, SLAM-like", slam, 0.05, repeats))
     # how the cost grows: resolution, then size
     scaling = []
     for res in (0.1, 0.05, 0.025):
@@ -201,14 +215,6 @@ def main() -> int:
     results["scaling"] = scaling
     for row in lid + scaling:
         print(json.dumps(row), flush=True)
-    if not args.skip_env:
-        results["env"] = env_rows(building, slam, args.repeats)
-    if args.out:
-        args.out.mkdir(parents=True, exist_ok=True)
-        (args.out / "results.json").write_text(json.dumps(results, indent=1))
-        if args.plot:
-            plot(results, args.out / "map_lidar_scaling.png")
-    return 0
 
 
 def _at(res: float) -> OccupancyMap:

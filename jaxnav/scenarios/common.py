@@ -10,7 +10,7 @@ import jax
 import jax.numpy as jnp
 
 from jaxnav.sim.geometry import box_distance, norm, point_segment_distance
-from jaxnav.sim.grid import grid_nearest
+from jaxnav.sim.grid import grid_clearance
 from jaxnav.sim.types import Agents, EnvParams, Pedestrians, World
 
 NUM_CANDIDATES = 32  # candidates per placement; the first valid one is taken
@@ -100,7 +100,8 @@ def clear_of_world(
 ) -> jax.Array:
     """(...,) True where a disc of radius ``margin`` (shaped like points[..., 0]) at
     ``points`` (..., 2) is inside the bounds and off every wall, pillar and box (and,
-    with ``grids``, every blocked cell of the world's map)."""
+    with ``grids``, every blocked cell of the world's map, by a cell's lower bound on
+    its clearance: conservative by up to a cell diagonal)."""
     b, m = world.bounds, margin[..., None]
     inside = jnp.all((points >= b[0:2] + m) & (points <= b[2:4] - m), -1)
     seg = world.segments
@@ -112,8 +113,8 @@ def clear_of_world(
     d_box = box_distance(points[..., None, :], world.boxes)  # (..., K)
     off_boxes = jnp.all((d_box > m) | ~world.box_mask, axis=-1)
     ok = inside & off_walls & off_pillars & off_boxes
-    if grids is not None:
-        d_grid, _ = grid_nearest(grids, jnp.maximum(world.grid, 0), points)
+    if grids is not None:  # a lower bound from one lookup: conservative, and cheap
+        d_grid = grid_clearance(grids, jnp.maximum(world.grid, 0), points)
         ok = ok & ((d_grid > margin) | (world.grid < 0))
     return ok
 

@@ -73,7 +73,10 @@ class GridMaps:
             g, with a blocked border of one cell all round (and blocked padding), so a ray
             or a disc never leaves the array.
         cells_bits: (G, Hp, Wp) int32, the same cells as bits: 1 blocked, and whether the
-            neighbour at +x, -x, +y, -y is blocked (the lidar's corner test).
+            neighbour at +x, -x, +y, -y is blocked (the lidar's corner test), and above
+            ``_SKIP_SHIFT`` the radius of the free square centred on the cell.
+        clear: (G, Hp, Wp) float32 m, :func:`cell_clearance`: where a disc fits, in one
+            gather (starts, goals, pedestrians).
         origin: (G, 2) world position (m) of cell (0, 0)'s lower-left corner.
         resolution: (G,) m per cell.
         cells: (G, L, 2) int32 cell indices (ix, iy) where a robot may start or end
@@ -89,6 +92,7 @@ class GridMaps:
 
     blocked: jax.Array
     cells_bits: jax.Array
+    clear: jax.Array
     origin: jax.Array
     resolution: jax.Array
     cells: jax.Array
@@ -98,17 +102,25 @@ class GridMaps:
     clear_window: int = struct.field(pytree_node=False, default=4)
 
 
-def placement_cells(blocked: np.ndarray, resolution: float, margin: float) -> np.ndarray:
-    """(L, 2) int32 cells (ix, iy) of the largest 4-connected region whose cell centres
-    are at least ``margin`` (m) from every blocked cell (and the map edge)."""
+def cell_clearance(blocked: np.ndarray, resolution: float) -> np.ndarray:
+    """(H, W) float32 m: a lower bound on the distance from any point of each cell to the
+    nearest blocked cell (or the map's edge); 0 for blocked cells. The Euclidean
+    transform between cell centres less a cell diagonal: half of it from the nearest
+    blocked centre to that cell's box, half from this cell's centre to its corners."""
     from scipy import ndimage
 
     padded = np.pad(blocked, 1, constant_values=True)
-    # distance from each cell centre to the nearest blocked cell's boundary: the
-    # Euclidean transform between centres less half a cell (exact along rows and
-    # columns, a slight underestimate otherwise: conservative)
-    d = ndimage.distance_transform_edt(~padded)[1:-1, 1:-1] - 0.5
-    ok = (d * resolution >= margin - 1e-6) & ~blocked
+    d = ndimage.distance_transform_edt(~padded)[1:-1, 1:-1] - math.sqrt(2.0)
+    return (np.maximum(d, 0.0) * resolution).astype(np.float32)
+
+
+def placement_cells(blocked: np.ndarray, resolution: float, margin: float) -> np.ndarray:
+    """(L, 2) int32 cells (ix, iy) of the largest 4-connected region of cells every point
+    of which is at least ``margin`` (m) from every blocked cell (:func:`cell_clearance`):
+    anywhere in them a disc of radius ``margin`` fits, and each reaches every other."""
+    from scipy import ndimage
+
+    ok = cell_clearance(blocked, resolution) >= margin - 1e-6
     labels, count = ndimage.label(ok)
     if count == 0:
         return np.zeros((0, 2), np.int32)
@@ -160,12 +172,15 @@ def build_grids(
     """
     hp = max(b.shape[0] for b in blocked) + 2
     wp = max(b.shape[1] for b in blocked) + 2
-    grids, cells = [], []
+    grids, clear_lb, cells = [], [], []
     for b, res in zip(blocked, resolution):
         b = np.asarray(b, bool)
         full = np.ones((hp, wp), bool)
         full[1 : b.shape[0] + 1, 1 : b.shape[1] + 1] = b
         grids.append(full)
+        c = np.zeros((hp, wp), np.float32)
+        c[1 : b.shape[0] + 1, 1 : b.shape[1] + 1] = cell_clearance(b, float(res))
+        clear_lb.append(c)
         cells.append(placement_cells(b, float(res), margin))
     most = max(1, max(len(c) for c in cells))
     padded = np.zeros((len(cells), most, 2), np.int32)
@@ -175,6 +190,7 @@ def build_grids(
     return GridMaps(
         blocked=jnp.asarray(np.stack(grids)),
         cells_bits=jnp.asarray(neighbour_bits(np.stack(grids))),
+        clear=jnp.asarray(np.stack(clear_lb)),
         origin=jnp.asarray(np.asarray(origin, np.float32)[:, :2]),
         resolution=jnp.asarray(np.asarray(resolution, np.float32)),
         cells=jnp.asarray(padded),
@@ -365,16 +381,30 @@ def _finish(state, rays, step, most: int, stages):
     return until_done(state, rays, jnp.ones(state[0].shape, bool))
 
 
-def _window(grids: GridMaps, g: jax.Array, lo: jax.Array, w: int):
-    """The w x w cells from the cell holding ``lo`` (..., 2) (cell units): their
-    (..., w*w, 2) lower-left corners and (..., w*w) blocked flags."""
+def _scan_window(grids: GridMaps, g: jax.Array, lo: jax.Array, w: int, fn, init):
+    """Fold ``fn(carry, corner (..., w, 2), blocked (..., w)) -> carry`` over the w rows of
+    the w x w cells from the cell holding ``lo`` (..., 2) (cell units; corners are the
+    cells' lower-left corners). A scan over rows keeps each row's work in cache, several
+    times faster on CPU than materializing the whole window per point."""
     base = jnp.floor(lo).astype(jnp.int32)
-    ar = jnp.arange(w, dtype=jnp.int32)
-    gx, gy = jnp.meshgrid(ar, ar, indexing="xy")
-    off = jnp.stack([gx.reshape(-1), gy.reshape(-1)], -1)  # (w*w, 2)
-    cell = base[..., None, :] + off
-    blocked = _lookup(grids, g, cell[..., 0], cell[..., 1])
-    return cell.astype(jnp.float32), blocked
+    cx = base[..., 0:1] + jnp.arange(w, dtype=jnp.int32)  # (..., w)
+
+    def row(carry, dy):
+        cy = jnp.broadcast_to(base[..., 1:2] + dy, cx.shape)
+        corner = jnp.stack([cx, cy], -1).astype(jnp.float32)
+        return fn(carry, corner, _lookup(grids, g, cx, cy)), None
+
+    return jax.lax.scan(row, init, jnp.arange(w, dtype=jnp.int32))[0]
+
+
+def grid_clearance(grids: GridMaps, g: jax.Array, points: jax.Array) -> jax.Array:
+    """(...) m, a lower bound on the distance from points (..., 2) to the blocked cells of
+    map g (:func:`cell_clearance` of the cell each lies in; 0 off the map)."""
+    _, hp, wp = grids.clear.shape
+    c = jnp.floor((points - grids.origin[g]) / grids.resolution[g]).astype(jnp.int32)
+    inside = (c[..., 0] >= 0) & (c[..., 0] < wp - 2) & (c[..., 1] >= 0) & (c[..., 1] < hp - 2)
+    idx = (g * hp + jnp.clip(c[..., 1] + 1, 0, hp - 1)) * wp + jnp.clip(c[..., 0] + 1, 0, wp - 1)
+    return jnp.where(inside, grids.clear.reshape(-1)[idx], 0.0)
 
 
 def grid_nearest(grids: GridMaps, g: jax.Array, points: jax.Array) -> tuple[jax.Array, jax.Array]:
@@ -389,15 +419,22 @@ def grid_nearest(grids: GridMaps, g: jax.Array, points: jax.Array) -> tuple[jax.
     res = grids.resolution[g]
     p = (points - grids.origin[g]) / res
     half = grids.clear_window // 2
-    corner, blocked = _window(grids, g, p - half, grids.clear_window)
-    q = jnp.clip(p[..., None, :], corner, corner + 1.0)  # closest point of each cell box
-    d2 = jnp.where(blocked, jnp.sum((p[..., None, :] - q) ** 2, -1), jnp.inf)
-    j = jnp.argmin(d2, axis=-1)
-    best = jnp.take_along_axis(d2, j[..., None], -1)[..., 0]
-    near = jnp.take_along_axis(q, j[..., None, None], -2)[..., 0, :] * res + grids.origin[g]
+
+    def nearer(carry, corner, blocked):
+        best, near = carry
+        q = jnp.clip(p[..., None, :], corner, corner + 1.0)  # closest point of each box
+        d2 = jnp.where(blocked, jnp.sum((p[..., None, :] - q) ** 2, -1), jnp.inf)
+        j = jnp.argmin(d2, axis=-1)
+        row_best = jnp.take_along_axis(d2, j[..., None], -1)[..., 0]
+        row_near = jnp.take_along_axis(q, j[..., None, None], -2)[..., 0, :]
+        better = row_best < best
+        return jnp.where(better, row_best, best), jnp.where(better[..., None], row_near, near)
+
+    init = (jnp.full(p.shape[:-1], jnp.inf), p)
+    best, near = _scan_window(grids, g, p - half, grids.clear_window, nearer, init)
     found = best <= (half - 1.0) ** 2
     dist = jnp.sqrt(jnp.minimum(best, (half - 1.0) ** 2)) * res
-    return dist, jnp.where(found[..., None], near, points + 1e6)
+    return dist, jnp.where(found[..., None], near * res + grids.origin[g], points + 1e6)
 
 
 def grid_swept_hit(
@@ -408,11 +445,14 @@ def grid_swept_hit(
     res = grids.resolution[g]
     a = (p0 - grids.origin[g]) / res
     b = (p1 - grids.origin[g]) / res
-    r = radius / res
-    lo = jnp.minimum(a, b) - r[:, None]
-    corner, blocked = _window(grids, g, lo, grids.window)  # (N, w*w, 2)
-    d2 = segment_box_distance_sq(a[:, None], b[:, None], corner, corner + 1.0)
-    return jnp.any(blocked & (d2 < (r * r)[:, None]), axis=-1)
+    r2 = ((radius / res) ** 2)[:, None]
+
+    def touch(hit, corner, blocked):  # corner (N, w, 2)
+        d2 = segment_box_distance_sq(a[:, None], b[:, None], corner, corner + 1.0)
+        return hit | jnp.any(blocked & (d2 < r2), axis=-1)
+
+    lo = jnp.minimum(a, b) - (radius / res)[:, None]
+    return _scan_window(grids, g, lo, grids.window, touch, jnp.zeros(a.shape[:1], bool))
 
 
 def segment_box_distance_sq(a: jax.Array, b: jax.Array, lo: jax.Array, hi: jax.Array) -> jax.Array:
@@ -445,7 +485,9 @@ __all__ = [
     "GridMaps",
     "build_grids",
     "cast_rays_grid",
+    "cell_clearance",
     "cells_to_boxes",
+    "grid_clearance",
     "grid_nearest",
     "grid_swept_hit",
     "neighbour_bits",
