@@ -17,3 +17,4 @@ python benchmarks/throughput.py --worlds 4096 --stack wrapped --steps 50 --repea
     --json $out/wrapped_bank.json env.scenario.bank_size=4096
 python benchmarks/throughput.py --peers --worlds 1024 --steps 20 --repeats 3 --json $out/peers.json
 python benchmarks/throughput.py --train ppo sac --repeats 3 --json $out/training.json
+python benchmarks/map_worlds.py --repeats 3 --out $out/maps --plot
