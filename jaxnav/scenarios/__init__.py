@@ -4,8 +4,9 @@
 Names: ``random-obstacles`` (single-robot default), ``circle-swap``, ``crossings``,
 ``grid`` (JaxNav-style block rooms), the structured worlds of
 :mod:`jaxnav.scenarios.structured` (``rooms``, ``corridor``, ``turtlebot3-world``,
-``stage1`` .. ``stage5``) and ``file`` (a YAML world, see
-:mod:`jaxnav.scenarios.world_file`).
+``stage1`` .. ``stage5``), ``file`` (a YAML world, see
+:mod:`jaxnav.scenarios.world_file`) and ``map`` (a ROS occupancy-grid map, see
+:mod:`jaxnav.scenarios.map_world` and :mod:`jaxnav.scenarios.map_file`).
 """
 
 from __future__ import annotations
