@@ -378,6 +378,15 @@ class PPOConfig:
         _require(self.max_grad_norm > 0, "max_grad_norm", "must be > 0")
         _require(self.target_kl is None or self.target_kl > 0, "target_kl", "must be > 0")
 
+    def check_run(self, cfg: Config, name: str) -> None:
+        """Checks against the rest of the run's config (``name``: this section's key)."""
+        batch = self.num_steps * cfg.env.num_worlds * cfg.env.num_agents
+        _require(
+            batch % self.num_minibatches == 0,
+            f"{name}.num_minibatches",
+            f"must divide the batch num_steps*num_worlds*num_agents = {batch}",
+        )
+
 
 @dataclass(frozen=True)
 class TrainConfig:
@@ -411,8 +420,10 @@ class TrainConfig:
 
 
 @dataclass(frozen=True)
-class SACConfig:
-    """Soft actor-critic (tanh-squashed Gaussian, twin critics, on-device replay)."""
+class OffPolicyConfig:
+    """What every off-policy learner shares: the replay buffer (n-step returns, optional
+    proportional prioritization), the update-to-data ratio, targets and warm-up. The
+    sections ``sac``, ``dqn``, ``td3`` and ``ddpg`` extend it."""
 
     buffer_size: int = 300_000  # transitions (one per agent and world step)
     batch_size: int = 256
@@ -421,13 +432,12 @@ class SACConfig:
     warmup_steps: int = 10_000  # world steps of uniform random actions before learning
     learning_rate: float = 3e-4
     gamma: float = 0.99
-    tau: float = 0.005  # Polyak averaging of the target critics
+    tau: float = 0.005  # Polyak averaging of the target networks (1: hard copy)
     n_step: int = 1  # n-step returns
-    alpha: str = "auto"  # auto (tuned on log alpha) | fixed | schedule
-    init_alpha: float = 0.1
-    target_entropy: float | None = None  # default -|A|
-    alpha_boundaries: tuple[int, ...] = ()  # world steps where the schedule moves on
-    alpha_values: tuple[float, ...] = ()  # len(boundaries) + 1 values
+    prioritized: bool = False  # proportional prioritized replay
+    priority_alpha: float = 0.6  # P(i) ~ (|td| + eps) ** alpha
+    priority_beta: float = 0.4  # importance-weight exponent, annealed to 1 over the run
+    priority_eps: float = 1e-3
     normalize_obs: bool = True
     checkpoint_buffer: bool = False  # include the replay buffer in checkpoints
 
@@ -438,6 +448,46 @@ class SACConfig:
         _require(self.learning_rate > 0, "learning_rate", "must be > 0")
         _require(0 < self.gamma <= 1, "gamma", "must be in (0, 1]")
         _require(0 < self.tau <= 1, "tau", "must be in (0, 1]")
+        _require(self.priority_alpha >= 0, "priority_alpha", "must be >= 0")
+        _require(0 <= self.priority_beta <= 1, "priority_beta", "must be in [0, 1]")
+        _require(self.priority_eps > 0, "priority_eps", "must be > 0")
+
+    continuous_actions: typing.ClassVar[bool] = True  # False: needs env.actions=discrete*
+
+    def check_run(self, cfg: Config, name: str) -> None:
+        """Checks against the rest of the run's config (``name``: this section's key)."""
+        if self.continuous_actions:
+            _require(
+                cfg.env.actions == "continuous",
+                "env.actions",
+                f"{name} needs continuous actions (use algo=dqn or algo=ppo for discrete ones)",
+            )
+        else:
+            _require(
+                cfg.env.actions != "continuous",
+                "env.actions",
+                f"{name} needs discrete actions (env.actions=discrete5 or discrete11)",
+            )
+        per_update = self.num_steps * cfg.env.num_worlds * cfg.env.num_agents
+        _require(
+            self.buffer_size >= per_update,
+            f"{name}.buffer_size",
+            f"must hold at least one update's transitions ({per_update})",
+        )
+
+
+@dataclass(frozen=True)
+class SACConfig(OffPolicyConfig):
+    """Soft actor-critic (tanh-squashed Gaussian, twin critics, on-device replay)."""
+
+    alpha: str = "auto"  # auto (tuned on log alpha) | fixed | schedule
+    init_alpha: float = 0.1
+    target_entropy: float | None = None  # default -|A|
+    alpha_boundaries: tuple[int, ...] = ()  # world steps where the schedule moves on
+    alpha_values: tuple[float, ...] = ()  # len(boundaries) + 1 values
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
         _require(
             self.alpha in ("auto", "fixed", "schedule"), "alpha", "choose auto, fixed or schedule"
         )
@@ -453,6 +503,100 @@ class SACConfig:
             _require(all(v > 0 for v in self.alpha_values), "alpha_values", "must be > 0")
 
 
+def _check_schedule(kind: str, start: float, end: float, steps: int, key: str) -> None:
+    _require(kind in ("linear", "exponential"), f"{key}_schedule", "choose linear or exponential")
+    _require(0 <= end <= start, f"{key}_end", f"must be in [0, {key}_start]")
+    _require(steps >= 1, f"{key}_steps", "must be >= 1")
+    _require(kind == "linear" or end > 0, f"{key}_end", "must be > 0 for an exponential schedule")
+
+
+@dataclass(frozen=True)
+class DQNConfig(OffPolicyConfig):
+    """Deep Q-learning on a discrete action set (Huber loss, target network, n-step,
+    epsilon-greedy; Double and Dueling switches). ``tau`` = 1 copies the online network
+    into the target every ``target_update_every`` gradient steps (hard updates)."""
+
+    double: bool = True  # Double DQN: the online network picks a', the target rates it
+    dueling: bool = True  # value + advantage heads
+    huber_delta: float = 1.0
+    target_update_every: int = 1  # gradient steps between target updates
+    max_grad_norm: float = 10.0
+    epsilon_schedule: str = "linear"  # linear | exponential
+    epsilon_start: float = 1.0
+    epsilon_end: float = 0.02
+    epsilon_steps: int = 50_000  # world steps over which epsilon falls (after the warm-up)
+
+    continuous_actions: typing.ClassVar[bool] = False
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _require(self.huber_delta > 0, "huber_delta", "must be > 0")
+        _require(self.target_update_every >= 1, "target_update_every", "must be >= 1")
+        _require(self.max_grad_norm > 0, "max_grad_norm", "must be > 0")
+        _require(self.epsilon_start <= 1, "epsilon_start", "must be in [0, 1]")
+        _check_schedule(
+            self.epsilon_schedule,
+            self.epsilon_start,
+            self.epsilon_end,
+            self.epsilon_steps,
+            "epsilon",
+        )
+
+
+@dataclass(frozen=True)
+class TD3Config(OffPolicyConfig):
+    """Twin delayed DDPG: twin critics, target policy smoothing, delayed actor updates,
+    Gaussian (or Ornstein-Uhlenbeck) exploration noise on a schedule."""
+
+    twin: bool = True  # two critics, the target takes their minimum
+    policy_delay: int = 2  # gradient steps per actor (and target) update
+    target_noise: float = 0.2  # std of the target policy smoothing noise (0: none)
+    target_noise_clip: float = 0.5
+    noise: str = "gaussian"  # gaussian | ou (Ornstein-Uhlenbeck)
+    noise_scale: float = 0.3  # exploration noise std at the start
+    noise_end: float = 0.05  # ... and after noise_steps (noise_schedule)
+    noise_schedule: str = "linear"  # linear | exponential
+    noise_steps: int = 200_000  # world steps over which the noise falls
+    noise_decay: float | None = None  # if set: std = noise_scale * noise_decay ** world_step
+    ou_theta: float = 0.15  # OU mean reversion per step
+    actor_learning_rate: float | None = None  # default learning_rate
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _require(self.policy_delay >= 1, "policy_delay", "must be >= 1")
+        _require(self.target_noise >= 0, "target_noise", "must be >= 0")
+        _require(self.target_noise_clip >= 0, "target_noise_clip", "must be >= 0")
+        _require(self.noise in ("gaussian", "ou"), "noise", "choose gaussian or ou")
+        _require(self.noise_scale >= 0, "noise_scale", "must be >= 0")
+        _check_schedule(
+            self.noise_schedule, self.noise_scale, self.noise_end, self.noise_steps, "noise"
+        )
+        _require(
+            self.noise_decay is None or 0 < self.noise_decay <= 1,
+            "noise_decay",
+            "must be in (0, 1]",
+        )
+        _require(0 < self.ou_theta <= 1, "ou_theta", "must be in (0, 1]")
+        _require(
+            self.actor_learning_rate is None or self.actor_learning_rate > 0,
+            "actor_learning_rate",
+            "must be > 0",
+        )
+
+
+@dataclass(frozen=True)
+class DDPGConfig(TD3Config):
+    """DDPG: TD3 with one critic, no target smoothing and no delay; Gaussian exploration
+    noise decaying per world step (``noise_scale * noise_decay ** step``), or
+    Ornstein-Uhlenbeck noise (``noise=ou``)."""
+
+    twin: bool = False
+    policy_delay: int = 1
+    target_noise: float = 0.0
+    noise_scale: float = 0.3
+    noise_decay: float | None = 0.99999
+
+
 @dataclass(frozen=True)
 class Config:
     """A whole run: the environment and how to learn in it."""
@@ -462,6 +606,9 @@ class Config:
     network: NetworkConfig = field(default_factory=NetworkConfig)
     ppo: PPOConfig = field(default_factory=PPOConfig)
     sac: SACConfig = field(default_factory=SACConfig)
+    dqn: DQNConfig = field(default_factory=DQNConfig)
+    td3: TD3Config = field(default_factory=TD3Config)
+    ddpg: DDPGConfig = field(default_factory=DDPGConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
 
     def __post_init__(self) -> None:
@@ -469,25 +616,9 @@ class Config:
 
         _require(self.algo in LEARNERS, "algo", f"choose from {list(LEARNERS)}")
         self.eval_env_config()  # fail at load time, naming train.eval_env.<key>
-        if self.algo == "ppo":
-            batch = self.ppo.num_steps * self.env.num_worlds * self.env.num_agents
-            _require(
-                batch % self.ppo.num_minibatches == 0,
-                "ppo.num_minibatches",
-                f"must divide the batch num_steps*num_worlds*num_agents = {batch}",
-            )
-        if self.algo == "sac":
-            _require(
-                self.env.actions == "continuous",
-                "env.actions",
-                "sac needs continuous actions (use algo=ppo for discrete ones)",
-            )
-            per_update = self.sac.num_steps * self.env.num_worlds * self.env.num_agents
-            _require(
-                self.sac.buffer_size >= per_update,
-                "sac.buffer_size",
-                f"must hold at least one update's transitions ({per_update})",
-            )
+        section = getattr(self, self.algo, None)
+        if hasattr(section, "check_run"):  # a learner's checks against the whole run
+            section.check_run(self, self.algo)
 
     def eval_env_config(self) -> EnvConfig:
         """The env of held-out evaluation: ``env`` with ``train.eval_env`` merged in."""

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import jaxnav
-from jaxnav.algorithms.sac.buffer import ReplayBuffer
+from jaxnav.algorithms.replay import ReplayBuffer
 from jaxnav.algorithms.sac.losses import (
     alpha_loss,
     critic_target,
@@ -89,7 +89,7 @@ def test_buffer_wraparound_and_sampling_from_filled_slots():
     buf = ReplayBuffer.create(5, {"x": jnp.zeros(())})
     buf = buf.add({"x": jnp.arange(1.0, 4.0)})
     assert int(buf.size) == 3 and int(buf.ptr) == 3
-    samples = np.asarray(buf.sample(jax.random.PRNGKey(0), 1000)["x"])
+    samples = np.asarray(buf.sample(jax.random.PRNGKey(0), 1000)[0]["x"])
     assert set(np.unique(samples)) == {1.0, 2.0, 3.0}  # never the empty slots
     buf = buf.add({"x": jnp.arange(4.0, 8.0)})  # 4 more: wraps, overwriting 1 and 2
     assert int(buf.size) == 5 and int(buf.ptr) == 2
@@ -103,7 +103,7 @@ def test_buffer_holds_any_pytree_transition():
 
     buf = ReplayBuffer.create(4, Tr(jnp.zeros(2), jnp.zeros((), jnp.int32)))
     buf = buf.add(Tr(jnp.arange(6.0).reshape(3, 2), jnp.arange(3)))
-    got = buf.sample(jax.random.PRNGKey(0), 16)
+    got, _, _ = buf.sample(jax.random.PRNGKey(0), 16)
     assert isinstance(got, Tr) and got.x.shape == (16, 2) and got.i.dtype == jnp.int32
     # the leaves of one slot are drawn together
     np.testing.assert_array_equal(np.asarray(got.x[:, 0]), 2.0 * np.asarray(got.i))

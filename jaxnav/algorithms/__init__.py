@@ -17,6 +17,9 @@ if TYPE_CHECKING:  # importing a learner's module (jax, flax) waits until one is
 LEARNERS = {
     "ppo": "jaxnav.algorithms.ppo.train:PPO",
     "sac": "jaxnav.algorithms.sac.train:SAC",
+    "dqn": "jaxnav.algorithms.dqn.train:DQN",
+    "td3": "jaxnav.algorithms.td3.train:TD3",
+    "ddpg": "jaxnav.algorithms.ddpg.train:DDPG",
 }
 
 

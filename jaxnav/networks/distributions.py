@@ -30,11 +30,27 @@ def categorical_entropy(logits: jax.Array) -> jax.Array:
     return -jnp.sum(jnp.exp(logp) * logp, axis=-1)
 
 
+# network.policy of policy.json -> how the actor's output becomes the action
+POLICY_HEADS = {
+    "categorical": "argmax over the logits layer (PPO logits or DQN Q-values)",
+    "gaussian": "the mean layer clipped to [-1, 1] (PPO)",
+    "tanh_gaussian": "tanh of the mean layer (SAC; the log-std layer is unused)",
+    "deterministic_tanh": "tanh of the mean layer (TD3, DDPG)",
+}
+
+
 def deterministic_action(kind: str, out) -> jax.Array:
     """The deterministic action of an actor's output, by policy head (the ``policy``
-    of policy.json): argmax of ``categorical`` logits, tanh of the ``tanh_gaussian``
-    mean, the ``gaussian`` mean clipped to [-1, 1] (``out`` is (mean, ...) for both)."""
+    of policy.json, see :data:`POLICY_HEADS`): argmax of ``categorical`` logits or
+    Q-values, tanh of the ``tanh_gaussian`` mean (``out`` is (mean, raw_log_std)), the
+    ``gaussian`` mean clipped to [-1, 1] (``out`` is (mean, log_std)), tanh of the
+    ``deterministic_tanh`` output. Any other kind is an error."""
     if kind == "categorical":
         return jnp.argmax(out, axis=-1)
-    mean = out[0]
-    return jnp.tanh(mean) if kind == "tanh_gaussian" else jnp.clip(mean, -1.0, 1.0)
+    if kind == "deterministic_tanh":
+        return jnp.tanh(out)
+    if kind == "tanh_gaussian":
+        return jnp.tanh(out[0])
+    if kind == "gaussian":
+        return jnp.clip(out[0], -1.0, 1.0)
+    raise ValueError(f"unknown policy head {kind!r} (known: {sorted(POLICY_HEADS)})")

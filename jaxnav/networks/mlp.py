@@ -143,3 +143,52 @@ class QCritic(nn.Module):
         # the action goes last, so the lidar slice of a conv encoder is unchanged
         h = Encoder(**self.encoder, name="encoder")(jnp.concatenate([obs, action], axis=-1))
         return nn.Dense(1, kernel_init=orthogonal(1.0), name="q")(h)[..., 0]
+
+
+class DeterministicActor(nn.Module):
+    """The pre-tanh action (..., A) of a deterministic policy (TD3, DDPG): the action is
+    ``tanh`` of it (the ``deterministic_tanh`` head of an exported policy)."""
+
+    action_dim: int
+    encoder: dict
+
+    @nn.compact
+    def __call__(self, obs: jax.Array) -> jax.Array:
+        h = Encoder(**self.encoder, name="encoder")(obs)
+        return nn.Dense(self.action_dim, kernel_init=orthogonal(0.01), name="mean")(h)
+
+
+class QNetwork(nn.Module):
+    """Q-values (..., K) of K discrete actions. Plain: one ``logits`` layer gives Q.
+    Dueling: ``value`` V(s) (1 unit) and ``logits`` advantages A(s, k), combined as
+    Q = V + A - mean_k A (see :func:`fold_dueling` for the single-layer equivalent)."""
+
+    num_actions: int
+    encoder: dict
+    dueling: bool = False
+
+    @nn.compact
+    def __call__(self, obs: jax.Array) -> jax.Array:
+        h = Encoder(**self.encoder, name="encoder")(obs)
+        adv = nn.Dense(self.num_actions, kernel_init=orthogonal(1.0), name="logits")(h)
+        if not self.dueling:
+            return adv
+        v = nn.Dense(1, kernel_init=orthogonal(1.0), name="value")(h)
+        return v + adv - jnp.mean(adv, axis=-1, keepdims=True)
+
+
+def fold_dueling(params: dict) -> dict:
+    """The parameters of a plain Q head equal to a dueling one: Q = V + A - mean A is
+    linear in the last features, so ``logits`` becomes W_A - mean_k W_A + w_V (and the
+    same for the bias) and ``value`` goes away. The result runs in
+    :class:`CategoricalActor` (and in every exported ``categorical`` policy) and gives
+    the same Q-values. Plain (non-dueling) parameters are returned as they are."""
+    p = dict(params["params"])
+    if "value" not in p:
+        return params
+    v, a = p.pop("value"), p["logits"]
+    p["logits"] = {
+        "kernel": a["kernel"] - jnp.mean(a["kernel"], axis=-1, keepdims=True) + v["kernel"],
+        "bias": a["bias"] - jnp.mean(a["bias"], axis=-1, keepdims=True) + v["bias"],
+    }
+    return {"params": p}

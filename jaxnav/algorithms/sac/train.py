@@ -1,25 +1,20 @@
-"""SAC on the vectorized simulator, on the shared harness (same interface as PPO).
-
-Each update steps every world ``sac.num_steps`` times (uniform random actions during
-the warm-up), writes the transitions into the on-device replay buffer and then takes
-``sac.gradient_steps`` gradient steps on uniformly sampled minibatches. Transitions
-store the true next observation (``final_obs`` on autoreset) and the ``terminated``
-flag, so timeouts bootstrap and collisions do not. Agents are a batch axis: one
-parameter-shared actor and critic pair; transitions of finished agents are masked.
+"""SAC on the vectorized simulator, on the shared off-policy loop
+(:mod:`jaxnav.algorithms.off_policy`: collection, n-step replay, warm-up, gradient
+steps). This module holds only SAC's networks and losses: a tanh-squashed Gaussian
+actor, twin critics with Polyak-averaged targets and the temperature (auto-tuned, fixed
+or scheduled). Transitions store the true next observation (``final_obs`` on
+autoreset) and the ``terminated`` flag, so timeouts bootstrap and collisions do not.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
 import optax
-from flax import struct
 
-from jaxnav.algorithms.base import BaseLearner, step_stats
-from jaxnav.algorithms.sac.buffer import ReplayBuffer
+from jaxnav.algorithms.off_policy import OffPolicyLearner, OffPolicyState
 from jaxnav.algorithms.sac.losses import (
     alpha_loss,
     clamp_log_std,
@@ -31,57 +26,17 @@ from jaxnav.config import Config
 from jaxnav.networks import QCritic, RunningStats, TanhGaussianActor, encoder_kwargs
 from jaxnav.networks.distributions import deterministic_action
 
-
-class Transition(NamedTuple):
-    """One step of M = W * N agents, flattened (M, ...); the n-step window stacks the
-    last ``n_step`` of them to (n_step, M, ...)."""
-
-    obs: jax.Array  # (M, D) raw observation acted on
-    action: jax.Array  # (M, 2) action in [-1, 1]
-    reward: jax.Array  # (M,)
-    term: jax.Array  # (M,) bool: terminated (no bootstrap)
-    boundary: jax.Array  # (M,) bool: terminated or truncated (n-step returns stop here)
-    next_obs: jax.Array  # (M, D) true next raw observation (final_obs on autoreset)
-    active: jax.Array  # (M,) bool: the agent was still in its episode
+SACState = OffPolicyState  # SAC keeps no state of its own beyond the shared one
 
 
-class NStepTransition(NamedTuple):
-    """What the replay buffer stores: an n-step transition, (M, ...) when written and
-    (capacity, ...) / (batch, ...) in the buffer and its samples."""
-
-    obs: jax.Array  # (M, D) raw observation at the window's start
-    action: jax.Array  # (M, 2) action taken there
-    reward: jax.Array  # (M,) discounted reward sum up to the first boundary (or n steps)
-    term: jax.Array  # (M,) bool: the last step used terminated
-    boundary: jax.Array  # (M,) bool: the last step used ended its episode
-    next_obs: jax.Array  # (M, D) raw observation after the last step used
-    active: jax.Array  # (M,) bool: a real transition (loss mask)
-    discount: jax.Array  # (M,) gamma ** (steps used): the bootstrap's discount
-
-
-@struct.dataclass
-class SACState:
-    params: dict  # {"actor", "q1", "q2", "log_alpha"}
-    target: dict  # {"q1", "q2"} Polyak-averaged copies
-    opt_state: dict  # per part
-    obs_stats: RunningStats
-    buffer: ReplayBuffer | None  # of NStepTransition
-    window: Transition  # (n_step, M, ...) the last n_step transitions (n-step returns)
-    env_state: Any
-    obs: jax.Array  # (W, N, D)
-    key: jax.Array
-    update: jax.Array  # () int32
-    env_steps: jax.Array  # () int32 world steps so far
-
-
-class SAC(BaseLearner):
+class SAC(OffPolicyLearner):
     """See the module docstring. ``cfg`` is the whole run's Config."""
 
     policy_kind = "tanh_gaussian"
 
     def __init__(self, cfg: Config, env, env_params):
         s = cfg.sac
-        super().__init__(cfg, env, env_params, s.num_steps, s.normalize_obs)
+        super().__init__(cfg, env, env_params, s)
         self.s = s
         self.target_entropy = -2.0 if s.target_entropy is None else s.target_entropy
         enc = encoder_kwargs(cfg.network, env.layout)
@@ -106,12 +61,9 @@ class SAC(BaseLearner):
             return jnp.asarray(self.s.init_alpha, jnp.float32)
         return piecewise_alpha(env_steps, self.s.alpha_boundaries, self.s.alpha_values)
 
-    # -- state ----------------------------------------------------------------------
-    def init(self, key: jax.Array) -> SACState:
-        k_a, k_1, k_2, k_env, key = jax.random.split(key, 5)
-        obs, env_state = self.reset_worlds(k_env)
-        d = obs[0]
-        a = jnp.zeros((self.num_agents, 2))
+    # -- the off-policy hooks -------------------------------------------------------
+    def init_learner(self, keys, d, a):
+        k_a, k_1, k_2 = keys
         params = {
             "actor": self.actor.init(k_a, d),
             "q1": self.critic.init(k_1, d, a),
@@ -123,133 +75,20 @@ class SAC(BaseLearner):
             "critic": self.tx["critic"].init({"q1": params["q1"], "q2": params["q2"]}),
             "alpha": self.tx["alpha"].init(params["log_alpha"]),
         }
-        m = self.num_worlds * self.num_agents
-        one = Transition(
-            obs=d[0],
-            action=a[0],
-            reward=jnp.zeros(()),
-            term=jnp.zeros((), bool),
-            boundary=jnp.zeros((), bool),
-            next_obs=d[0],
-            active=jnp.zeros((), bool),
-        )
-        example = NStepTransition(*one, discount=jnp.zeros(()))
-        window = jax.tree_util.tree_map(
-            lambda x: jnp.zeros((self.s.n_step, m, *x.shape), x.dtype), one
-        )
-        return SACState(
-            params=params,
-            target={"q1": params["q1"], "q2": params["q2"]},
-            opt_state=opt,
-            obs_stats=RunningStats.create((obs.shape[-1],)),
-            buffer=ReplayBuffer.create(self.s.buffer_size, example),
-            window=window,
-            env_state=env_state,
-            obs=obs,
-            key=key,
-            update=jnp.zeros((), jnp.int32),
-            env_steps=jnp.zeros((), jnp.int32),
-        )
+        return params, {"q1": params["q1"], "q2": params["q2"]}, opt
 
-    def buffer_bytes(self, state: SACState) -> int:
-        return sum(x.size * x.dtype.itemsize for x in jax.tree_util.tree_leaves(state.buffer))
+    def explore(self, state: SACState, obs_n: jax.Array, key: jax.Array):
+        action, _ = self._policy(state.params["actor"], obs_n, key)
+        return action, state.noise
 
-    def describe(self, state: SACState) -> str:
-        """The replay buffer's size (``state``: all seeds, as the host loop holds it)."""
-        stored = "included in" if self.s.checkpoint_buffer else "left out of"
-        return (
-            f"replay buffer: {self.s.buffer_size:,} transitions per seed, "
-            f"{self.buffer_bytes(state) / 2**20:,.0f} MiB ({stored} checkpoints)"
-        )
-
-    def checkpoint_state(self, state: SACState) -> SACState:
-        """What a checkpoint stores: the buffer only with ``sac.checkpoint_buffer``."""
-        return state if self.s.checkpoint_buffer else state.replace(buffer=None)
-
-    def from_checkpoint(self, template: SACState, saved: SACState) -> SACState:
-        """A resumable state from a stored one (an empty buffer if it was not stored)."""
-        return saved if self.s.checkpoint_buffer else saved.replace(buffer=template.buffer)
-
-    # -- n-step ---------------------------------------------------------------------
-    def _nstep(self, window: Transition) -> NStepTransition:
-        """The n-step transition starting at the oldest entry of the window (M agents)."""
-        n, g = self.s.n_step, self.s.gamma
-        alive = jnp.ones_like(window.reward[0])
-        ret = jnp.zeros_like(alive)
-        end = jnp.zeros_like(alive, dtype=jnp.int32) + (n - 1)
-        found = jnp.zeros_like(alive, dtype=bool)
-        for k in range(n):
-            ret = ret + alive * (g**k) * window.reward[k]
-            stop = window.boundary[k] & ~found
-            end = jnp.where(stop, k, end)
-            found = found | stop
-            alive = alive * (1.0 - window.boundary[k].astype(jnp.float32))
-        pick = lambda x: jnp.take_along_axis(x, end.reshape(1, -1, *([1] * (x.ndim - 2))), axis=0)[
-            0
-        ]
-        return NStepTransition(
-            obs=window.obs[0],
-            action=window.action[0],
-            reward=ret,
-            term=pick(window.term),
-            boundary=pick(window.boundary),
-            next_obs=pick(window.next_obs),
-            active=window.active[0],
-            discount=g ** (end.astype(jnp.float32) + 1.0),
-        )
-
-    # -- one update -----------------------------------------------------------------
-    def _collect(self, state: SACState):
-        s, w, m = self.s, self.num_worlds, self.num_worlds * self.num_agents
-
-        def step(st: SACState, _):
-            key, k_act, k_rand, k_env = jax.random.split(st.key, 4)
-            obs_n = self.normalize(st.obs_stats, st.obs)
-            action, _ = self._policy(st.params["actor"], obs_n, k_act)
-            random = jax.random.uniform(k_rand, action.shape, minval=-1.0, maxval=1.0)
-            action = jnp.where(st.env_steps < s.warmup_steps, random, action)
-            obs, env_state, reward, term, trunc, info = self.step_worlds(
-                k_env, st.env_state, action
-            )
-            flat = lambda x: x.reshape(m, *x.shape[2:])
-            tr = Transition(
-                obs=flat(st.obs),
-                action=flat(action),
-                reward=flat(reward),
-                term=flat(term),
-                boundary=flat(term | trunc),
-                next_obs=flat(info["final_obs"]),
-                active=flat(info["active"]),
-            )
-            window = jax.tree_util.tree_map(
-                lambda win, x: jnp.concatenate([win[1:], x[None]]), st.window, tr
-            )
-            out = self._nstep(window)
-            # the window is full only after n_step - 1 steps of the whole run
-            out = out._replace(active=out.active & (st.env_steps >= (s.n_step - 1) * w))
-            stats = step_stats(info, reward)
-            st = st.replace(
-                env_state=env_state,
-                obs=obs,
-                key=key,
-                window=window,
-                buffer=st.buffer.add(out),
-                env_steps=st.env_steps + w,
-                obs_stats=st.obs_stats.update(tr.obs, tr.active),
-            )
-            return st, stats
-
-        state, stats = jax.lax.scan(step, state, None, length=s.num_steps)
-        return state, jax.tree_util.tree_map(jnp.sum, stats)
-
-    def _gradient_step(self, state: SACState, key: jax.Array):
+    def learn(self, state: SACState, b, weights, keys, step):
         s = self.s
-        k_batch, k_next, k_new = jax.random.split(key, 3)
-        b = state.buffer.sample(k_batch, s.batch_size)
+        k_next, k_new = keys
         obs_n = self.normalize(state.obs_stats, b.obs)
         next_n = self.normalize(state.obs_stats, b.next_obs)
         mask = b.active.astype(jnp.float32)
         count = jnp.maximum(jnp.sum(mask), 1.0)
+        weighted = mask * weights  # importance weights (1 without prioritized replay)
         params = state.params
         alpha = self.alpha(params, state.env_steps)
 
@@ -268,7 +107,7 @@ class SAC(BaseLearner):
         def critic_loss(qp):
             q1 = self.critic.apply(qp["q1"], obs_n, b.action)
             q2 = self.critic.apply(qp["q2"], obs_n, b.action)
-            return 0.5 * jnp.sum(mask * ((q1 - y) ** 2 + (q2 - y) ** 2)) / count, q1
+            return 0.5 * jnp.sum(weighted * ((q1 - y) ** 2 + (q2 - y) ** 2)) / count, q1
 
         qp = {"q1": params["q1"], "q2": params["q2"]}
         (c_loss, q1), c_grads = jax.value_and_grad(critic_loss, has_aux=True)(qp)
@@ -309,31 +148,6 @@ class SAC(BaseLearner):
             "q_mean": jnp.sum(mask * q1) / count,
             "entropy": -jnp.sum(mask * logp) / count,
         }
-        return learned, info
-
-    def update(self, state: SACState) -> tuple[SACState, dict]:
-        state, stats = self._collect(state)
-        learning = (state.env_steps >= self.s.warmup_steps) & (
-            state.buffer.size >= self.s.batch_size
-        )
-        key, k_grad = jax.random.split(state.key)
-
-        def grad(st, k):
-            learned, info = self._gradient_step(st, k)
-            # before learning starts keep the old networks (only they are selected: the
-            # buffer is never copied) and report zeros
-            old = {"params": st.params, "target": st.target, "opt_state": st.opt_state}
-            keep = jax.tree_util.tree_map(lambda a, b: jnp.where(learning, a, b), learned, old)
-            return st.replace(**keep), jax.tree_util.tree_map(
-                lambda x: jnp.where(learning, x, 0.0), info
-            )
-
-        state, infos = jax.lax.scan(
-            grad, state.replace(key=key), jax.random.split(k_grad, self.s.gradient_steps)
-        )
-        metrics = jax.tree_util.tree_map(jnp.mean, infos)
-        metrics["loss"] = metrics["critic_loss"] + metrics["actor_loss"]
-        metrics["learning"] = learning.astype(jnp.float32)
-        metrics["buffer_size"] = state.buffer.size.astype(jnp.float32)
-        metrics.update(stats)
-        return state.replace(update=state.update + 1), metrics
+        info["loss"] = c_loss + a_loss
+        td = jax.lax.stop_gradient(q1 - y)
+        return learned, info, td
