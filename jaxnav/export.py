@@ -27,7 +27,7 @@ from flax import traverse_util
 
 import jaxnav
 from jaxnav.config import Config, to_dict
-from jaxnav.deploy.policy import weights_sha256  # one recipe, shared with the loader
+from jaxnav.deploy.policy import HEAD_RULES, weights_sha256  # shared with the loader
 from jaxnav.networks.normalizer import CLIP, RunningStats
 from jaxnav.sim.raycast import beam_offsets
 
@@ -56,8 +56,13 @@ def policy_metadata(cfg: Config, env, algorithm: str, policy_kind: str, arrays: 
         "format_version": FORMAT_VERSION,
         "algorithm": algorithm,
         "jaxnav_version": jaxnav.__version__,
-        # gaussian: action = clip(mean); tanh_gaussian: tanh(mean); categorical: argmax
-        "network": {**to_dict(cfg.network), "policy": policy_kind},
+        # the action head: gaussian: clip(mean); tanh_gaussian, deterministic_tanh:
+        # tanh(mean); categorical: argmax of the logits (or Q-values); head_rule says it
+        "network": {
+            **to_dict(cfg.network),
+            "policy": policy_kind,
+            "head_rule": HEAD_RULES[policy_kind],
+        },
         # the whole env config: jaxnav.eval rebuilds the policy's sensors, robot and
         # observation from it (the deploy side reads only the fields below)
         "env": to_dict(cfg.env),

@@ -73,12 +73,14 @@ def to_onnx(policy_path: str | Path, out: str | Path | None = None, opset: int =
         nodes.append(helper.make_node("ArgMax", [x], ["action"], axis=1, keepdims=0))
         out_info = helper.make_tensor_value_info("action", TensorProto.INT64, ["batch"])
     else:
-        if kind == "tanh_gaussian":
+        if kind in ("tanh_gaussian", "deterministic_tanh"):
             nodes.append(helper.make_node("Tanh", [x], ["action"]))
-        else:  # gaussian (load_policy admits no other head)
+        elif kind == "gaussian":
             const("amin", np.float32(-1.0))
             const("amax", np.float32(1.0))
             nodes.append(helper.make_node("Clip", [x, "amin", "amax"], ["action"]))
+        else:  # load_policy admits no other head; a new one must be written here
+            raise ValueError(f"no ONNX graph for the policy head {kind!r}")
         out_info = helper.make_tensor_value_info("action", TensorProto.FLOAT, ["batch", 2])
     graph = helper.make_graph(
         nodes,

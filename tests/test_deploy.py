@@ -23,6 +23,9 @@ def test_deploy_imports_no_jax():
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
+DQN = ["algo=dqn", "env.actions=discrete11", "dqn.buffer_size=64"]
+
+
 def _export(tmp_path, overrides, seed=0):
     cfg = jaxnav.load_config(None, ["env.lidar.num_beams=12", "network.hidden=[16,16]", *overrides])
     env, params = jaxnav.make_env(cfg.env)
@@ -46,8 +49,11 @@ def _export(tmp_path, overrides, seed=0):
         ["env.actions=discrete5"],  # PPO categorical
         ["algo=sac"],  # SAC tanh-Gaussian
         ["network.lidar_encoder=conv", "env.observation.frame_stack=2"],  # circular conv encoder
+        DQN,  # categorical over Q-values (the dueling heads folded)
+        ["algo=td3", "td3.buffer_size=64"],  # deterministic tanh
+        ["algo=ddpg", "ddpg.buffer_size=64"],
     ],
-    ids=["ppo", "ppo-discrete", "sac", "ppo-conv"],
+    ids=["ppo", "ppo-discrete", "sac", "ppo-conv", "dqn", "td3", "ddpg"],
 )
 def test_numpy_policy_matches_jax(tmp_path, overrides):
     algo, actor, stats, path, env = _export(tmp_path, overrides)
@@ -148,6 +154,23 @@ def test_unknown_head_and_missing_weights_rejected(tmp_path):
         load_policy(path)
 
 
+def test_new_heads_state_their_rule_and_run_in_the_eval_controller(tmp_path):
+    from jaxnav.eval.controller import load_controller
+    from jaxnav.networks.distributions import deterministic_action
+
+    for overrides in (DQN, ["algo=td3", "td3.buffer_size=64"]):
+        algo, actor, stats, path, env = _export(tmp_path, overrides)
+        policy = load_policy(path)
+        assert policy.meta["network"]["policy"] == algo.policy_kind
+        assert policy.meta["network"]["head_rule"]
+        obs = np.random.default_rng(3).normal(size=(5, env.obs_size)).astype(np.float32)
+        act = load_controller(str(path)).make(env.unwrapped)
+        got = np.asarray(act(None, jnp.asarray(obs), None, None))
+        np.testing.assert_allclose(got, policy.act(obs), atol=1e-5)
+    with pytest.raises(ValueError, match="unknown policy head 'beta'"):
+        deterministic_action("beta", jnp.zeros(2))
+
+
 def test_physical_command_units(tmp_path):
     _, _, _, path, _ = _export(tmp_path, [])
     policy = load_policy(path)
@@ -245,8 +268,10 @@ def test_shield_stops_forward_but_allows_turning():
         (["algo=sac"], False),
         (["network.activation=silu"], False),
         (["algo=sac"], True),
+        (DQN, False),
+        (["algo=td3", "td3.buffer_size=64"], False),
     ],
-    ids=["ppo", "ppo-discrete", "sac", "silu", "sac-format-1"],
+    ids=["ppo", "ppo-discrete", "sac", "silu", "sac-format-1", "dqn", "td3"],
 )
 def test_onnx_parity(tmp_path, overrides, v1):
     ort = pytest.importorskip("onnxruntime")

@@ -18,8 +18,20 @@ import numpy as np
 
 SUPPORTED_FORMATS = (1, 2)  # jaxnav.export writes the newest
 # network.policy -> the layer whose output is the action: clipped (gaussian),
-# squashed by tanh (tanh_gaussian) or argmax-ed (categorical)
-HEADS = {"gaussian": "mean", "tanh_gaussian": "mean", "categorical": "logits"}
+# squashed by tanh (tanh_gaussian, deterministic_tanh) or argmax-ed (categorical)
+HEADS = {
+    "gaussian": "mean",
+    "tanh_gaussian": "mean",
+    "deterministic_tanh": "mean",
+    "categorical": "logits",
+}
+# network.policy -> how its layer's output becomes the action (policy.json states it)
+HEAD_RULES = {
+    "categorical": "argmax over the logits layer (PPO logits or DQN Q-values)",
+    "gaussian": "the mean layer clipped to [-1, 1] (PPO)",
+    "tanh_gaussian": "tanh of the mean layer (SAC; the log-std layer is unused)",
+    "deterministic_tanh": "tanh of the mean layer (TD3, DDPG)",
+}
 _V1_WEIGHT = re.compile(r"actor/(?:Encoder_0/(Conv|Dense)_(\d+)|(Dense_\d+))/(kernel|bias)")
 
 _ACT = {
@@ -43,6 +55,17 @@ def weights_sha256(arrays: dict[str, np.ndarray]) -> str:
         h.update(f"{k}|{a.dtype.str}|{a.shape}|".encode())
         h.update(a.tobytes())
     return h.hexdigest()
+
+
+def head_action(kind: str, out: np.ndarray) -> np.ndarray:
+    """The action of a head layer's output, by ``network.policy`` (see :data:`HEAD_RULES`)."""
+    if kind == "categorical":
+        return np.argmax(out, axis=-1)
+    if kind in ("tanh_gaussian", "deterministic_tanh"):
+        return np.tanh(out)
+    if kind == "gaussian":
+        return np.clip(out, -1.0, 1.0)
+    raise PolicyFileError(f"network.policy {kind!r} is not a known head (known: {sorted(HEADS)})")
 
 
 def check_metadata(meta: dict, where: str = "policy.json") -> None:
@@ -172,13 +195,7 @@ class Policy:
             self._clip,
         )
         out = self._dense(self._encode(x), self._head)
-        kind = self.meta["network"]["policy"]
-        if kind == "categorical":
-            a = np.argmax(out, axis=-1)
-        elif kind == "tanh_gaussian":
-            a = np.tanh(out)
-        else:  # gaussian (check_metadata admits no other head)
-            a = np.clip(out, -1.0, 1.0)
+        a = head_action(self.meta["network"]["policy"], out)
         return a[0] if single else a
 
     act = raw_action

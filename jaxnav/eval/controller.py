@@ -90,14 +90,24 @@ def register_baseline(name: str, make: ControllerFactory) -> None:
 
 # -- trained policies --------------------------------------------------------------------
 def _actor_module(kind: str, net_cfg, layout, num_actions: int | None):
-    from jaxnav.networks import CategoricalActor, GaussianActor, TanhGaussianActor, encoder_kwargs
+    from jaxnav.networks import (
+        CategoricalActor,
+        DeterministicActor,
+        GaussianActor,
+        TanhGaussianActor,
+        encoder_kwargs,
+    )
 
     enc = encoder_kwargs(net_cfg, layout)
-    if kind == "categorical":
-        return CategoricalActor(num_actions, enc)
-    if kind == "tanh_gaussian":
-        return TanhGaussianActor(2, enc)
-    return GaussianActor(2, enc)
+    modules = {
+        "categorical": lambda: CategoricalActor(num_actions, enc),
+        "tanh_gaussian": lambda: TanhGaussianActor(2, enc),
+        "deterministic_tanh": lambda: DeterministicActor(2, enc),
+        "gaussian": lambda: GaussianActor(2, enc),
+    }
+    if kind not in modules:  # load_policy refuses unknown heads first
+        raise ConfigError("policy", f"no actor network for the policy head {kind!r}")
+    return modules[kind]()
 
 
 def _policy_file(path: Path) -> Loaded:
@@ -128,7 +138,9 @@ def _policy_file(path: Path) -> Loaded:
             "is beside it: pass the run directory, or re-export with python -m jaxnav.export",
         )
     net_cfg = from_dict(
-        NetworkConfig, {k: v for k, v in meta["network"].items() if k != "policy"}, "network"
+        NetworkConfig,
+        {k: v for k, v in meta["network"].items() if k not in ("policy", "head_rule")},
+        "network",
     )
     kind = meta["network"]["policy"]
     o = meta["observation"]

@@ -7,6 +7,8 @@ import math
 import jax
 import jax.numpy as jnp
 
+from jaxnav.deploy.policy import HEAD_RULES as POLICY_HEADS  # network.policy -> rule
+
 _LOG_2PI = math.log(2 * math.pi)
 
 
@@ -28,15 +30,6 @@ def categorical_log_prob(a: jax.Array, logits: jax.Array) -> jax.Array:
 def categorical_entropy(logits: jax.Array) -> jax.Array:
     logp = jax.nn.log_softmax(logits)
     return -jnp.sum(jnp.exp(logp) * logp, axis=-1)
-
-
-# network.policy of policy.json -> how the actor's output becomes the action
-POLICY_HEADS = {
-    "categorical": "argmax over the logits layer (PPO logits or DQN Q-values)",
-    "gaussian": "the mean layer clipped to [-1, 1] (PPO)",
-    "tanh_gaussian": "tanh of the mean layer (SAC; the log-std layer is unused)",
-    "deterministic_tanh": "tanh of the mean layer (TD3, DDPG)",
-}
 
 
 def deterministic_action(kind: str, out) -> jax.Array:
