@@ -50,10 +50,9 @@ def _export(tmp_path, overrides, seed=0):
         ["algo=sac"],  # SAC tanh-Gaussian
         ["network.lidar_encoder=conv", "env.observation.frame_stack=2"],  # circular conv encoder
         DQN,  # categorical over Q-values (the dueling heads folded)
-        ["algo=td3", "td3.buffer_size=64"],  # deterministic tanh
-        ["algo=ddpg", "ddpg.buffer_size=64"],
+        ["algo=td3", "td3.buffer_size=64"],  # deterministic tanh (DDPG: the same class)
     ],
-    ids=["ppo", "ppo-discrete", "sac", "ppo-conv", "dqn", "td3", "ddpg"],
+    ids=["ppo", "ppo-discrete", "sac", "ppo-conv", "dqn", "td3"],
 )
 def test_numpy_policy_matches_jax(tmp_path, overrides):
     algo, actor, stats, path, env = _export(tmp_path, overrides)

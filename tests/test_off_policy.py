@@ -15,6 +15,7 @@ from jaxnav.algorithms.replay import ReplayBuffer, Transition, nstep, per_beta
 from jaxnav.algorithms.td3.train import TD3, smoothed_action, td3_target
 from jaxnav.config import ConfigError
 from jaxnav.networks import CategoricalActor, QNetwork, fold_dueling
+from jaxnav.sim.reward import TERMS
 from tests.probe_envs import ProbeEnv
 
 # -- n-step returns --------------------------------------------------------------------
@@ -147,19 +148,25 @@ def test_schedules_and_polyak():
     assert float(polyak(jnp.zeros(()), jnp.ones(()), 1.0)) == 1.0  # a hard copy
 
 
+D5 = ["algo=dqn", "env.actions=discrete5"]
+
+
 @pytest.mark.parametrize(
     "overrides,key",
     [
         (["algo=dqn"], "env.actions"),  # DQN on continuous actions
         (["algo=td3", "env.actions=discrete5"], "env.actions"),
         (["algo=ddpg", "env.actions=discrete11"], "env.actions"),
-        (["algo=dqn", "env.actions=discrete5", "dqn.epsilon_schedule=cosine"], "dqn.epsilon_schedule"),
+        (
+            ["algo=dqn", "env.actions=discrete5", "dqn.epsilon_schedule=cosine"],
+            "dqn.epsilon_schedule",
+        ),
         (["algo=dqn", "env.actions=discrete5", "dqn.epsilon_end=2"], "dqn.epsilon_end"),
         (["algo=td3", "td3.noise=pink"], "td3.noise"),
         (["algo=ddpg", "ddpg.noise_decay=1.5"], "ddpg.noise_decay"),
         (["algo=td3", "td3.policy_delay=0"], "td3.policy_delay"),
         (["algo=td3", "td3.priority_beta=2"], "td3.priority_beta"),
-        (["algo=dqn", "env.actions=discrete5", "dqn.buffer_size=10"], "dqn.buffer_size"),
+        ([*D5, "dqn.buffer_size=10"], "dqn.buffer_size"),
     ],
 )
 def test_bad_learner_values_name_the_key(overrides, key):
@@ -269,28 +276,45 @@ def test_dqn_probe_timeout_bootstraps_hard_target_nstep(truncate):
     np.testing.assert_allclose(q, 2.0 if truncate else 1.0, atol=0.1)
 
 
+class TwoRobotBandit(ProbeEnv):
+    """Two robots per world seeing +1 and -1: the right action (0 for +1, 2 for -1)
+    pays 1. One parameter-shared Q-network must learn both."""
+
+    num_agents = 2
+
+    def __init__(self):
+        super().__init__(None, None, num_actions=3)
+
+    def reset(self, key, params):
+        obs = jnp.array([[1.0], [-1.0]])
+        return obs, (jnp.zeros((), jnp.int32), obs)
+
+    def step(self, key, state, action, params):
+        _, obs = state
+        best = jnp.where(obs[:, 0] > 0, 0, 2)
+        reward = jnp.where(action == best, 1.0, 0.0)
+        done = jnp.ones((2,), bool)
+        info = {
+            "active": done,
+            "final_obs": obs,
+            "reward_terms": {name: jnp.zeros((2,)) for name in TERMS},
+            "episode": {
+                "done": jnp.bool_(True),
+                "return": reward,
+                "success": ~done,
+                "collision": ~done,
+                "timeout": ~done,
+                "length": jnp.ones((2,), jnp.int32),
+            },
+        }
+        return obs, state, reward, done, ~done, info
+
+
 def test_dqn_shares_one_network_over_robots():
-    cfg = jaxnav.load_config(
-        "smoke.yaml",
-        [
-            "algo=dqn",
-            "env.num_agents=2",
-            "env.actions=discrete11",
-            "env.num_worlds=4",
-            "dqn.warmup_steps=8",
-            "dqn.batch_size=16",
-            "dqn.buffer_size=256",
-            "train.updates_per_chunk=8",
-        ],
-    )
-    env, params = jaxnav.make_env(cfg.env)
-    dqn = make_algorithm(cfg, env, params)
-    state, m = jax.jit(dqn.chunk)(dqn.init(jax.random.PRNGKey(0)))
-    assert int(state.buffer.size) == 8 * 4 * 2  # one transition per robot and step
-    assert np.isfinite(np.asarray(m["loss"])).all() and float(m["learning"][-1]) == 1.0
+    dqn, state = _train_probe("dqn", TwoRobotBandit(), [*DISCRETE, "dqn.buffer_size=8192"], 3)
+    assert int(state.buffer.size) == 300 * 8 * 2  # one transition per robot and step
     actor, stats = dqn.policy_params(state)
-    a = dqn.act(actor, stats, state.obs)
-    assert a.shape == (4, 2) and int(a.max()) < 11
+    np.testing.assert_array_equal(np.asarray(dqn.act(actor, stats, state.obs[0])), [0, 2])
 
 
 BANDIT = dict(
@@ -313,7 +337,7 @@ def test_continuous_probe_bandit_q_value(algo):
 
 def test_td3_probe_timeout_bootstraps():
     env = ProbeEnv(lambda k: jnp.ones(1), lambda o, a: 1.0, truncate=True)
-    learner, state = _train_probe("td3", env, ["td3.gamma=0.5", "td3.n_step=2"])
+    learner, state = _train_probe("td3", env, ["td3.gamma=0.5", "td3.n_step=2", "td3.tau=0.05"])
     actor, stats = learner.policy_params(state)
     obs_n = learner.normalize(stats, jnp.ones(1))
     for a in ([0.0, 0.0], [0.8, -0.8]):

@@ -180,7 +180,7 @@ def test_sac_resume_with_buffer_reproduces_the_run(tmp_path):
 
 def test_registry_and_the_shared_learner_interface():
     from jaxnav.algorithms import learner_class, make_algorithm
-    from jaxnav.algorithms.base import Learner
+    from jaxnav.algorithms.base import BaseLearner, Learner
     from jaxnav.algorithms.ppo.train import PPO
 
     env = ProbeEnv(lambda k: jnp.ones(1), lambda o, a: 1.0)
@@ -193,5 +193,8 @@ def test_registry_and_the_shared_learner_interface():
     assert sac.describe(state) == (
         "replay buffer: 4,096 transitions per seed, 2 MiB (left out of checkpoints)"
     )
-    with pytest.raises(ValueError, match=r"unknown algorithm 'dqn': choose from \['ppo', 'sac'\]"):
-        learner_class("dqn")
+    choices = r"\['ddpg', 'dqn', 'ppo', 'sac', 'td3'\]"
+    with pytest.raises(ValueError, match=rf"unknown algorithm 'a2c': choose from {choices}"):
+        learner_class("a2c")
+    for name in ("dqn", "td3", "ddpg"):  # every registered learner implements the protocol
+        assert issubclass(learner_class(name), BaseLearner)

@@ -28,9 +28,9 @@ dqn:
   epsilon_schedule: linear
   epsilon_start: 1.0
   epsilon_end: 0.02
-  epsilon_steps: 100000
+  epsilon_steps: 150000
 train:
-  total_steps: 300000
+  total_steps: 500000
   updates_per_chunk: 50
   eval_every: 100000
   checkpoint_every: 100000
