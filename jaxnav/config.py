@@ -521,6 +521,7 @@ class DQNConfig(OffPolicyConfig):
     huber_delta: float = 1.0
     target_update_every: int = 1  # gradient steps between target updates
     max_grad_norm: float = 10.0
+    anneal_lr: bool = False  # learning rate falls linearly to 0 over the run's gradient steps
     epsilon_schedule: str = "linear"  # linear | exponential
     epsilon_start: float = 1.0
     epsilon_end: float = 0.02

@@ -6,7 +6,8 @@ replay, optional prioritization, warm-up, gradient steps).
   advantage heads) or plain; Huber loss on the n-step TD error, global-norm clipping.
 * Target network: Polyak-averaged every ``dqn.target_update_every`` gradient steps
   (``dqn.tau=1``: a hard copy). Double DQN (``dqn.double``): the online network picks
-  the next action, the target network rates it.
+  the next action, the target network rates it. ``dqn.anneal_lr``: the learning rate
+  falls linearly to 0 over the run.
 * Epsilon-greedy exploration, epsilon falling linearly or exponentially from
   ``epsilon_start`` to ``epsilon_end`` over ``epsilon_steps`` world steps after the
   warm-up (uniform random actions).
@@ -70,9 +71,11 @@ class DQN(OffPolicyLearner):
         enc = encoder_kwargs(cfg.network, env.layout)
         self.qnet = QNetwork(env.num_actions, enc, d.dueling)
         self.policy_net = CategoricalActor(env.num_actions, enc)  # the folded Q head
-        self.tx = optax.chain(
-            optax.clip_by_global_norm(d.max_grad_norm), optax.adam(d.learning_rate)
-        )
+        lr = d.learning_rate
+        if d.anneal_lr:  # the optimizer counts only the gradient steps after the warm-up
+            learning = self.num_updates - d.warmup_steps // self.steps_per_update
+            lr = optax.linear_schedule(lr, 0.0, max(learning, 1) * d.gradient_steps)
+        self.tx = optax.chain(optax.clip_by_global_norm(d.max_grad_norm), optax.adam(lr))
 
     # -- policy -------------------------------------------------------------------------
     def policy_params(self, state: OffPolicyState):
