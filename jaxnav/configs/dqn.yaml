@@ -28,9 +28,12 @@ dqn:
   epsilon_schedule: linear
   epsilon_start: 1.0
   epsilon_end: 0.02
-  epsilon_steps: 150000
+  epsilon_steps: 100000
+  huber_delta: 10.0  # rewards are not clipped (goal +10, collision -5)
+  prioritized: true  # proportional, beta 0.4 -> 1
+  anneal_lr: true
 train:
-  total_steps: 500000
+  total_steps: 400000
   updates_per_chunk: 50
   eval_every: 100000
   checkpoint_every: 100000
