@@ -82,8 +82,11 @@ def test_prioritized_sampling_probabilities_and_weights():
     want = (4 * p[np.asarray(idx)]) ** -0.5 / (4 * p.min()) ** -0.5
     np.testing.assert_allclose(np.asarray(w), want, rtol=1e-5)
     # a new transition enters at the largest priority seen
-    buf = buf.add({"x": jnp.array([9.0])})
-    assert float(buf.priority[4]) == 4.0
+    buf = buf.add({"x": jnp.array([9.0, 10.0])}, valid=jnp.array([True, False]))
+    assert float(buf.priority[4]) == 4.0  # a masked one (a finished agent) is never drawn
+    assert float(buf.priority[5]) == 0.0 and float(buf.probabilities()[5]) == 0.0
+    _, _, w = buf.sample(jax.random.PRNGKey(0), 64, 1.0)
+    assert float(w.max()) <= 1.0 and float(w.min()) > 0.0
     b = [float(per_beta(0.4, jnp.int32(s), 1000)) for s in (0, 500, 1000, 5000)]
     assert b == pytest.approx([0.4, 0.7, 1.0, 1.0])
 

@@ -187,7 +187,7 @@ class OffPolicyLearner(BaseLearner):
                 obs=obs,
                 key=key,
                 window=window,
-                buffer=st.buffer.add(out),
+                buffer=st.buffer.add(out, valid=out.active),
                 env_steps=st.env_steps + w,
                 obs_stats=st.obs_stats.update(tr.obs, tr.active),
                 noise=noise,
@@ -202,7 +202,7 @@ class OffPolicyLearner(BaseLearner):
         beta = per_beta(self.o.priority_beta, state.env_steps, self.cfg.train.total_steps)
         batch, idx, weights = state.buffer.sample(k_batch, self.o.batch_size, beta)
         learned, info, td = self.learn(state, batch, weights, (k1, k2), step)
-        return learned, info, idx, td
+        return learned, info, idx, td, batch.active
 
     def update(self, state: OffPolicyState) -> tuple[OffPolicyState, dict]:
         o = self.o
@@ -212,7 +212,8 @@ class OffPolicyLearner(BaseLearner):
 
         def grad(st, x):
             k, i = x
-            learned, info, idx, td = self._gradient_step(st, k, st.update * o.gradient_steps + i)
+            step = st.update * o.gradient_steps + i
+            learned, info, idx, td, active = self._gradient_step(st, k, step)
             # before learning starts keep the old networks (only they are selected: the
             # buffer is never copied) and report zeros
             old = {"params": st.params, "target": st.target, "opt_state": st.opt_state}
@@ -221,6 +222,7 @@ class OffPolicyLearner(BaseLearner):
             if st.buffer.prioritized:
                 old_p = st.buffer.priority[idx]
                 new_p = (jnp.abs(td) + o.priority_eps) ** o.priority_alpha
+                new_p = jnp.where(active, new_p, 0.0)  # masked slots are never drawn
                 buf = st.buffer.replace(
                     priority=st.buffer.priority.at[idx].set(jnp.where(learning, new_p, old_p)),
                     max_priority=jnp.where(

@@ -52,16 +52,18 @@ class ReplayBuffer:
     def prioritized(self) -> bool:
         return self.priority is not None
 
-    def add(self, batch: Any) -> ReplayBuffer:
+    def add(self, batch: Any, valid: jax.Array | None = None) -> ReplayBuffer:
         """Append a batch of transitions (leading axis B <= capacity), wrapping around;
-        with prioritization they enter at the largest priority seen."""
+        with prioritization they enter at the largest priority seen, or at 0 (never
+        drawn) where ``valid`` (B,) is False (e.g. masked transitions of finished agents)."""
         n = jax.tree_util.tree_leaves(batch)[0].shape[0]
         cap = self.capacity
         idx = (self.ptr + jnp.arange(n)) % cap
         data = jax.tree_util.tree_map(lambda d, x: d.at[idx].set(x), self.data, batch)
         prio = self.priority
         if prio is not None:
-            prio = prio.at[idx].set(self.max_priority)
+            new = jnp.broadcast_to(self.max_priority, (n,))
+            prio = prio.at[idx].set(new if valid is None else jnp.where(valid, new, 0.0))
         return self.replace(
             data=data,
             ptr=(self.ptr + n) % cap,
@@ -73,7 +75,8 @@ class ReplayBuffer:
         """``(transitions, indices, weights)``: ``batch_size`` slots drawn with
         replacement from the filled ones; uniformly (weights 1), or proportionally to
         their priority (stratified: one draw per equal slice of the total) with
-        importance weights ``(size * P(i)) ** -beta / max_j (size * P(j)) ** -beta``."""
+        importance weights ``(size * P(i)) ** -beta / max_j (size * P(j)) ** -beta``
+        (the max over slots that can be drawn)."""
         if self.priority is None:
             idx = jax.random.randint(key, (batch_size,), 0, jnp.maximum(self.size, 1))
             weights = jnp.ones((batch_size,))
@@ -97,7 +100,7 @@ class ReplayBuffer:
         idx = jnp.minimum(idx, jnp.maximum(self.size - 1, 0))
         n = jnp.maximum(self.size, 1).astype(jnp.float32)
         prob = p[idx] / jnp.maximum(total, 1e-12)
-        p_min = jnp.min(jnp.where(filled, p, jnp.inf)) / jnp.maximum(total, 1e-12)
+        p_min = jnp.min(jnp.where(p > 0, p, jnp.inf)) / jnp.maximum(total, 1e-12)
         w = (n * jnp.maximum(prob, 1e-12)) ** (-beta)
         w_max = (n * jnp.maximum(p_min, 1e-12)) ** (-beta)
         return idx, w / w_max
