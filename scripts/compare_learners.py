@@ -173,8 +173,8 @@ def main(argv: list[str]) -> int:
             }
         )
         runs[name] = run_dir
-        print(json.dumps(rows[-1]))
-    out.with_suffix(".json").write_text(json.dumps(rows, indent=1))
+        print(json.dumps(rows[-1]), flush=True)
+        out.with_suffix(".json").write_text(json.dumps(rows, indent=1))  # so far
     md = table(rows)
     out.with_suffix(".md").write_text(md + "\n")
     plot(rows, runs, out.with_suffix(".png"))
