@@ -3,8 +3,10 @@
 :class:`Learner` is the interface the host loop (:mod:`jaxnav.runner`), export
 (:mod:`jaxnav.export`) and evaluation rely on; :class:`BaseLearner` is the scaffolding
 PPO and SAC have in common (update-count rounding, observation normalization, vmapped
-reset and batched step, the chunked and whole-run loops); :func:`step_stats` is the
-per-step episode statistics every learner reports.
+reset and batched step, the chunked and whole-run loops;
+:class:`jaxnav.algorithms.off_policy.OffPolicyLearner` builds the replay-based loop of
+SAC, DQN, TD3 and DDPG on it); :func:`step_stats` is the per-step episode statistics
+every learner reports.
 """
 
 from __future__ import annotations
@@ -45,7 +47,9 @@ class Learner(Protocol):
     @property
     def policy_kind(self) -> str:
         """How the exported actor's output becomes an action: ``gaussian`` (clip the
-        mean), ``tanh_gaussian`` (tanh of the mean) or ``categorical`` (argmax)."""
+        mean), ``tanh_gaussian`` or ``deterministic_tanh`` (tanh of the mean) or
+        ``categorical`` (argmax of logits or Q-values); the heads every consumer runs
+        are ``jaxnav.deploy.policy.HEADS`` (rules in ``HEAD_RULES``)."""
         ...
 
     def init(self, key: jax.Array) -> State:
