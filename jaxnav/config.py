@@ -399,8 +399,31 @@ class TrainConfig:
     # env overrides (a nested mapping merged onto `env`) for the held-out evaluation, e.g.
     # train on random crossings, evaluate on circle swap: {scenario: {name: circle-swap}}
     eval_env: dict[str, Any] = field(default_factory=dict)
+    # Scaling out (README "Scaling out"): the worlds are sharded over `devices` (all, or a
+    # count; env.num_worlds must split evenly). Several processes (hosts) join through
+    # jax.distributed: from the cluster's environment (SLURM, JAX_COORDINATOR_ADDRESS) or
+    # from coordinator=HOST:PORT, num_processes and process_id. These keys describe where
+    # this command runs: a resumed run takes them from its own command line.
+    devices: Any = "all"  # all | N
+    coordinator: str = ""  # HOST:PORT of process 0's coordinator ("" = single process)
+    num_processes: int = 0  # 0: from the environment
+    process_id: int = -1  # -1: from the environment
 
     def __post_init__(self) -> None:
+        dev = str(self.devices).strip().lower()
+        _require(
+            dev == "all" or (dev.isdigit() and int(dev) >= 1),
+            "devices",
+            f"expected all or a positive device count, got {self.devices!r}",
+        )
+        object.__setattr__(self, "devices", dev)
+        _require(self.num_processes >= 0, "num_processes", "must be >= 0 (0: from the environment)")
+        _require(self.process_id >= -1, "process_id", "must be >= 0 (-1: from the environment)")
+        _require(
+            self.num_processes == 0 or self.process_id < self.num_processes,
+            "process_id",
+            f"must be below train.num_processes={self.num_processes}",
+        )
         _require(self.total_steps >= 1, "total_steps", "must be >= 1")
         _require(self.num_seeds >= 1, "num_seeds", "must be >= 1")
         _require(self.updates_per_chunk >= 1, "updates_per_chunk", "must be >= 1")

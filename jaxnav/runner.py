@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import signal
+from functools import partial
 from pathlib import Path
 
 import jax
@@ -17,6 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxnav
+from jaxnav import distributed
 from jaxnav.algorithms import make_algorithm
 from jaxnav.algorithms.base import Learner
 from jaxnav.checkpoint import CheckpointDir
@@ -87,23 +89,36 @@ class _Interrupt:
 
 
 def run_training(cfg: Config, run_dir: Path, resume: bool = False) -> int:
-    """Train per ``cfg`` in ``run_dir`` (config.yaml written first). See module doc."""
+    """Train per ``cfg`` in ``run_dir`` (config.yaml written first). See module doc.
+
+    On several devices the worlds are sharded over them (:mod:`jaxnav.distributed`); in
+    a multi-process run every process calls this, and only process 0 writes files."""
     tc = cfg.train
-    rd = RunDir.create(run_dir, cfg)
+    topo = distributed.setup(tc)  # before anything touches a device
+    main = topo.is_main
+    rd = RunDir.create(run_dir, cfg) if main else RunDir(run_dir, tc.keep_checkpoints)
     setup_compile_cache(tc.compile_cache)
     seeds = [tc.seed + i for i in range(tc.num_seeds)]
-    log = TrainLog(rd.path, seeds, tensorboard=tc.tensorboard, progress=tc.progress)
+    log = TrainLog(
+        rd.path, seeds, tensorboard=tc.tensorboard and main, progress=tc.progress and main
+    )
     env, env_params = jaxnav.make_env(cfg.env)
-    run = _Session(cfg, rd, log, env, make_algorithm(cfg, env, env_params), seeds)
+    algo = make_algorithm(cfg, env, env_params)
+    distributed.check_divisible(cfg, algo, topo.num_devices)
+    run = _Session(cfg, rd, log, env, algo, seeds, topo)
     if resume:
         run.resume()
-    log.start(*rd.open_metrics(run.updates), run.spu, run.algo.num_updates, run.updates)
+    if main:
+        log.start(*rd.open_metrics(run.updates), run.spu, run.algo.num_updates, run.updates)
+    else:
+        log.start(open(os.devnull, "w"), [], run.spu, run.algo.num_updates, run.updates)
     try:
         with _Interrupt() as interrupt:
             code = _train(run, interrupt)
     finally:
         log.close()
-    rd.plot()
+    if main:
+        rd.plot()
     return code
 
 
@@ -112,9 +127,9 @@ def _train(run: _Session, interrupt: _Interrupt) -> int:
     tc, k = run.cfg.train, run.cfg.train.updates_per_chunk
     while run.updates < run.algo.num_updates:
         prev = run.updates
-        new_state, m = run.chunk(run.state)
-        m = jax.device_get(m)
-        if not (np.isfinite(m["loss"]).all() and _finite(new_state.params)):
+        new_state, m, finite = run.chunk(run.state)
+        m = run.topo.to_host(m)  # replicated: the same on every process
+        if not (np.isfinite(m["loss"]).all() and bool(run.topo.to_host(finite))):
             return run.stop_nonfinite(m, prev)
         run.state, run.updates = new_state, prev + k
         run.log.train(m, prev)
@@ -122,8 +137,9 @@ def _train(run: _Session, interrupt: _Interrupt) -> int:
             run.evaluate()
         if _crossed(prev, run.updates, run.spu, tc.checkpoint_every):
             run.save(run.rd.checkpoints)
-        if interrupt.signal is not None:
-            return run.stop_interrupted(interrupt.signal)
+        # every process stops after the same chunk (a Ctrl-C on one host stops them all)
+        if run.topo.any(interrupt.signal is not None):
+            return run.stop_interrupted(interrupt.signal or signal.SIGTERM)
     run.finish()
     return EXIT_OK
 
@@ -134,62 +150,132 @@ def _crossed(prev: int, updates: int, spu: int, every: int) -> bool:
     return every > 0 and updates * spu // every > prev * spu // every
 
 
-def _finite(tree) -> bool:
-    return all(
-        bool(jnp.all(jnp.isfinite(x)))
+def _finite(tree) -> jax.Array:
+    """Whether every floating leaf of ``tree`` is finite (traceable)."""
+    ok = [
+        jnp.all(jnp.isfinite(x))
         for x in jax.tree_util.tree_leaves(tree)
         if jnp.issubdtype(x.dtype, jnp.floating)
-    )
+    ]
+    return jnp.all(jnp.stack(ok)) if ok else jnp.asarray(True)
 
 
 class _Session:
-    """One training session: the compiled functions, the seed-batched learner state and
-    where the run stands (``updates``, ``best_success``)."""
+    """One training session: the compiled functions, the seed-batched learner state
+    (sharded over ``topo``'s mesh) and where the run stands (``updates``,
+    ``best_success``)."""
 
-    def __init__(self, cfg: Config, rd: RunDir, log: TrainLog, env, algo: Learner, seeds):
+    def __init__(
+        self,
+        cfg: Config,
+        rd: RunDir,
+        log: TrainLog,
+        env,
+        algo: Learner,
+        seeds,
+        topo: distributed.Topology | None = None,
+    ):
         self.cfg, self.rd, self.log, self.env, self.algo = cfg, rd, log, env, algo
+        self.topo = topo = topo or distributed.make_topology(cfg.train.devices)
         self.spu = algo.steps_per_update
+        rep = topo.replicated
+        width = algo.num_worlds * algo.num_agents
+        keys = [jax.random.PRNGKey(s) for s in seeds]  # built inside jit: no host inputs
+
+        def init():
+            return topo.shard_state(jax.vmap(algo.init)(jnp.stack(keys)), width)
+
+        self.shardings = topo.shardings(jax.eval_shape(init))
+        chunk = over_seeds(algo.chunk, len(seeds))
+
+        def step(state):
+            state, m = chunk(state)
+            return state, m, _finite(state.params)
+
         # the state is donated: the replay buffer is updated in place
-        self.chunk = jax.jit(over_seeds(algo.chunk, len(seeds)), donate_argnums=0)
+        self.chunk = jax.jit(
+            step,
+            in_shardings=(self.shardings,),
+            out_shardings=(self.shardings, rep, rep),
+            donate_argnums=0,
+        )
+        # checkpoints hold the topology-independent layout, gathered to the host
+        def canonical(st):
+            return topo.canonical_state(algo.checkpoint_state(st))
+
+        self._canonical = jax.jit(
+            canonical,
+            out_shardings=topo.shardings(jax.eval_shape(canonical, jax.eval_shape(init))),
+        )
+
+        def from_checkpoint(fresh, saved):
+            full = algo.from_checkpoint(topo.canonical_state(fresh), saved)
+            return topo.shard_state(full, width)
+
+        self._from_checkpoint = jax.jit(from_checkpoint, out_shardings=self.shardings)
         # evaluation runs the configured wrapper stack (one episode per world, no resets),
         # maybe in other worlds (train.eval_env)
         ev, ev_params = held_out_env(cfg, env.unwrapped)
         evaluate = make_periodic_evaluate(
             ev, ev_params, cfg.train.eval_worlds, ev.unwrapped.cfg.max_steps
         )
+        eval_keys = [eval_key(s) for s in seeds]
 
-        @jax.jit
-        @jax.vmap
-        def run_eval(state, key):
-            actor, stats = algo.policy_params(state)
-            return evaluate(lambda obs: algo.act(actor, stats, obs), key)
+        @partial(jax.jit, out_shardings=rep)
+        def run_eval(state):
+            def one(state, key):
+                actor, stats = algo.policy_params(state)
+                return evaluate(lambda obs: algo.act(actor, stats, obs), key)
 
-        self._eval, self._eval_keys = run_eval, jnp.stack([eval_key(s) for s in seeds])
-        keys = jnp.stack([jax.random.PRNGKey(s) for s in seeds])
-        self.state = jax.jit(jax.vmap(algo.init))(keys)
+            return jax.vmap(one)(state, jnp.stack(eval_keys))
+
+        self._eval = run_eval
+        self.state = jax.jit(init, out_shardings=self.shardings)()
         self.updates, self.best_success = 0, -1.0
-        line = algo.describe(self.state)
-        if line is not None:
-            print(line)
+        if topo.is_main:
+            if topo.num_devices > 1 or topo.num_processes > 1:
+                print(topo.describe())
+            line = algo.describe(self.state)
+            if line is not None:
+                print(line)
+
+    def host_state(self):
+        """What a checkpoint stores (``algo.checkpoint_state``), in the topology-
+        independent layout, as NumPy values on every process (all take part)."""
+        return self.topo.to_host(self._canonical(self.state))
 
     def resume(self) -> None:
-        restored = self.rd.restore(self.algo, self.state)
-        if restored is None:
-            print(f"no checkpoint in {self.rd.checkpoints.dir}: starting from scratch")
+        """Continue from the newest checkpoint, whatever topology wrote it: process 0
+        reads it, every process gets its values, and they are placed on this mesh."""
+        topo = self.topo
+        template = self.host_state()
+        restored = self.rd.checkpoints.restore_latest(template) if topo.is_main else None
+        if not topo.broadcast(np.asarray(restored is not None)):
+            if topo.is_main:
+                print(f"no checkpoint in {self.rd.checkpoints.dir}: starting from scratch")
             return
-        self.state, meta = restored
-        self.updates, self.best_success = meta["updates"], meta["best_success"]
-        print(
-            f"resumed {self.rd.path} at update {self.updates} "
-            f"({self.updates * self.spu:,} env steps)"
-        )
+        if restored is None:  # not process 0: a stand-in of the right structure
+            restored = (0, template, {"updates": 0, "best_success": 0.0})
+        _, saved, meta = restored
+        saved = topo.broadcast(jax.device_get(saved))
+        nums = topo.broadcast(np.asarray([meta["updates"], meta["best_success"]], np.float64))
+        saved = topo.place(saved, topo.shardings(saved))
+        self.state = self._from_checkpoint(self.state, saved)
+        self.updates, self.best_success = int(nums[0]), float(nums[1])
+        if topo.is_main:
+            print(
+                f"resumed {self.rd.path} at update {self.updates} "
+                f"({self.updates * self.spu:,} env steps)"
+            )
 
     def save(self, to: CheckpointDir) -> None:
-        self.rd.save(to, self.algo, self.state, self.updates, self.best_success)
+        state = self.host_state()  # every process takes part in the gather
+        if self.topo.is_main:
+            self.rd.save(to, self.algo, state, self.updates, self.best_success)
 
     def evaluate(self) -> dict:
         """Held-out evaluation of every seed, logged; a new best success is saved."""
-        res = jax.device_get(self._eval(self.state, self._eval_keys))
+        res = self.topo.to_host(self._eval(self.state))
         self.log.eval(res, self.updates)
         success = float(np.mean(res["success"]))
         if success > self.best_success:
@@ -198,6 +284,8 @@ class _Session:
         return res
 
     def stop_nonfinite(self, m: dict, prev: int) -> int:
+        if not self.topo.is_main:
+            return EXIT_NONFINITE
         k = self.cfg.train.updates_per_chunk
         bad = ~np.isfinite(m["loss"]).all(axis=0)  # (K,) updates with a bad loss
         u = prev + 1 + int(np.argmax(bad)) if bad.any() else prev + k
@@ -218,6 +306,8 @@ class _Session:
     def stop_interrupted(self, signum: int) -> int:
         self.save(self.rd.checkpoints)
         self.log.close_bar()
+        if not self.topo.is_main:
+            return EXIT_INTERRUPTED
         print(
             f"{signal.Signals(signum).name}: saved a checkpoint at "
             f"{self.updates * self.spu:,} env steps in {self.rd.checkpoints.dir}; resume "
@@ -230,9 +320,12 @@ class _Session:
         self.log.close_bar()
         res = self.evaluate()
         self.save(self.rd.checkpoints)
-        for out, state in self.rd.policies(self.algo, self.state):
-            export_seeds(out, self.cfg, self.env, self.algo, state)
+        host = self.host_state()
         wall, steps = self.log.elapsed(), self.updates * self.spu
+        if not self.topo.is_main:
+            return
+        for out, state in self.rd.policies(self.algo, host):
+            export_seeds(out, self.cfg, self.env, self.algo, state)
         self.rd.write_summary(
             {
                 "env_steps": steps,

@@ -11,6 +11,10 @@ from pathlib import Path
 from jaxnav.cli import run_main, split_args
 from jaxnav.config import ConfigError, load_config
 
+# where this command runs, not what the run is: a resumed run takes them from its own
+# command line (a run trained on 4 devices or 2 hosts resumes on 1)
+RUNTIME_KEYS = ("devices", "coordinator", "num_processes", "process_id")
+
 
 def resolve_run(argv: list[str]):
     """(config, run_dir, resume) from the command line."""
@@ -27,7 +31,10 @@ def resolve_run(argv: list[str]):
         if not saved.exists():
             raise ConfigError("train.run_dir", f"{run_dir} holds no config.yaml to resume from")
         # the run's own config, with this command's overrides on top (e.g. more steps)
-        cfg = load_config(saved, [*overrides, f"train.run_dir={run_dir}", "train.resume=true"])
+        here = [f"train.{k}={getattr(cfg.train, k)}" for k in RUNTIME_KEYS]
+        cfg = load_config(
+            saved, [*here, *overrides, f"train.run_dir={run_dir}", "train.resume=true"]
+        )
     else:
         if not run_dir:
             run_dir = f"runs/{cfg.algo}-{time.strftime('%Y%m%d-%H%M%S')}"
