@@ -92,6 +92,13 @@ class Topology:
     """The device mesh of a run and where this process stands in it."""
 
     mesh: jax.sharding.Mesh
+    # how many device-local pieces the samplers keep (PPO's minibatch shuffle, SAC's
+    # replay): the device count, unless a test asks one device to sample as 4 would
+    shards: int = 0
+
+    def __post_init__(self):
+        if self.shards == 0:
+            object.__setattr__(self, "shards", self.mesh.size)
 
     @property
     def num_devices(self) -> int:
@@ -120,15 +127,26 @@ class Topology:
         return f"devices: {self.num_devices} {kind}{where}, worlds sharded over '{AXIS}'"
 
     # -- state layout ---------------------------------------------------------------
+    def adapt(self, algo):
+        """The learner, sampling device by device: PPO's epoch shuffle permutes within
+        each device's worlds (:func:`grouped_minibatches`) so that a minibatch is
+        ``1 / shards`` of it from every device and no device gathers the batch."""
+        n = self.shards
+        if n > 1 and hasattr(algo, "minibatches"):
+            shape = (algo.p.num_steps, algo.num_worlds, algo.num_agents)
+            m = algo.p.num_minibatches
+            algo.minibatches = lambda key, batch: grouped_minibatches(key, batch, shape, m, n)
+        return algo
+
     def shard_state(self, state, width: int):
-        """The state as it trains on this mesh (traceable, seed-batched): on more than
-        one device a replay buffer becomes a :class:`ShardedReplayBuffer` with rows of
-        ``width`` (= worlds x agents) transitions."""
-        if self.num_devices == 1:
+        """The state as it trains on this mesh (traceable, seed-batched): with more
+        than one shard a replay buffer becomes a :class:`ShardedReplayBuffer` with rows
+        of ``width`` (= worlds x agents) transitions."""
+        if self.shards == 1:
             return state
 
         def shard(b):
-            return jax.vmap(lambda f: ShardedReplayBuffer.from_flat(f, self.num_devices, width))(b)
+            return jax.vmap(lambda f: ShardedReplayBuffer.from_flat(f, self.shards, width))(b)
 
         return _map_buffer(state, shard)
 
@@ -191,9 +209,10 @@ class Topology:
         return bool(np.max(flags))
 
 
-def make_topology(devices: str = "all") -> Topology:
+def make_topology(devices: str = "all", shards: int = 0) -> Topology:
     """A mesh over ``train.devices`` devices: all of them, or N (N / processes local
-    devices of every process in a multi-process run)."""
+    devices of every process in a multi-process run). ``shards`` (default: the device
+    count) is for tests only (:attr:`Topology.shards`)."""
     want = parse_devices(devices)
     all_devices = jax.devices()
     n = len(all_devices) if want is None else want
@@ -210,7 +229,7 @@ def make_topology(devices: str = "all") -> Topology:
     per = n // procs
     chosen = [d for p in range(procs) for d in _local(all_devices, p)[:per]]
     mesh = jax.make_mesh((n,), (AXIS,), (jax.sharding.AxisType.Auto,), devices=chosen)
-    return Topology(mesh)
+    return Topology(mesh, shards)
 
 
 def _local(devices, process: int):
@@ -259,6 +278,29 @@ def check_divisible(cfg, algo, n: int) -> None:
                 f"({w} worlds x {algo.num_agents} agents = {m} transitions) as a replay "
                 f"shard per device needs: use a multiple of {m}",
             )
+
+
+def grouped_minibatches(key, batch, shape: tuple[int, int, int], m: int, shards: int):
+    """PPO's epoch minibatches (m, B / m, ...) with a permutation per shard: the batch
+    (T, W, N, ...) (``shape``) is split by worlds into ``shards`` groups of
+    W / shards worlds (the worlds of one device), each group is permuted on its own and
+    minibatch j takes piece j of every group, shard-major. The same distribution of
+    minibatches as one global permutation (uniform, without replacement within an
+    epoch, stratified by device), without moving samples between devices."""
+    t, w, n = shape
+    per = t * w * n // shards
+    keys = jax.random.split(key, shards)
+    perms = jax.vmap(lambda k: jax.random.permutation(k, per))(keys)
+
+    def cut(x):
+        rest = x.shape[3:]
+        g = x.reshape(t, shards, w // shards, n, *rest)
+        g = jnp.moveaxis(g, 1, 0).reshape(shards, per, *rest)  # the worlds of a shard
+        g = jax.vmap(lambda xs, p: xs[p])(g, perms)
+        g = g.reshape(shards, m, per // m, *rest)
+        return jnp.swapaxes(g, 0, 1).reshape(m, shards * (per // m), *rest)
+
+    return jax.tree_util.tree_map(cut, batch)
 
 
 # -- which leaves run over worlds ----------------------------------------------------

@@ -177,6 +177,7 @@ class _Session:
     ):
         self.cfg, self.rd, self.log, self.env, self.algo = cfg, rd, log, env, algo
         self.topo = topo = topo or distributed.make_topology(cfg.train.devices)
+        algo = self.algo = topo.adapt(algo)
         self.spu = algo.steps_per_update
         rep = topo.replicated
         width = algo.num_worlds * algo.num_agents
@@ -199,6 +200,7 @@ class _Session:
             out_shardings=(self.shardings, rep, rep),
             donate_argnums=0,
         )
+
         # checkpoints hold the topology-independent layout, gathered to the host
         def canonical(st):
             return topo.canonical_state(algo.checkpoint_state(st))

@@ -22,12 +22,15 @@ class RunningStats:
 
     def update(self, x: jax.Array, mask: jax.Array | None = None) -> RunningStats:
         """Fold in samples x (..., *shape); ``mask`` (...) selects the ones that count."""
-        x = x.reshape(-1, *self.mean.shape)
-        w = jnp.ones(x.shape[0]) if mask is None else mask.reshape(-1).astype(jnp.float32)
+        # sums over the sample axes as they are (no flattening: a batch sharded over
+        # devices by worlds reduces in place, with one all-reduce of the sums)
+        lead = x.shape[: x.ndim - self.mean.ndim]
+        axes = tuple(range(len(lead)))
+        w = jnp.ones(lead) if mask is None else mask.reshape(lead).astype(jnp.float32)
         n = jnp.sum(w)
-        wb = w.reshape(-1, *([1] * self.mean.ndim))
-        b_mean = jnp.sum(wb * x, axis=0) / jnp.maximum(n, 1.0)
-        b_var = jnp.sum(wb * (x - b_mean) ** 2, axis=0) / jnp.maximum(n, 1.0)
+        wb = w.reshape(*lead, *([1] * self.mean.ndim))
+        b_mean = jnp.sum(wb * x, axis=axes) / jnp.maximum(n, 1.0)
+        b_var = jnp.sum(wb * (x - b_mean) ** 2, axis=axes) / jnp.maximum(n, 1.0)
         tot = self.count + n
         delta = b_mean - self.mean
         mean = self.mean + delta * n / tot

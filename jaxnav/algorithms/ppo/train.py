@@ -206,6 +206,15 @@ class PPO(BaseLearner):
         )
         return loss, dict(parts, loss=loss)
 
+    def minibatches(self, key: jax.Array, batch: Batch) -> Batch:
+        """One epoch's minibatches (num_minibatches, B / num_minibatches, ...) of the
+        rollout's batch (num_steps, W, N, ...): a random permutation, cut. On several
+        devices :mod:`jaxnav.distributed` replaces it with a permutation per device."""
+        b, m = self.batch_size, self.p.num_minibatches
+        perm = jax.random.permutation(key, b)
+        flat = lambda x: x.reshape(b, *x.shape[3:])[perm]
+        return jax.tree_util.tree_map(lambda x: flat(x).reshape(m, b // m, *x.shape[3:]), batch)
+
     def update(self, state: PPOState) -> tuple[PPOState, dict]:
         """One rollout of ``num_steps`` in every world, then the PPO epochs."""
         p = self.p
@@ -224,8 +233,6 @@ class PPO(BaseLearner):
             p.gae_lambda,
         )
         batch = Batch(traj.obs_n, traj.action, traj.logp, traj.value, traj.active, adv, target)
-        b, m = self.batch_size, p.num_minibatches
-        batch = jax.tree_util.tree_map(lambda x: x.reshape(b, *x.shape[3:]), batch)
         grad_fn = jax.value_and_grad(self._loss, has_aux=True)
 
         def minibatch(carry, mb):
@@ -244,9 +251,7 @@ class PPO(BaseLearner):
             return (params, opt_state, stopped), info
 
         def epoch(carry, key):
-            perm = jax.random.permutation(key, b)
-            mbs = jax.tree_util.tree_map(lambda x: x[perm].reshape(m, b // m, *x.shape[1:]), batch)
-            return jax.lax.scan(minibatch, carry, mbs)
+            return jax.lax.scan(minibatch, carry, self.minibatches(key, batch))
 
         key, k_epochs = jax.random.split(state.key)
         (params, opt_state, stopped), infos = jax.lax.scan(
