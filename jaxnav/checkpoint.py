@@ -47,9 +47,16 @@ def _flat_all(state: Any) -> dict[str, Any]:
 
 
 def _checkpointer():
+    """Orbax's checkpointer. States arrive here as host (NumPy) values: in a run of
+    several processes only process 0 writes and reads (the host loop gathers and
+    broadcasts), so orbax is told this process works alone (no barriers with the rest)."""
     import orbax.checkpoint as ocp
 
-    return ocp.StandardCheckpointer()
+    if jax.process_count() == 1:
+        return ocp.StandardCheckpointer()
+    me = jax.process_index()
+    alone = ocp.options.MultiprocessingOptions(primary_host=me, active_processes={me})
+    return ocp.StandardCheckpointer(multiprocessing_options=alone)
 
 
 class CheckpointDir:

@@ -1,0 +1,173 @@
+"""The multi-device half of tests/test_scaling.py, run in a subprocess with
+``XLA_FLAGS=--xla_force_host_platform_device_count=4`` (the device count is fixed when
+JAX starts). ``python tests/scaling_worker.py OUT`` writes ``OUT/results.json``.
+
+One process does every single-host check, so that each program compiles once:
+
+* a 4-device PPO run (``run_training``, checkpoint at update 2 of 4, export);
+* the same run from its update-2 checkpoint on 1 device and on 2 devices that sample as
+  4 do (``shards=4``): its updates 3 and 4 against the 4-device run's;
+* SAC: 4 devices for two chunks (the replay buffer in the checkpoint), the second chunk
+  again on 1 device from the checkpoint of the first;
+* export on 1 device from the 4-device run (``jaxnav.export``);
+* bad device counts.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+from pathlib import Path
+
+import jax
+import numpy as np
+
+import jaxnav
+from jaxnav import distributed
+from jaxnav.algorithms import make_algorithm
+from jaxnav.config import ConfigError
+from jaxnav.run_dir import RunDir
+from jaxnav.runner import _Session, run_training
+from jaxnav.train_log import TrainLog, read_metrics
+
+# the tiny PPO run the tests compare: 8 worlds (2 per device on 4), 4 updates in 2
+# chunks, a checkpoint after update 2 (512 / 2 env steps) and at the end
+PPO = [
+    "ppo.anneal_lr=false",
+    "env.max_steps=30",
+    "ppo.num_steps=8",
+    "train.total_steps=256",
+    "train.checkpoint_every=128",
+    "train.eval_every=0",
+    "train.keep_checkpoints=3",
+]
+SAC = [
+    "algo=sac",
+    "env.max_steps=30",
+    "sac.buffer_size=256",
+    "sac.batch_size=16",
+    "sac.warmup_steps=16",
+    "sac.gradient_steps=2",
+    "sac.checkpoint_buffer=true",
+    "train.updates_per_chunk=4",
+]
+KEYS = ("loss", "grad_norm", "value_loss", "approx_kl", "return_sum", "active_steps")
+SAC_KEYS = ("loss", "critic_loss", "actor_loss", "q_mean", "alpha", "buffer_size")
+
+
+def cfg_of(run_dir, *extra):
+    return jaxnav.load_config("smoke.yaml", [f"train.run_dir={run_dir}", *extra])
+
+
+def session(cfg, devices: str, shards: int = 0) -> _Session:
+    env, env_params = jaxnav.make_env(cfg.env)
+    algo = make_algorithm(cfg, env, env_params)
+    topo = distributed.make_topology(devices, shards)
+    distributed.check_divisible(cfg, algo, topo.shards)
+    rd = RunDir(cfg.train.run_dir, cfg.train.keep_checkpoints)
+    log = TrainLog(rd.path, [cfg.train.seed], progress=False)
+    return _Session(cfg, rd, log, env, algo, [cfg.train.seed], topo)
+
+
+def rows(run_dir) -> dict[int, dict]:
+    return {r["update"]: r for r in read_metrics(run_dir) if r["kind"] == "train"}
+
+
+def chunk_metrics(s: _Session, keys) -> list[dict]:
+    """One chunk of ``s``; per update the metrics ``keys``."""
+    s.state, m, _ = s.chunk(s.state)
+    m = jax.device_get(m)
+    return [{k: float(m[k][0, j]) for k in keys} for j in range(m["loss"].shape[1])]
+
+
+def leaves(state) -> list[np.ndarray]:
+    return [np.asarray(x) for x in jax.tree_util.tree_leaves(state)]
+
+
+def max_diff(a, b) -> float:
+    d = [np.abs(np.asarray(x, np.float64) - np.asarray(y, np.float64)) for x, y in zip(a, b)]
+    return max(float(np.max(x, initial=0.0)) for x in d)
+
+
+def ppo_checks(out: Path) -> dict:
+    res: dict = {}
+    run4 = out / "ppo4"
+    cfg = cfg_of(run4, *PPO, "train.devices=4")
+    res["ppo4_exit"] = run_training(cfg, run4)
+    r4 = rows(run4)
+    res["ppo4"] = {u: {k: r4[u][k] for k in KEYS if k in r4[u]} for u in sorted(r4)}
+    steps = sorted(int(p.name[5:]) for p in (run4 / "checkpoints").glob("step_*"))
+    res["ppo4_checkpoints"] = steps
+    # resume from the update-2 checkpoint (a copy without the final one)
+    half = out / "ppo_half"
+    shutil.copytree(run4, half)
+    shutil.rmtree(half / "checkpoints" / f"step_{steps[-1]:012d}")
+    for devices in ("1", "2"):
+        s = session(cfg_of(half, *PPO, f"train.devices={devices}"), devices, shards=4)
+        s.resume()
+        res[f"resume{devices}_updates"] = s.updates
+        res[f"resume{devices}_chunk"] = chunk_metrics(s, [k for k in KEYS if k in r4[1]])
+        now = s.host_state()
+        final = RunDir(run4).checkpoints.restore(steps[-1], now)[0]
+        res[f"resume{devices}_final_diff"] = max_diff(leaves(now), leaves(final))
+    # resume on 1 device sampling as 1 device does: the state restores, training goes on
+    s = session(cfg_of(half, *PPO, "train.devices=1"), "1")
+    s.resume()
+    res["resume1_plain_updates"] = s.updates
+    res["resume1_plain_finite"] = bool(np.isfinite(chunk_metrics(s, ["loss"])[0]["loss"]))
+    # export on one device from the 4-device run
+    from jaxnav.export import main as export_main
+
+    res["export_exit"] = export_main([f"run_dir={run4}", f"out={out / 'export'}"])
+    a, b = np.load(run4 / "policy.npz"), np.load(out / "export" / "policy.npz")
+    res["export_same"] = sorted(a.files) == sorted(b.files) and all(
+        np.array_equal(a[k], b[k]) for k in a.files
+    )
+    return res
+
+
+def sac_checks(out: Path) -> dict:
+    res: dict = {}
+    run = out / "sac4"
+    cfg = cfg_of(run, *SAC, "train.devices=4")
+    s4 = session(cfg, "4")
+    first = chunk_metrics(s4, SAC_KEYS)
+    s4.updates = cfg.train.updates_per_chunk
+    s4.save(s4.rd.checkpoints)
+    res["sac4_chunk2"] = chunk_metrics(s4, SAC_KEYS)
+    s1 = session(cfg_of(run, *SAC, "train.devices=1"), "1", shards=4)
+    res["sac4_chunk1"] = first
+    s1.resume()
+    res["sac1_chunk2"] = chunk_metrics(s1, SAC_KEYS)
+    res["sac_buffer_rows"] = int(np.asarray(s1.state.buffer.ptr)[0])
+    return res
+
+
+def bad_counts(out: Path) -> dict:
+    res = {}
+    cases = {
+        "worlds": ["env.num_worlds=6", "train.devices=4"],
+        "too_many": ["train.devices=8"],
+        "minibatch": ["ppo.num_steps=3", "ppo.num_minibatches=4", "train.devices=4"],
+        "sac_batch": ["algo=sac", "sac.batch_size=30", "train.devices=4"],
+        "sac_buffer": ["algo=sac", "sac.buffer_size=1001", "train.devices=4"],
+    }
+    for name, extra in cases.items():
+        try:
+            run_training(cfg_of(out / f"bad_{name}", *extra), out / f"bad_{name}")
+            res[name] = "no error"
+        except ConfigError as e:
+            res[name] = str(e)
+    return res
+
+
+def main(out: str) -> None:
+    out = Path(out)
+    assert len(jax.devices()) == 4, jax.devices()
+    res = {**ppo_checks(out), **sac_checks(out), "bad": bad_counts(out)}
+    (out / "results.json").write_text(json.dumps(res, indent=1))
+
+
+if __name__ == "__main__":
+    main(sys.argv[1])
