@@ -4,11 +4,18 @@
     python benchmarks/throughput.py --worlds 256 1024 4096 16384 --plot scaling.png
     python benchmarks/throughput.py --worlds 4096 --numpy          # vs plain NumPy
     python benchmarks/throughput.py --peers --worlds 1024          # vs JaxMARL's JaxNav
+    python benchmarks/throughput.py --devices 1 2 4 --worlds 1024  # scaling over devices
 
 Compile time (lower + compile) is reported apart from the steady state (median of
 ``--repeats`` timed calls, each blocked on). ``--stack wrapped`` measures the training
 wrapper stack (episode statistics + autoreset) instead of the bare simulator. Memory is
 XLA's own account of the compiled call (arguments + outputs + temporaries).
+
+``--devices N ...`` measures weak scaling over a device mesh (:mod:`jaxnav.distributed`):
+for each N, the simulator with ``--worlds`` worlds *per device* sharded over N devices,
+and training chunks of ppo.yaml and sac.yaml with their worlds (and SAC's batch and
+replay) multiplied by N; the efficiency is (steps/s / N) / (steps/s on one device). On a
+CPU, force host devices first: XLA_FLAGS=--xla_force_host_platform_device_count=4.
 """
 
 from __future__ import annotations
@@ -212,16 +219,39 @@ def measure_jaxnav(worlds, agents, steps=50, repeats=3):
     }
 
 
-def measure_training(algo: str, repeats=3, extra=()):
+def measure_training(algo: str, repeats=3, extra=(), devices: int | None = None):
     """Training throughput of a shipped config: env-steps/s of the jitted chunk (rollout
-    and updates together), compile time apart."""
+    and updates together), compile time apart. With ``devices`` the worlds are sharded
+    over that many devices as ``python -m jaxnav.train train.devices=N`` does."""
     from jaxnav.algorithms import make_algorithm
 
     cfg = jaxnav.load_config(f"{algo}.yaml", list(extra))
     env, params = jaxnav.make_env(cfg.env)
     learner = make_algorithm(cfg, env, params)
-    state = jax.jit(learner.init)(jax.random.PRNGKey(0))
-    chunk = jax.jit(learner.chunk, donate_argnums=0)
+    if devices is None:
+        state = jax.jit(learner.init)(jax.random.PRNGKey(0))
+        chunk = jax.jit(learner.chunk, donate_argnums=0)
+    else:
+        from jaxnav import distributed
+        from jaxnav.runner import over_seeds
+
+        topo = distributed.make_topology(str(devices))
+        distributed.check_divisible(cfg, learner, devices)
+        learner = topo.adapt(learner)
+        width = learner.num_worlds * learner.num_agents
+
+        def init():  # one seed, its leading axis kept as the host loop keeps it
+            state = over_seeds(learner.init, 1)(jax.random.PRNGKey(0)[None])
+            return topo.shard_state(state, width)
+
+        sh = topo.shardings(jax.eval_shape(init))
+        state = jax.jit(init, out_shardings=sh)()
+        chunk = jax.jit(
+            over_seeds(learner.chunk, 1),
+            in_shardings=(sh,),
+            out_shardings=(sh, topo.replicated),
+            donate_argnums=0,
+        )
     t0 = time.perf_counter()
     compiled = chunk.lower(state).compile()
     compile_s = time.perf_counter() - t0
@@ -237,6 +267,7 @@ def measure_training(algo: str, repeats=3, extra=()):
     steps = learner.steps_per_update * cfg.train.updates_per_chunk
     return {
         "impl": f"train-{algo}",
+        "devices": devices or 1,
         "worlds": cfg.env.num_worlds,
         "agents": env.num_agents,
         "beams": env.num_beams,
@@ -247,6 +278,75 @@ def measure_training(algo: str, repeats=3, extra=()):
         "device": jax.devices()[0].device_kind,
         "jax": jax.__version__,
     }
+
+
+def measure_sharded_sim(worlds, devices, agents, beams, steps=100, repeats=5, extra=()):
+    """The bare simulator with ``worlds`` worlds per device sharded over ``devices``."""
+    from jax.sharding import NamedSharding
+    from jax.sharding import PartitionSpec as P
+
+    from jaxnav import distributed
+
+    topo = distributed.make_topology(str(devices))
+    total = worlds * devices
+    env, init, run = build(total, agents, beams, "bare", steps, list(extra))
+    carry = init(jax.random.PRNGKey(0))
+    carry = jax.device_put(carry, NamedSharding(topo.mesh, P(distributed.AXIS)))
+    compile_s, med, _, _ = _time(run, carry, repeats)
+    return {
+        "impl": "sim",
+        "devices": devices,
+        "worlds": total,
+        "agents": agents,
+        "beams": beams,
+        "compile_s": round(compile_s, 3),
+        "median_s": round(med, 4),
+        "env_steps_per_s": total * steps / med,
+        "agent_steps_per_s": total * agents * steps / med,
+        "device": jax.devices()[0].device_kind,
+        "jax": jax.__version__,
+    }
+
+
+def scaled_overrides(algo: str, devices: int) -> list[str]:
+    """Weak scaling of a shipped config: N times the worlds (and SAC's minibatch and
+    replay, the replay a whole number of world steps)."""
+    cfg = jaxnav.load_config(f"{algo}.yaml")
+    w = cfg.env.num_worlds * devices
+    out = [f"env.num_worlds={w}"]
+    if algo == "sac":
+        m = w * cfg.env.num_agents
+        buffer = -(-cfg.sac.buffer_size * devices // m) * m
+        out += [f"sac.batch_size={cfg.sac.batch_size * devices}", f"sac.buffer_size={buffer}"]
+    return out
+
+
+def scaling(devices: list[int], worlds: int, steps: int, repeats: int, extra, algos) -> list:
+    """Rows of every benchmark at every device count, with ``efficiency``."""
+    rows = []
+    for n in devices:
+        if n > len(jax.devices()):
+            print(f"note: {n} devices asked, {len(jax.devices())} visible; skipping {n}")
+            continue
+        rows.append(measure_sharded_sim(worlds, n, 1, 64, steps, repeats, extra))
+        _print(rows[-1])
+        for algo in algos:
+            ov = [*scaled_overrides(algo, n), *extra]
+            rows.append(measure_training(algo, max(repeats // 2, 1), ov, devices=n))
+            _print(rows[-1])
+    base = {r["impl"]: r["env_steps_per_s"] for r in rows if r["devices"] == 1}
+    for r in rows:
+        if r["impl"] in base:
+            r["efficiency"] = r["env_steps_per_s"] / r["devices"] / base[r["impl"]]
+    print("\nscaling efficiency (steps/s per device against one device):")
+    for r in rows:
+        eff = f"{r['efficiency']:6.2f}" if "efficiency" in r else "   n/a"
+        print(
+            f"  {r['impl']:10s} devices={r['devices']:2d} worlds={r['worlds']:7d} "
+            f"steps/s={r['env_steps_per_s']:13,.0f}  "
+            f"per device={r['env_steps_per_s'] / r['devices']:13,.0f}  efficiency={eff}"
+        )
+    return rows
 
 
 def _print(row):
@@ -314,11 +414,26 @@ def main() -> None:
         choices=["ppo", "sac"],
         help="time training chunks of the shipped ppo.yaml / sac.yaml instead",
     )
+    ap.add_argument(
+        "--devices",
+        type=int,
+        nargs="+",
+        help="weak scaling over 1..N devices: simulator (--worlds per device) and training",
+    )
     ap.add_argument("--json", help="write the results to this file")
     ap.add_argument("--plot", help="write a steps/s vs worlds plot to this PNG")
     ap.add_argument("overrides", nargs="*", help="extra config overrides (section.key=value)")
     args = ap.parse_args()
     rows = []
+    if args.devices:
+        algos = args.train if args.train is not None else ["ppo", "sac"]
+        rows = scaling(
+            args.devices, args.worlds[0], args.steps, args.repeats, args.overrides, algos
+        )
+        if args.json:
+            with open(args.json, "w") as f:
+                json.dump(rows, f, indent=2)
+        return
     for algo in args.train or []:
         row = measure_training(algo, args.repeats, args.overrides)
         rows.append(row)

@@ -139,7 +139,7 @@ def _train(run: _Session, interrupt: _Interrupt) -> int:
             run.save(run.rd.checkpoints)
         # every process stops after the same chunk (a Ctrl-C on one host stops them all)
         if run.topo.any(interrupt.signal is not None):
-            return run.stop_interrupted(interrupt.signal or signal.SIGTERM)
+            return run.stop_interrupted(interrupt.signal)
     run.finish()
     return EXIT_OK
 
@@ -305,13 +305,15 @@ class _Session:
         )
         return EXIT_NONFINITE
 
-    def stop_interrupted(self, signum: int) -> int:
+    def stop_interrupted(self, signum: int | None) -> int:
+        """Save and stop; ``signum`` None: another process was interrupted."""
         self.save(self.rd.checkpoints)
         self.log.close_bar()
         if not self.topo.is_main:
             return EXIT_INTERRUPTED
         print(
-            f"{signal.Signals(signum).name}: saved a checkpoint at "
+            f"{signal.Signals(signum).name if signum else 'stopped by another process'}: "
+            f"saved a checkpoint at "
             f"{self.updates * self.spu:,} env steps in {self.rd.checkpoints.dir}; resume "
             f"with: python -m jaxnav.train train.run_dir={self.rd.path} train.resume=true"
         )

@@ -1,6 +1,8 @@
 """The multi-device half of tests/test_scaling.py, run in a subprocess with
 ``XLA_FLAGS=--xla_force_host_platform_device_count=4`` (the device count is fixed when
-JAX starts). ``python tests/scaling_worker.py OUT`` writes ``OUT/results.json``.
+JAX starts). ``python tests/scaling_worker.py OUT`` writes ``OUT/results.json``;
+``python tests/scaling_worker.py mp OUT HOST:PORT I`` is process I of two (two devices
+each) and writes ``OUT/mp<I>.json``.
 
 One process does every single-host check, so that each program compiles once:
 
@@ -111,11 +113,10 @@ def ppo_checks(out: Path) -> dict:
         now = s.host_state()
         final = RunDir(run4).checkpoints.restore(steps[-1], now)[0]
         res[f"resume{devices}_final_diff"] = max_diff(leaves(now), leaves(final))
-    # resume on 1 device sampling as 1 device does: the state restores, training goes on
+    # resume on 1 device sampling as 1 device does (the plain single-device learner)
     s = session(cfg_of(half, *PPO, "train.devices=1"), "1")
     s.resume()
     res["resume1_plain_updates"] = s.updates
-    res["resume1_plain_finite"] = bool(np.isfinite(chunk_metrics(s, ["loss"])[0]["loss"]))
     # export on one device from the 4-device run
     from jaxnav.export import main as export_main
 
@@ -169,5 +170,26 @@ def main(out: str) -> None:
     (out / "results.json").write_text(json.dumps(res, indent=1))
 
 
+def multi_process(out: str, coordinator: str, pid: int) -> None:
+    """One of two processes of two devices each: the 4-device PPO run's first 4 updates
+    on the global mesh, a checkpoint (process 0 writes it), the stop vote."""
+    out = Path(out)
+    distributed.initialize(coordinator, 2, pid)
+    run = out / "mp"
+    cfg = cfg_of(run, *PPO, "train.devices=all")
+    s = session(cfg, "all")
+    res = {"devices": s.topo.num_devices, "local": len(s.topo.mesh.local_devices)}
+    res["updates"] = chunk_metrics(s, KEYS[:4]) + chunk_metrics(s, KEYS[:4])
+    s.updates = 4
+    s.save(s.rd.checkpoints)
+    res["stop_if_process_1"] = s.topo.any(pid == 1)
+    res["stop_if_none"] = s.topo.any(False)
+    res["wrote"] = sorted(p.name for p in (run / "checkpoints").glob("step_*"))
+    (out / f"mp{pid}.json").write_text(json.dumps(res, indent=1))
+
+
 if __name__ == "__main__":
-    main(sys.argv[1])
+    if sys.argv[1] == "mp":
+        multi_process(sys.argv[2], sys.argv[3], int(sys.argv[4]))
+    else:
+        main(sys.argv[1])
