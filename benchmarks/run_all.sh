@@ -17,3 +17,6 @@ python benchmarks/throughput.py --worlds 4096 --stack wrapped --steps 50 --repea
     --json $out/wrapped_bank.json env.scenario.bank_size=4096
 python benchmarks/throughput.py --peers --worlds 1024 --steps 20 --repeats 3 --json $out/peers.json
 python benchmarks/throughput.py --train ppo sac --repeats 3 --json $out/training.json
+# scaling out over 4 forced host devices (on 2 cores: the sharding's overhead, not a speed-up)
+XLA_FLAGS=--xla_force_host_platform_device_count=4 python benchmarks/throughput.py \
+    --devices 1 2 4 --worlds 1024 --steps 50 --repeats 3 --json $out/devices_cpu.json

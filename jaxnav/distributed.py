@@ -379,6 +379,12 @@ class ShardedReplayBuffer:
 
     def add(self, batch: Any) -> ShardedReplayBuffer:
         """Append one world step: a batch of exactly M transitions (one per agent)."""
+        n = jax.tree_util.tree_leaves(batch)[0].shape[0]
+        if n != self.width:
+            raise ValueError(
+                f"a sharded replay buffer takes one world step ({self.width} transitions, "
+                f"worlds x agents) per add, got {n}"
+            )
         data = jax.tree_util.tree_map(
             lambda d, x: jax.lax.dynamic_update_index_in_dim(d, x.astype(d.dtype), self.ptr, 0),
             self.data,

@@ -6,7 +6,7 @@ each) and writes ``OUT/mp<I>.json``.
 
 One process does every single-host check, so that each program compiles once:
 
-* a 4-device PPO run (``run_training``, checkpoint at update 2 of 4, export);
+* a 4-device PPO session: 4 updates in 2 chunks, a checkpoint after each;
 * the same run from its update-2 checkpoint on 1 device and on 2 devices that sample as
   4 do (``shards=4``): its updates 3 and 4 against the 4-device run's;
 * SAC: 4 devices for two chunks (the replay buffer in the checkpoint), the second chunk
@@ -31,19 +31,11 @@ from jaxnav.algorithms import make_algorithm
 from jaxnav.config import ConfigError
 from jaxnav.run_dir import RunDir
 from jaxnav.runner import _Session, run_training
-from jaxnav.train_log import TrainLog, read_metrics
+from jaxnav.train_log import TrainLog
 
-# the tiny PPO run the tests compare: 8 worlds (2 per device on 4), 4 updates in 2
-# chunks, a checkpoint after update 2 (512 / 2 env steps) and at the end
-PPO = [
-    "ppo.anneal_lr=false",
-    "env.max_steps=30",
-    "ppo.num_steps=8",
-    "train.total_steps=256",
-    "train.checkpoint_every=128",
-    "train.eval_every=0",
-    "train.keep_checkpoints=3",
-]
+# the tiny PPO run the tests compare: 8 worlds (2 per device on 4), 8 steps per
+# update (64 env steps), 2 updates per chunk
+PPO = ["ppo.anneal_lr=false", "env.max_steps=30", "ppo.num_steps=8", "train.keep_checkpoints=3"]
 SAC = [
     "algo=sac",
     "env.max_steps=30",
@@ -72,10 +64,6 @@ def session(cfg, devices: str, shards: int = 0) -> _Session:
     return _Session(cfg, rd, log, env, algo, [cfg.train.seed], topo)
 
 
-def rows(run_dir) -> dict[int, dict]:
-    return {r["update"]: r for r in read_metrics(run_dir) if r["kind"] == "train"}
-
-
 def chunk_metrics(s: _Session, keys) -> list[dict]:
     """One chunk of ``s``; per update the metrics ``keys``."""
     s.state, m, _ = s.chunk(s.state)
@@ -96,12 +84,19 @@ def ppo_checks(out: Path) -> dict:
     res: dict = {}
     run4 = out / "ppo4"
     cfg = cfg_of(run4, *PPO, "train.devices=4")
-    res["ppo4_exit"] = run_training(cfg, run4)
-    r4 = rows(run4)
-    res["ppo4"] = {u: {k: r4[u][k] for k in KEYS if k in r4[u]} for u in sorted(r4)}
-    steps = sorted(int(p.name[5:]) for p in (run4 / "checkpoints").glob("step_*"))
+    RunDir.create(run4, cfg)  # config.yaml: what jaxnav.export reads
+    s4 = session(cfg, "4")
+    updates = []
+    for _ in range(2):  # two chunks of two updates, a checkpoint after each
+        updates += chunk_metrics(s4, KEYS)
+        s4.updates += cfg.train.updates_per_chunk
+        s4.save(s4.rd.checkpoints)
+    res["ppo4"] = {str(u): m for u, m in enumerate(updates, start=1)}
+    steps = s4.rd.checkpoints.steps()
     res["ppo4_checkpoints"] = steps
-    # resume from the update-2 checkpoint (a copy without the final one)
+    final = s4.host_state()
+    # resume from the update-2 checkpoint (a copy without the final one) on 1 and 2
+    # devices sampling as 4 do: updates 3 and 4 again
     half = out / "ppo_half"
     shutil.copytree(run4, half)
     shutil.rmtree(half / "checkpoints" / f"step_{steps[-1]:012d}")
@@ -109,19 +104,16 @@ def ppo_checks(out: Path) -> dict:
         s = session(cfg_of(half, *PPO, f"train.devices={devices}"), devices, shards=4)
         s.resume()
         res[f"resume{devices}_updates"] = s.updates
-        res[f"resume{devices}_chunk"] = chunk_metrics(s, [k for k in KEYS if k in r4[1]])
-        now = s.host_state()
-        final = RunDir(run4).checkpoints.restore(steps[-1], now)[0]
-        res[f"resume{devices}_final_diff"] = max_diff(leaves(now), leaves(final))
-    # resume on 1 device sampling as 1 device does (the plain single-device learner)
-    s = session(cfg_of(half, *PPO, "train.devices=1"), "1")
-    s.resume()
-    res["resume1_plain_updates"] = s.updates
-    # export on one device from the 4-device run
+        res[f"resume{devices}_chunk"] = chunk_metrics(s, KEYS)
+        res[f"resume{devices}_final_diff"] = max_diff(leaves(s.host_state()), leaves(final))
+    # export on one device (jaxnav.export: the plain single-device learner restores the
+    # 4-device checkpoint) against the 4-device state's own export
+    from jaxnav.export import export_seeds
     from jaxnav.export import main as export_main
 
+    export_seeds(out / "own" / "policy", cfg, s4.env, s4.algo, final)
     res["export_exit"] = export_main([f"run_dir={run4}", f"out={out / 'export'}"])
-    a, b = np.load(run4 / "policy.npz"), np.load(out / "export" / "policy.npz")
+    a, b = np.load(out / "own" / "policy.npz"), np.load(out / "export" / "policy.npz")
     res["export_same"] = sorted(a.files) == sorted(b.files) and all(
         np.array_equal(a[k], b[k]) for k in a.files
     )
@@ -181,7 +173,7 @@ def multi_process(out: str, coordinator: str, pid: int) -> None:
     res = {"devices": s.topo.num_devices, "local": len(s.topo.mesh.local_devices)}
     res["updates"] = chunk_metrics(s, KEYS[:4]) + chunk_metrics(s, KEYS[:4])
     s.updates = 4
-    s.save(s.rd.checkpoints)
+    s.save(s.rd.checkpoints)  # every process gathers, process 0 writes
     res["stop_if_process_1"] = s.topo.any(pid == 1)
     res["stop_if_none"] = s.topo.any(False)
     res["wrote"] = sorted(p.name for p in (run / "checkpoints").glob("step_*"))
