@@ -111,6 +111,7 @@ def ppo_checks(out: Path) -> dict:
     from jaxnav.export import export_seeds
     from jaxnav.export import main as export_main
 
+    (out / "own").mkdir()
     export_seeds(out / "own" / "policy", cfg, s4.env, s4.algo, final)
     res["export_exit"] = export_main([f"run_dir={run4}", f"out={out / 'export'}"])
     a, b = np.load(out / "own" / "policy.npz"), np.load(out / "export" / "policy.npz")
