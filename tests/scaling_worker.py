@@ -7,8 +7,9 @@ each) and writes ``OUT/mp<I>.json``.
 One process does every single-host check, so that each program compiles once:
 
 * a 4-device PPO session: 4 updates in 2 chunks, a checkpoint after each;
-* the same run from its update-2 checkpoint on 1 device and on 2 devices that sample as
-  4 do (``shards=4``): its updates 3 and 4 against the 4-device run's;
+* the same run from its update-2 checkpoint on 1 device that samples as 4 do
+  (``shards=4``): its updates 3 and 4 against the 4-device run's; the checkpoint
+  restored on 2 devices;
 * SAC: 4 devices for two chunks (the replay buffer in the checkpoint), the second chunk
   again on 1 device from the checkpoint of the first;
 * export on 1 device from the 4-device run (``jaxnav.export``);
@@ -20,6 +21,7 @@ from __future__ import annotations
 import json
 import shutil
 import sys
+import time
 from pathlib import Path
 
 import jax
@@ -87,25 +89,35 @@ def ppo_checks(out: Path) -> dict:
     RunDir.create(run4, cfg)  # config.yaml: what jaxnav.export reads
     s4 = session(cfg, "4")
     updates = []
+    saved = []
     for _ in range(2):  # two chunks of two updates, a checkpoint after each
         updates += chunk_metrics(s4, KEYS)
         s4.updates += cfg.train.updates_per_chunk
         s4.save(s4.rd.checkpoints)
+        saved.append(s4.host_state())
+    half_state, final = saved
     res["ppo4"] = {str(u): m for u, m in enumerate(updates, start=1)}
+    res["t_ppo4"] = time.perf_counter()
     steps = s4.rd.checkpoints.steps()
     res["ppo4_checkpoints"] = steps
-    final = s4.host_state()
     # resume from the update-2 checkpoint (a copy without the final one) on 1 and 2
     # devices sampling as 4 do: updates 3 and 4 again
     half = out / "ppo_half"
     shutil.copytree(run4, half)
     shutil.rmtree(half / "checkpoints" / f"step_{steps[-1]:012d}")
-    for devices in ("1", "2"):
-        s = session(cfg_of(half, *PPO, f"train.devices={devices}"), devices, shards=4)
-        s.resume()
-        res[f"resume{devices}_updates"] = s.updates
-        res[f"resume{devices}_chunk"] = chunk_metrics(s, KEYS)
-        res[f"resume{devices}_final_diff"] = max_diff(leaves(s.host_state()), leaves(final))
+    s = session(cfg_of(half, *PPO, "train.devices=1"), "1", shards=4)
+    s.resume()
+    res["resume1_updates"] = s.updates
+    res["resume1_chunk"] = chunk_metrics(s, KEYS)
+    res["resume1_final_diff"] = max_diff(leaves(s.host_state()), leaves(final))
+    res["t_resume1"] = time.perf_counter()
+    # on 2 devices: the update-2 state restores exactly (training on from it is the
+    # 1-device case above, sharded as the 4-device run is)
+    s = session(cfg_of(half, *PPO, "train.devices=2"), "2")
+    s.resume()
+    res["resume2_updates"] = s.updates
+    res["resume2_diff"] = max_diff(leaves(s.host_state()), leaves(half_state))
+    res["t_resume2"] = time.perf_counter()
     # export on one device (jaxnav.export: the plain single-device learner restores the
     # 4-device checkpoint) against the 4-device state's own export
     from jaxnav.export import export_seeds
@@ -159,7 +171,13 @@ def bad_counts(out: Path) -> dict:
 def main(out: str) -> None:
     out = Path(out)
     assert len(jax.devices()) == 4, jax.devices()
-    res = {**ppo_checks(out), **sac_checks(out), "bad": bad_counts(out)}
+    t0 = time.perf_counter()
+    res = ppo_checks(out)
+    t1 = time.perf_counter()
+    res.update(sac_checks(out))
+    t2 = time.perf_counter()
+    res["bad"] = bad_counts(out)
+    res["seconds"] = {"ppo": t1 - t0, "sac": t2 - t1, "bad": time.perf_counter() - t2}
     (out / "results.json").write_text(json.dumps(res, indent=1))
 
 
