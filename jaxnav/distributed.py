@@ -263,18 +263,20 @@ def check_divisible(cfg, algo, n: int) -> None:
                 f"pick num_minibatches so that num_steps x num_worlds x agents / "
                 f"num_minibatches is a multiple of {n}",
             )
-    sac = getattr(cfg, "sac", None)
-    if cfg.algo == "sac" and sac is not None:
-        if sac.batch_size % n:
+    # an off-policy learner's section (sac, or any with a replay buffer_size and a
+    # batch_size): a replay shard per device, each drawing its share of the minibatch
+    sec = getattr(cfg, cfg.algo, None)
+    if hasattr(sec, "buffer_size") and hasattr(sec, "batch_size"):
+        if sec.batch_size % n:
             raise ConfigError(
-                "sac.batch_size",
-                f"{sac.batch_size} does not split over {n} devices: use a multiple of {n}",
+                f"{cfg.algo}.batch_size",
+                f"{sec.batch_size} does not split over {n} devices: use a multiple of {n}",
             )
         m = w * algo.num_agents
-        if sac.buffer_size % m:
+        if sec.buffer_size % m:
             raise ConfigError(
-                "sac.buffer_size",
-                f"{sac.buffer_size} is not a whole number of world steps "
+                f"{cfg.algo}.buffer_size",
+                f"{sec.buffer_size} is not a whole number of world steps "
                 f"({w} worlds x {algo.num_agents} agents = {m} transitions) as a replay "
                 f"shard per device needs: use a multiple of {m}",
             )
