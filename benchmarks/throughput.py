@@ -291,7 +291,13 @@ def measure_sharded_sim(worlds, devices, agents, beams, steps=100, repeats=5, ex
     total = worlds * devices
     env, init, run = build(total, agents, beams, "bare", steps, list(extra))
     carry = init(jax.random.PRNGKey(0))
-    carry = jax.device_put(carry, NamedSharding(topo.mesh, P(distributed.AXIS)))
+    rep = topo.replicated
+    # every world's leaf split over the devices (zero-size padding replicated)
+    sh = jax.tree_util.tree_map(
+        lambda x: NamedSharding(topo.mesh, P(distributed.AXIS)) if x.size else rep, carry
+    )
+    carry = jax.device_put(carry, sh)
+    run = jax.jit(run, in_shardings=(sh, rep), out_shardings=(sh, rep))
     compile_s, med, _, _ = _time(run, carry, repeats)
     return {
         "impl": "sim",

@@ -320,6 +320,8 @@ def world_axes(state):
         value = getattr(state, name)
         if isinstance(value, ShardedReplayBuffer):  # (R, M, ...): agents second
             out[name] = value.replace(data=field_axes(value.data, 1), ptr=-1, size=-1)
+        elif value is not None and _is_buffer(value):  # flat (capacity, ...): split, too
+            out[name] = value.replace(data=field_axes(value.data, 0), ptr=-1, size=-1)
         else:
             out[name] = field_axes(value, WORLD_FIELDS.get(name, -1))
     return state.replace(**out)
