@@ -39,8 +39,44 @@ def _env(devices: int) -> dict:
     return env
 
 
+def _free_port() -> int | None:
+    try:
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+            s.bind(("127.0.0.1", 0))
+            return s.getsockname()[1]
+    except OSError:
+        return None
+
+
 @pytest.fixture(scope="module")
-def single(tmp_path_factory):
+def launched(tmp_path_factory):
+    """The two processes of two devices each (loopback, jax.distributed), started first
+    so that they compile beside the single-process worker (compiling is single-threaded:
+    on 2 cores the three processes overlap), or None where there are no sockets."""
+    port = _free_port()
+    if port is None:
+        yield None
+        return
+    out = tmp_path_factory.mktemp("multi")
+    procs = [
+        subprocess.Popen(
+            [sys.executable, str(WORKER), "mp", str(out), f"127.0.0.1:{port}", str(i)],
+            env=_env(2),
+            cwd=out,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
+        for i in range(2)
+    ]
+    yield procs, out
+    for p in procs:
+        if p.poll() is None:
+            p.kill()
+
+
+@pytest.fixture(scope="module")
+def single(tmp_path_factory, launched):
     """One process, 4 devices: every single-host check (tests/scaling_worker.py)."""
     out = tmp_path_factory.mktemp("scaling")
     proc = subprocess.run(
@@ -55,41 +91,13 @@ def single(tmp_path_factory):
     return json.loads((out / "results.json").read_text()), out
 
 
-def _free_port() -> int | None:
-    try:
-        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-            s.bind(("127.0.0.1", 0))
-            return s.getsockname()[1]
-    except OSError:
-        return None
-
-
 @pytest.fixture(scope="module")
-def multi(tmp_path_factory):
-    """Two processes of two devices each on loopback through jax.distributed."""
-    port = _free_port()
-    if port is None:
+def multi(launched):
+    """The results of the two processes of :func:`launched`."""
+    if launched is None:
         pytest.skip("no loopback TCP sockets here: jax.distributed cannot start")
-    out = tmp_path_factory.mktemp("multi")
-    procs = [
-        subprocess.Popen(
-            [sys.executable, str(WORKER), "mp", str(out), f"127.0.0.1:{port}", str(i)],
-            env=_env(2),
-            cwd=out,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-        )
-        for i in range(2)
-    ]
-    logs = []
-    try:
-        for p in procs:
-            logs.append(p.communicate(timeout=400)[0])
-    finally:
-        for p in procs:
-            if p.poll() is None:
-                p.kill()
+    procs, out = launched
+    logs = [p.communicate(timeout=400)[0] for p in procs]
     for p, log in zip(procs, logs):
         assert p.returncode == 0, log[-4000:]
     return [json.loads((out / f"mp{i}.json").read_text()) for i in range(2)], out
