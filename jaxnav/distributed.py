@@ -267,6 +267,12 @@ def check_divisible(cfg, algo, n: int) -> None:
     # batch_size): a replay shard per device, each drawing its share of the minibatch
     sec = getattr(cfg, cfg.algo, None)
     if hasattr(sec, "buffer_size") and hasattr(sec, "batch_size"):
+        if getattr(sec, "prioritized", False):
+            raise ConfigError(
+                f"{cfg.algo}.prioritized",
+                f"prioritized replay runs on one device only (a priority tree per replay "
+                f"shard is not built yet): set it false, or train.devices=1 (not {n})",
+            )
         if sec.batch_size % n:
             raise ConfigError(
                 f"{cfg.algo}.batch_size",
@@ -381,8 +387,13 @@ class ShardedReplayBuffer:
         data = jax.tree_util.tree_map(lambda x: x.reshape(-1, *x.shape[2:]), self.data)
         return self.flat_cls(data, self.ptr * self.width, self.size)
 
-    def add(self, batch: Any) -> ShardedReplayBuffer:
-        """Append one world step: a batch of exactly M transitions (one per agent)."""
+    # uniform replay only (check_divisible refuses prioritized replay on several devices)
+    priority = None
+    prioritized = False
+
+    def add(self, batch: Any, valid: jax.Array | None = None) -> ShardedReplayBuffer:
+        """Append one world step: a batch of exactly M transitions (one per agent);
+        ``valid`` only matters to prioritized replay, as in the flat buffer."""
         n = jax.tree_util.tree_leaves(batch)[0].shape[0]
         if n != self.width:
             raise ValueError(
@@ -400,9 +411,10 @@ class ShardedReplayBuffer:
             size=jnp.minimum(self.size + self.width, self.capacity),
         )
 
-    def sample(self, key: jax.Array, batch_size: int) -> Any:
-        """``batch_size / shards`` transitions from every shard, uniformly (with
-        replacement) over its filled rows and its own agents."""
+    def sample(self, key: jax.Array, batch_size: int, beta: jax.Array | float = 1.0):
+        """``(transitions, flat indices, weights)`` like the flat buffer's:
+        ``batch_size / shards`` transitions from every shard, uniformly (with replacement)
+        over its filled rows and its own agents; weights 1."""
         n, m = self.shards, self.width
         per, cols = batch_size // n, m // n
         k_row, k_col = jax.random.split(key)
@@ -415,4 +427,5 @@ class ShardedReplayBuffer:
             got = jax.vmap(lambda v, r, c: v[r, c], (1, 0, 0))(view, row, col)
             return got.reshape(batch_size, *x.shape[2:])
 
-        return jax.tree_util.tree_map(take, self.data)
+        flat_idx = (row * m + jnp.arange(n)[:, None] * cols + col).reshape(batch_size)
+        return jax.tree_util.tree_map(take, self.data), flat_idx, jnp.ones((batch_size,))
