@@ -278,15 +278,22 @@ def plot(results: dict, path: Path) -> None:
 
     rows = results["scaling"]
     fig, ax = plt.subplots(figsize=(6, 3.6))
-    cells = [
-        int(r["cells"].split(" x ")[0]) * int(r["cells"].split(" x ")[1].split()[0]) for r in rows
-    ]
-    ms = [r["grid_ms"] for r in rows]
-    ax.plot(cells, ms, "o-", color="#1f77b4")
-    for c, m, r in zip(cells, ms, rows):
+
+    def cells(r):
+        w, h = r["cells"].split(" at ")[0].split(" x ")
+        return int(w) * int(h)
+
+    by_res = [r for r in rows if "tiled" not in r["case"]]  # 20 m, 10 / 5 / 2.5 cm
+    by_size = [r for r in rows if r["case"] in ("building at 5 cm",) or "tiled" in r["case"]]
+    for series, label, style in (
+        (by_res, "20 m, finer cells", "o-"),
+        (by_size, "5 cm, 20 m -> 40 m", "s--"),
+    ):
+        ax.plot([cells(r) for r in series], [r["grid_ms"] for r in series], style, label=label)
+    for r in rows:
         ax.annotate(
             r["case"].replace("building ", ""),
-            (c, m),
+            (cells(r), r["grid_ms"]),
             fontsize=7,
             xytext=(4, 4),
             textcoords="offset points",
