@@ -18,7 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxnav.config import CONFIG_DIR, EnvConfig
+from jaxnav.config import CONFIG_DIR, ConfigError, EnvConfig
 from jaxnav.scenarios.common import (
     ScenarioSpec,
     arena_walls,
@@ -145,8 +145,6 @@ def generate(key: jax.Array, params: EnvParams, spec: ScenarioSpec):
 
 
 def _check(cfg: EnvConfig, spec: ScenarioSpec) -> None:
-    from jaxnav.config import ConfigError
-
     if spec.max_segments < 4:
         raise ConfigError("env.scenario.max_segments", "map needs >= 4 (the map's edges)")
     if spec.starts and len(spec.starts) != spec.num_agents:
