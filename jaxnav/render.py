@@ -49,9 +49,11 @@ def rollout(
 def draw_grid(ax, grids, g: int) -> None:
     """Draw map ``g`` of ``grids`` (:class:`jaxnav.sim.grid.GridMaps`): blocked cells
     dark grey, free cells white, in world coordinates."""
+    from jaxnav.sim.grid import map_cells
+
     res = float(grids.resolution[g])
-    w, h = (np.asarray(grids.size[g]) / res).round().astype(int)
-    blocked = np.asarray(grids.blocked[g])[1 : h + 1, 1 : w + 1]
+    blocked = map_cells(grids, g)
+    h, w = blocked.shape
     x0, y0 = np.asarray(grids.origin[g], float)
     ax.imshow(
         blocked,

@@ -22,7 +22,7 @@ from jaxnav.eval.trajectory import Trajectories
 from jaxnav.sim.collision import KIND_NAMES
 from jaxnav.sim.dynamics import world_velocity
 from jaxnav.sim.geometry import box_distance, norm, point_segment_distance
-from jaxnav.sim.grid import cells_to_boxes, grid_nearest
+from jaxnav.sim.grid import cells_to_boxes, grid_nearest, map_cells
 from jaxnav.sim.types import Agents, EnvParams, Pedestrians, World
 from jaxnav.wrappers import innermost_state
 
@@ -249,8 +249,7 @@ def _with_map_boxes(boxes, box_mask, grid, grids) -> tuple[np.ndarray, np.ndarra
     per_map = {}
     for g in np.unique(grid[grid >= 0]):
         res = float(grids.resolution[g])
-        w, h = (np.asarray(grids.size[g]) / res).round().astype(int)
-        cells = np.asarray(grids.blocked[g])[1 : h + 1, 1 : w + 1]
+        cells = map_cells(grids, int(g))
         per_map[int(g)] = cells_to_boxes(cells, res, np.asarray(grids.origin[g]))
     extra = max((len(b) for b in per_map.values()), default=0)
     e, k = box_mask.shape

@@ -55,16 +55,16 @@ def map_paths(cfg: EnvConfig) -> list[str]:
     return [resolve_map(p) for p in ([sc.map] if sc.map else sc.maps)]
 
 
-def load_maps(cfg: EnvConfig, robot_radius: float, max_step: float) -> tuple[GridMaps, list]:
-    """The run's maps as :class:`GridMaps` (and the :class:`OccupancyMap` of each).
+def load_maps(cfg: EnvConfig, robot_radius: float, max_step: float) -> GridMaps:
+    """The run's maps as :class:`GridMaps`.
 
     Args:
         cfg: the env config (``scenario.map``/``maps``, ``map_unknown``, ``clearance``).
         robot_radius: m, the largest robot radius.
         max_step: m, the farthest a robot moves in one step.
     """
-    maps = []
-    for path in map_paths(cfg):
+    paths, maps = map_paths(cfg), []
+    for path in paths:
         m = load_map(path)
         if abs(m.origin[2]) > 1e-9:
             raise MapFileError(
@@ -80,12 +80,12 @@ def load_maps(cfg: EnvConfig, robot_radius: float, max_step: float) -> tuple[Gri
         reach=robot_radius + max_step,
         clear=max(margin, CLEARANCE_EXACT),
     )
-    for path, n in zip(map_paths(cfg), np.asarray(grids.num_cells)):
+    for path, n in zip(paths, np.asarray(grids.num_cells)):
         if n == 0:
             raise MapFileError(
                 path, "image", f"no free cell fits a robot of radius {robot_radius} m + clearance"
             )
-    return grids, maps
+    return grids
 
 
 def map_world(grids: GridMaps, g: jax.Array, spec: ScenarioSpec) -> World:

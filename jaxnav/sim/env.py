@@ -70,11 +70,11 @@ class NavEnv:
             registered = scenario(sc.name)
             registered.check(cfg, self.spec)
             self._generate = registered.generate
-        self.grids, self.maps, self.grid_steps = None, [], 0
+        self.grids, self.grid_steps = None, 0
         if sc.name == "map":
             from jaxnav.scenarios.map_world import load_maps
 
-            self.grids, self.maps = load_maps(cfg, self.robot.radius[1], self._max_step())
+            self.grids = load_maps(cfg, self.robot.radius[1], self._max_step())
             # lidar steps: the farthest a drifting sensor's beam reaches, finest map
             reach = cfg.lidar.max_range / min(cfg.sensors.range_scale[0], 1.0)
             self.grid_steps = ray_steps(reach, float(np.min(np.asarray(self.grids.resolution))))
@@ -158,30 +158,33 @@ class NavEnv:
             ]
         )
         offsets = beam_offsets(self.num_beams, params.lidar.fov)
-        # the beams' directions in the sensor frame, rotated by each sensor's heading
+        # the beams' directions in the sensor frame, rotated by each sensor's heading:
+        # (N, B) each, shared by the primitives' and the map's ray casting
         co, so = jnp.cos(offsets), jnp.sin(offsets)
+        heading = agents.theta + agents.lidar_offset
+        ch, sh = jnp.cos(heading)[:, None], jnp.sin(heading)[:, None]
+        dx, dy = ch * co - sh * so, sh * co + ch * so
+        # the true distance a drifting sensor still reports within range
+        reach = params.lidar.max_range / agents.range_scale
 
-        def one(i, origin, theta):
+        def one(i, origin, dx, dy, reach):
             mask = jnp.concatenate([world.circle_mask, jnp.arange(n) != i, peds.mask])
-            heading = theta + agents.lidar_offset[i]
-            ch, sh = jnp.cos(heading), jnp.sin(heading)
             return cast_rays_along(
                 origin,
-                ch * co - sh * so,
-                sh * co + ch * so,
+                dx,
+                dy,
                 world.segments,
                 circles,
-                # the true distance a drifting sensor still reports within range
-                params.lidar.max_range / agents.range_scale[i],
+                reach,
                 world.segment_mask,
                 mask,
                 world.boxes,
                 world.box_mask,
             )
 
-        ranges = jax.vmap(one)(jnp.arange(n), agents.pos, agents.theta)
+        ranges = jax.vmap(one)(jnp.arange(n), agents.pos, dx, dy, reach)
         if params.grids is not None:
-            ranges = jnp.minimum(ranges, self._scan_grid(world, agents, params, co, so))
+            ranges = jnp.minimum(ranges, self._scan_grid(world, agents.pos, dx, dy, reach, params))
         # a drifting range scale (a miscalibrated sensor): the reading is scale * truth,
         # then the range limit; a beam without return still reads exactly max_range
         scale = agents.range_scale[:, None]
@@ -190,24 +193,12 @@ class NavEnv:
             jnp.float32
         )
 
-    def _scan_grid(self, world, agents, params, co, so) -> jax.Array:
-        """(N, B) true ranges to the world's map cells (inf for a world without a map)."""
+    def _scan_grid(self, world, pos, dx, dy, reach, params) -> jax.Array:
+        """(N, B) true ranges to the world's map cells along beams (dx, dy) (N, B) from
+        ``pos`` (N, 2), up to ``reach`` (N,) m (inf for a world without a map)."""
         g = jnp.maximum(world.grid, 0)
-
-        def one(i, origin, theta):
-            heading = theta + agents.lidar_offset[i]
-            ch, sh = jnp.cos(heading), jnp.sin(heading)
-            return cast_rays_grid(
-                params.grids,
-                g,
-                origin,
-                ch * co - sh * so,
-                sh * co + ch * so,
-                params.lidar.max_range / agents.range_scale[i],
-                self.grid_steps,
-            )
-
-        ranges = jax.vmap(one)(jnp.arange(self.num_agents), agents.pos, agents.theta)
+        cast = lambda o, x, y, r: cast_rays_grid(params.grids, g, o, x, y, r, self.grid_steps)
+        ranges = jax.vmap(cast)(pos, dx, dy, reach)
         return jnp.where(world.grid >= 0, ranges, jnp.inf)
 
     def observe(self, state: EnvState, params: EnvParams) -> tuple[jax.Array, jax.Array]:

@@ -203,6 +203,13 @@ def build_grids(
     )
 
 
+def map_cells(grids: GridMaps, g: int) -> np.ndarray:
+    """(H, W) bool, map ``g``'s own blocked cells on the host (border and padding cut)."""
+    res = float(grids.resolution[g])
+    w, h = (np.asarray(grids.size[g]) / res).round().astype(int)
+    return np.asarray(grids.blocked[g])[1 : h + 1, 1 : w + 1]
+
+
 def _lookup(grids: GridMaps, g: jax.Array, ix: jax.Array, iy: jax.Array) -> jax.Array:
     """Whether cells (ix, iy) of map g (any shape) are blocked; outside the map: True."""
     _, hp, wp = grids.blocked.shape
@@ -490,6 +497,7 @@ __all__ = [
     "grid_clearance",
     "grid_nearest",
     "grid_swept_hit",
+    "map_cells",
     "neighbour_bits",
     "placement_cells",
     "ray_steps",
