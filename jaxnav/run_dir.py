@@ -24,6 +24,7 @@ import jax.numpy as jnp
 
 import jaxnav
 from jaxnav.algorithms import make_algorithm
+from jaxnav.algorithms.base import init_over_seeds
 from jaxnav.checkpoint import CheckpointDir
 from jaxnav.config import Config, ConfigError, save_config
 from jaxnav.train_log import read_metrics
@@ -105,7 +106,7 @@ def load_run(run_dir: str | Path, which: str = "latest"):
     env, env_params = jaxnav.make_env(cfg.env)
     algo = make_algorithm(cfg, env, env_params)
     seeds = jnp.stack([jax.random.PRNGKey(cfg.train.seed + i) for i in range(cfg.train.num_seeds)])
-    template = jax.jit(jax.vmap(algo.init))(seeds)
+    template = jax.jit(lambda k: init_over_seeds(algo.init, k))(seeds)
     ck = rd.best if which == "best" else rd.checkpoints
     if which in ("latest", "best"):
         restored = rd.restore(algo, template, ck)

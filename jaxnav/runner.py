@@ -20,7 +20,7 @@ import numpy as np
 import jaxnav
 from jaxnav import distributed
 from jaxnav.algorithms import make_algorithm
-from jaxnav.algorithms.base import Learner
+from jaxnav.algorithms.base import Learner, init_over_seeds
 from jaxnav.checkpoint import CheckpointDir
 from jaxnav.config import Config
 from jaxnav.eval.periodic import held_out_env, make_periodic_evaluate
@@ -184,7 +184,7 @@ class _Session:
         keys = [jax.random.PRNGKey(s) for s in seeds]  # built inside jit: no host inputs
 
         def init():
-            return topo.shard_state(jax.vmap(algo.init)(jnp.stack(keys)), width)
+            return topo.shard_state(init_over_seeds(algo.init, jnp.stack(keys)), width)
 
         self.shardings = topo.shardings(jax.eval_shape(init))
         chunk = over_seeds(algo.chunk, len(seeds))

@@ -1,7 +1,9 @@
 """The networks' parameter trees carry explicit layer names (exports depend on them)."""
 
 import jax
+import jax.extend.core
 import jax.numpy as jnp
+import numpy as np
 from flax import traverse_util
 
 from jaxnav.networks import CategoricalActor, Critic, GaussianActor, QCritic, TanhGaussianActor
@@ -38,3 +40,34 @@ def test_parameter_names_are_explicit():
         "q/kernel",
         "q/bias",
     }
+
+
+def _qr_operand_ranks(jaxpr) -> list[int]:
+    """Ranks of every QR factorization's operand in ``jaxpr``, sub-jaxprs included."""
+    ranks = []
+    for eqn in jaxpr.eqns:
+        if "geqrf" in eqn.primitive.name or eqn.primitive.name == "qr":
+            ranks.append(eqn.invars[0].aval.ndim)
+        for sub in jax.extend.core.jaxprs_in_params(eqn.params):
+            ranks += _qr_operand_ranks(sub)
+    return ranks
+
+
+def test_seeds_initialize_without_batched_qr():
+    """Several seeds' networks initialize one seed at a time, each as a plain init would:
+    a vmapped orthogonal initializer is a batched QR, which deadlocks jaxlib 0.10's CPU
+    thread pool (3 seeds of SAC on 2 cores hung for good)."""
+    from jaxnav.algorithms.base import init_over_seeds
+
+    def init(key):
+        return Critic(ENC).init(key, OBS)["params"]
+
+    keys = jax.random.split(jax.random.PRNGKey(3), 3)
+    ranks = _qr_operand_ranks(jax.make_jaxpr(lambda k: init_over_seeds(init, k))(keys).jaxpr)
+    assert ranks and all(r == 2 for r in ranks)  # one matrix per QR: never a batch
+    stacked = jax.jit(lambda k: init_over_seeds(init, k))(keys)
+    for i in range(3):
+        one = init(keys[i])
+        jax.tree_util.tree_map(
+            lambda a, b, i=i: np.testing.assert_array_equal(a[i], b), stacked, one
+        )

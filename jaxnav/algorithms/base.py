@@ -175,3 +175,15 @@ def step_stats(info: dict, reward: jax.Array) -> dict:
             for name, term in info["reward_terms"].items()
         },
     }
+
+
+def init_over_seeds(init, keys: jax.Array):
+    """``init`` (key -> state) for each of ``keys`` (S, 2), stacked on a leading seed axis.
+
+    Seeds are initialized one after another with ``lax.map``, not ``vmap``: a vmapped
+    orthogonal initializer becomes a batched QR, and jaxlib 0.10's CPU LAPACK kernel
+    splits a batch over the same thread pool that runs it, which deadlocks when every
+    pool thread holds such a QR (three seeds of two 256-wide networks on two cores hang
+    for good). Initialization is a one-off, so the sequential loop costs nothing.
+    """
+    return jax.lax.map(init, keys)
