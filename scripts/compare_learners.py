@@ -2,7 +2,8 @@
 evaluated on the same held-out worlds: a table (markdown) and a plot.
 
     python scripts/compare_learners.py [learners=ppo,sac,dqn,td3,ddpg] [steps=300000] \
-        [seeds=3] [eval_worlds=1000] [out=benchmarks/out/compare_learners] [section.key=value ...]
+        [seeds=3] [eval_worlds=1000] [out=benchmarks/out/compare_learners] [reuse=false] \
+        [section.key=value ...]
 
 Each learner trains from its shipped config (``<name>.yaml``: sac.yaml's task, DQN on
 ``discrete11``) with ``train.total_steps=steps`` and ``train.num_seeds=seeds`` (the
@@ -10,6 +11,8 @@ seeds vmapped in one run), then every seed's final policy is evaluated
 deterministically on ``eval_worlds`` held-out worlds (the same key for every learner).
 Writes ``<out>.md`` (the table), ``<out>.json`` (raw rows) and ``<out>.png`` (held-out
 success per seed and the rolling training success against env steps).
+``reuse=true`` keeps the rows of learners already in ``<out>.json`` (same steps and seeds)
+instead of training them again, so the learners can be run one command at a time.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ import time
 from pathlib import Path
 
 from jaxnav.cli import int_option, run_main, split_args
+from jaxnav.config import ConfigError
 
 
 def steps_to(rows: list[dict], seed: int, level: float, window: int = 200) -> int | None:
@@ -125,6 +129,7 @@ def main(argv: list[str]) -> int:
             "seeds": "3",
             "eval_worlds": "1000",
             "out": "benchmarks/out/compare_learners",
+            "reuse": "false",
         },
     )
     import jaxnav
@@ -135,8 +140,19 @@ def main(argv: list[str]) -> int:
     out = Path(opts["out"])
     out.parent.mkdir(parents=True, exist_ok=True)
     stamp = time.strftime("%Y%m%d-%H%M%S")
+    if opts["reuse"] not in ("true", "false"):
+        raise ConfigError("reuse", f"expected true or false, got {opts['reuse']!r}")
+    done = {}
+    if opts["reuse"] == "true" and out.with_suffix(".json").exists():
+        for r in json.loads(out.with_suffix(".json").read_text()):
+            if r["env_steps"] >= steps and len(r["seeds"]) == seeds:
+                done[r["learner"]] = r
     rows, runs = [], {}
     for name in opts["learners"].split(","):
+        if name in done:
+            rows.append(done[name])
+            runs[name] = Path(done[name]["run_dir"])
+            continue
         run_dir = Path(f"runs/compare-{name}-{stamp}")
         cfg = jaxnav.load_config(
             f"{name}.yaml",
