@@ -190,7 +190,8 @@ def main(argv: list[str]) -> int:
         )
         runs[name] = run_dir
         print(json.dumps(rows[-1]), flush=True)
-        out.with_suffix(".json").write_text(json.dumps(rows, indent=1))  # so far
+        kept = [r for n, r in done.items() if n not in runs]  # reused, not asked for now
+        out.with_suffix(".json").write_text(json.dumps(rows + kept, indent=1))  # so far
     md = table(rows)
     out.with_suffix(".md").write_text(md + "\n")
     plot(rows, runs, out.with_suffix(".png"))
