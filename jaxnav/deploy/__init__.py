@@ -8,18 +8,35 @@ scan = builder.scan_from_laserscan(msg.ranges, msg.angle_min, msg.angle_incremen
 obs = builder.build(scan, builder.goal_in_robot_frame(pose, goal), (v, omega))
 v_cmd, w_cmd = policy.command(obs)
 builder.record_action(policy.raw_action(obs))
+
+or, the same step with the shield, as the ROS nodes run it::
+
+runner = PolicyRunner(load_policy(resolve_policy("policy.npz")))
+cmd = runner.step(runner.scan(msg.ranges, ...), (x, y, yaw), (v, omega), goal_xy)
 """
 
-from jaxnav.deploy.observation import ObservationBuilder, resample_scan
+from jaxnav.deploy.observation import ObservationBuilder, resample_scan, scan_readings
 from jaxnav.deploy.policy import Policy, PolicyFileError, load_policy
-from jaxnav.deploy.shield import ShieldResult, shield
+from jaxnav.deploy.rate import RateMonitor
+from jaxnav.deploy.resolve import resolve_policy, shipped_policies
+from jaxnav.deploy.runner import Command, PolicyRunner, yaw_of_quaternion
+from jaxnav.deploy.shield import ShieldResult, front_nearest, shield, too_close
 
 __all__ = [
+    "Command",
     "ObservationBuilder",
     "Policy",
     "PolicyFileError",
+    "PolicyRunner",
+    "RateMonitor",
     "ShieldResult",
+    "front_nearest",
     "load_policy",
     "resample_scan",
+    "resolve_policy",
+    "scan_readings",
     "shield",
+    "shipped_policies",
+    "too_close",
+    "yaw_of_quaternion",
 ]

@@ -1,5 +1,7 @@
 """Robot-side inputs -> the policy's observation (NumPy only).
 
+* :func:`scan_readings`: a LaserScan's readings as angles and metres (REP 117 values
+  decoded); the safety monitor's input.
 * :func:`resample_scan`: a ROS ``sensor_msgs/LaserScan``-shaped scan (any beam count,
   start angle and increment, negative increments included; REP 117 special values)
   onto the policy's beams, keeping the minimum range per beam sector.
@@ -18,6 +20,27 @@ import numpy as np
 
 def _wrap(a: np.ndarray) -> np.ndarray:
     return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def scan_readings(
+    ranges: Sequence[float] | np.ndarray,
+    angle_min: float,
+    angle_increment: float,
+    range_min: float,
+    range_max: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """A LaserScan's readings as (angles (R,) rad wrapped to [-pi, pi), metres (R,)).
+
+    REP 117: ``+inf`` and values above ``range_max`` (no return) become ``inf``; ``-inf``
+    (an object closer than ``range_min``) becomes 0; NaN, 0 and other finite values below
+    ``range_min`` are invalid and become NaN (many drivers report 0 for "no data").
+    """
+    r = np.asarray(ranges, np.float64)
+    ang = _wrap(angle_min + angle_increment * np.arange(r.shape[0]))
+    valid = ~np.isnan(r) & (np.isinf(r) | (r >= max(range_min, 1e-9)))
+    m = np.where(np.isposinf(r) | (r > range_max), np.inf, r)
+    m = np.where(np.isneginf(r), 0.0, m)
+    return ang, np.where(valid, m, np.nan)
 
 
 def resample_scan(
@@ -47,11 +70,9 @@ def resample_scan(
         full_circle: the policy's beams cover 360 degrees (sectors wrap around).
         max_range: the policy's range limit (m).
     """
-    r = np.asarray(ranges, np.float64)
-    ang = _wrap(angle_min + angle_increment * np.arange(r.shape[0]))
-    val = np.where(np.isposinf(r) | (r > range_max), max_range, r)
-    val = np.where(np.isneginf(r), 0.0, val)
-    valid = ~np.isnan(r) & (np.isinf(r) | (r >= max(range_min, 1e-9)))
+    ang, metres = scan_readings(ranges, angle_min, angle_increment, range_min, range_max)
+    valid = ~np.isnan(metres)
+    val = np.minimum(np.nan_to_num(metres, nan=max_range), max_range)
     b = beam_angles.shape[0]
     # beam k owns the half-open sector [angle_k - inc/2, angle_k + inc/2)
     if b == 1:

@@ -1,0 +1,38 @@
+"""Which policy file a node or a tool was asked for: a path, or a shipped policy's name.
+
+One function, so that shipped policies (``jaxnav/policies/NAME.npz``, when they exist)
+and any later source of policies are added in one place.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from jaxnav.deploy.policy import PolicyFileError
+
+SHIPPED_DIR = Path(__file__).resolve().parents[1] / "policies"
+
+
+def shipped_policies() -> list[str]:
+    """Names of the policies shipped with jaxnav (stems of ``jaxnav/policies/*.npz``)."""
+    return sorted(p.stem for p in SHIPPED_DIR.glob("*.npz")) if SHIPPED_DIR.is_dir() else []
+
+
+def resolve_policy(spec: str) -> Path:
+    """The ``policy.npz`` that ``spec`` names: an existing file path, else a shipped name.
+
+    Raises:
+        PolicyFileError: one line naming ``spec``, the shipped names and the fix.
+    """
+    path = Path(spec).expanduser()
+    if path.is_file():
+        return path
+    if path.is_dir() and (path / "policy.npz").is_file():  # a run's export folder
+        return path / "policy.npz"
+    if spec in shipped_policies():
+        return SHIPPED_DIR / f"{spec}.npz"
+    known = ", ".join(shipped_policies()) or "none yet"
+    raise PolicyFileError(
+        f"policy {spec!r}: no such file and not a shipped policy name (shipped: {known}); "
+        "pass the path of an exported policy.npz (python -m jaxnav.train writes one)"
+    )
