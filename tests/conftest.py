@@ -71,3 +71,30 @@ def multi_env():
     )
     env, params = jaxnav.make_env(cfg.env)
     return env, params, jax.jit(env.reset), jax.jit(env.step)
+
+
+def export_tiny_policy(out, overrides=(), seed=0):
+    """Export an untrained PPO policy (12 beams, hidden [16, 16], a non-trivial
+    normalizer, as tests/test_deploy.py exports them) to ``out``.npz/.json; returns the
+    npz path. Only the actor is initialised: ``algo.init`` would also reset the training
+    worlds, whose compile costs 10-20 s."""
+    import jax.numpy as jnp
+
+    from jaxnav.algorithms import make_algorithm
+    from jaxnav.export import export_policy
+    from jaxnav.networks.normalizer import RunningStats
+
+    cfg = jaxnav.load_config(None, ["env.lidar.num_beams=12", "network.hidden=[16,16]", *overrides])
+    env, params = jaxnav.make_env(cfg.env)
+    algo = make_algorithm(cfg, env, params)
+    actor = algo.actor.init(jax.random.PRNGKey(seed), jnp.zeros(env.obs_size))
+    stats = RunningStats.create((env.obs_size,)).replace(
+        mean=jnp.linspace(-0.5, 0.5, env.obs_size), var=jnp.linspace(0.5, 2.0, env.obs_size)
+    )
+    return export_policy(out, actor, stats, True, algo.policy_kind, cfg, env, cfg.algo)
+
+
+@pytest.fixture(scope="session")
+def tiny_policy(tmp_path_factory):
+    """One small exported PPO policy for the robot-side tests (ROS nodes, bag tools)."""
+    return export_tiny_policy(tmp_path_factory.mktemp("tiny_policy") / "policy")

@@ -1,0 +1,134 @@
+#!/usr/bin/env python3
+"""ROS 1 (rospy) node running an exported jaxnav policy: scan + odometry + goal -> cmd_vel.
+
+    rosrun-free: PYTHONPATH=/path/to/jaxnav /usr/bin/python3 scripts/ros1_policy_node.py \
+        _policy:=runs/.../policy.npz _scan_topic:=/scan_raw
+
+Private parameters: ``~policy`` (a policy.npz path or a shipped policy name),
+``~scan_topic`` (sensor_msgs/LaserScan, default ``scan``), ``~odom_topic``
+(nav_msgs/Odometry, ``odom``), ``~goal_topic`` (geometry_msgs/PoseStamped in the
+odometry frame, ``move_base_simple/goal`` as RViz's 2D Nav Goal sends it),
+``~cmd_topic`` (geometry_msgs/Twist, ``cmd_vel``), ``~stop_distance`` (the in-node
+shield, m, 0.2), ``~goal_tolerance`` (m, 0.2), ``~scan_timeout`` (s, 0.5: older scans
+stop the robot). Topic names are relative, so namespaces and remapping
+(``scan:=/scan_raw``) work too. The control timer runs at the policy's own rate
+(``policy.json`` action.dt) on ROS time, so ``/use_sim_time`` (a bag played with
+``--clock``, a simulator) is honoured; a warning says when the measured rate is off.
+
+All message-to-command logic is ``jaxnav.deploy.PolicyRunner`` (NumPy only, tested
+there and by ``python -m jaxnav.bag replay``); rospy is imported here only. Run it with
+the interpreter that has rospy (Debian: ``/usr/bin/python3``) and this repository on
+``PYTHONPATH``.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+
+
+def main() -> int:
+    import rospy
+    from geometry_msgs.msg import PoseStamped, Twist
+    from nav_msgs.msg import Odometry
+    from sensor_msgs.msg import LaserScan
+
+    from jaxnav.deploy import (
+        PolicyFileError,
+        PolicyRunner,
+        RateMonitor,
+        load_policy,
+        resolve_policy,
+        yaw_of_quaternion,
+    )
+
+    rospy.init_node("jaxnav_policy")
+    spec = str(rospy.get_param("~policy", "policy.npz"))
+    try:
+        runner = PolicyRunner(
+            load_policy(resolve_policy(spec)),
+            stop_distance=float(rospy.get_param("~stop_distance", 0.2)),
+            goal_tolerance=float(rospy.get_param("~goal_tolerance", 0.2)),
+        )
+    except (PolicyFileError, OSError, ValueError) as e:
+        print(f"error: ~policy: {e}".splitlines()[0], file=sys.stderr)
+        return 2
+    scan_timeout = float(rospy.get_param("~scan_timeout", 0.5))
+    lock = threading.Lock()  # callbacks and the timer run on different threads
+    latest: dict = {"scan": None, "scan_t": 0.0, "pose": None, "vel": None, "goal": None}
+    frames = {"odom": "", "goal": ""}
+    rate = RateMonitor(1.0 / runner.dt)
+
+    def on_scan(m: LaserScan) -> None:
+        beams = runner.scan(m.ranges, m.angle_min, m.angle_increment, m.range_min, m.range_max)
+        with lock:
+            latest["scan"], latest["scan_t"] = beams, rospy.get_time()
+
+    def on_odom(m: Odometry) -> None:
+        q = m.pose.pose.orientation
+        pose = (
+            m.pose.pose.position.x,
+            m.pose.pose.position.y,
+            yaw_of_quaternion(q.x, q.y, q.z, q.w),
+        )
+        with lock:
+            latest["pose"] = pose
+            latest["vel"] = (m.twist.twist.linear.x, m.twist.twist.angular.z)
+            if runner.policy.meta["action"]["kinematics"] != "diff":
+                latest["vel"] = (m.twist.twist.linear.x, m.twist.twist.linear.y)
+        frames["odom"] = m.header.frame_id
+
+    def on_goal(m: PoseStamped) -> None:
+        with lock:
+            latest["goal"] = (m.pose.position.x, m.pose.position.y)
+            runner.reset()  # a new run: fresh frame stack and previous action
+        frames["goal"] = m.header.frame_id
+
+    cmd_topic = rospy.get_param("~cmd_topic", "cmd_vel")
+    pub = rospy.Publisher(cmd_topic, Twist, queue_size=1)
+
+    def publish(v: float, w: float) -> None:
+        msg = Twist()
+        if runner.policy.meta["action"]["kinematics"] == "diff":
+            msg.linear.x, msg.angular.z = float(v), float(w)
+        else:
+            msg.linear.x, msg.linear.y = float(v), float(w)
+        pub.publish(msg)
+
+    def tick(_event) -> None:
+        now = rospy.get_time()
+        warning = rate.tick(now)
+        if warning:
+            rospy.logwarn_throttle(10.0, warning)
+        with lock:
+            if latest["pose"] is None or latest["goal"] is None or latest["scan"] is None:
+                return
+            if now - latest["scan_t"] > scan_timeout:
+                rospy.logwarn_throttle(2.0, f"no scan for {now - latest['scan_t']:.2f} s: stop")
+                publish(0.0, 0.0)
+                return
+            cmd = runner.step(latest["scan"], latest["pose"], latest["vel"], latest["goal"])
+        if frames["goal"] and frames["odom"] and frames["goal"] != frames["odom"]:
+            rospy.logwarn_throttle(
+                10.0,
+                f"goal frame {frames['goal']!r} is not the odometry frame {frames['odom']!r} "
+                "(the goal is used as if it were in the odometry frame)",
+            )
+        if cmd.reason:
+            rospy.logwarn_throttle(2.0, cmd.reason)
+        publish(cmd.v, cmd.w)
+
+    rospy.Subscriber(rospy.get_param("~scan_topic", "scan"), LaserScan, on_scan, queue_size=1)
+    rospy.Subscriber(rospy.get_param("~odom_topic", "odom"), Odometry, on_odom, queue_size=1)
+    rospy.Subscriber(
+        rospy.get_param("~goal_topic", "move_base_simple/goal"), PoseStamped, on_goal, queue_size=1
+    )
+    rospy.on_shutdown(lambda: publish(0.0, 0.0))
+    rospy.Timer(rospy.Duration(runner.dt), tick)
+    rospy.loginfo(f"jaxnav policy {spec} at {1 / runner.dt:.1f} Hz -> {pub.resolved_name}")
+    rospy.spin()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,223 @@
+"""The ROS 1 policy node and safety monitor against a real roscore (Debian's ros-core,
+python3-rospy), driven by tests/ros1_driver.py; the expected commands come from
+jaxnav.deploy run here on the same inputs."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+import xmlrpc.client
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from jaxnav.deploy import ObservationBuilder, load_policy, shield
+
+ROOT = Path(__file__).resolve().parents[1]
+ROSPY_PYTHON = "/usr/bin/python3"  # Debian's rospy lives in the system interpreter
+SPEED = 2.0  # sim time runs at twice wall speed: the nodes must follow /clock
+
+
+def _ros_missing() -> str:
+    if shutil.which("roscore") is None:
+        return "roscore not found (apt-get install ros-core python3-rospy; .ci/run does)"
+    probe = (
+        "import rospy, numpy, sensor_msgs.msg, nav_msgs.msg, geometry_msgs.msg, "
+        "rosgraph_msgs.msg, jaxnav.deploy"
+    )
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    if (
+        not Path(ROSPY_PYTHON).exists()
+        or subprocess.run([ROSPY_PYTHON, "-c", probe], env=env, capture_output=True).returncode
+    ):
+        return f"rospy, numpy or the message packages not importable under {ROSPY_PYTHON}"
+    return ""
+
+
+MISSING = _ros_missing()
+pytestmark = pytest.mark.skipif(bool(MISSING), reason=MISSING or "ROS 1 present")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def roscore(tmp_path_factory):
+    """A roscore on a free loopback port with /use_sim_time set; yields the node env."""
+    port = _free_port()
+    home = tmp_path_factory.mktemp("ros_home")
+    env = dict(
+        os.environ,
+        ROS_MASTER_URI=f"http://127.0.0.1:{port}",
+        ROS_IP="127.0.0.1",
+        ROS_HOME=str(home),
+        ROS_LOG_DIR=str(home / "log"),
+        PYTHONPATH=str(ROOT),
+    )
+    env.pop("ROS_HOSTNAME", None)
+    proc = subprocess.Popen(
+        ["roscore", "-p", str(port)],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    master = xmlrpc.client.ServerProxy(env["ROS_MASTER_URI"])
+    deadline = time.monotonic() + 30.0  # a busy 2-core machine starts it in 2-5 s
+    while True:
+        try:
+            master.setParam("/pytest", "/use_sim_time", True)
+            break
+        except OSError:
+            pass
+        if proc.poll() is not None or time.monotonic() > deadline:
+            os.killpg(proc.pid, 15)
+            pytest.fail("roscore did not come up within 30 s")
+        time.sleep(0.1)
+    yield env
+    os.killpg(proc.pid, 15)
+    proc.wait(10)
+
+
+def _node(env, script, *args, log=None):
+    return subprocess.Popen(
+        [ROSPY_PYTHON, str(ROOT / "scripts" / script), *args],
+        env=env,
+        stdout=log or subprocess.DEVNULL,
+        stderr=subprocess.STDOUT if log else subprocess.DEVNULL,
+        start_new_session=True,
+    )
+
+
+def _stop(proc):
+    if proc.poll() is None:
+        os.killpg(proc.pid, 2)  # SIGINT: rospy shuts down cleanly
+        try:
+            proc.wait(5)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, 9)
+            proc.wait()
+
+
+N = 360
+CLEAR = [2.0] * N
+NEAR = list(CLEAR)
+NEAR[N // 2] = 0.13  # straight ahead (angle_min -pi): inside the monitor's 0.15 m
+SCAN = {"angle_min": -math.pi, "angle_increment": 2 * math.pi / N, "range_min": 0.12}
+SCAN["range_max"] = 3.5
+POSE, VEL, GOAL = [0.5, -0.25, 0.3], [0.1, 0.2], [2.5, 1.0]
+
+
+def _expected(policy_path, count):
+    """The policy node's first ``count`` commands after the goal, by jaxnav.deploy."""
+    policy = load_policy(policy_path)
+    builder = ObservationBuilder(policy.meta)
+    scan = builder.scan_from_laserscan(
+        CLEAR, SCAN["angle_min"], SCAN["angle_increment"], SCAN["range_min"], SCAN["range_max"]
+    )
+    r = policy.meta["robot"]
+    out = []
+    for _ in range(count):
+        obs = builder.build(scan, builder.goal_in_robot_frame(POSE, GOAL), VEL)
+        v, w = policy.command(obs)
+        builder.record_action(policy.raw_action(obs))
+        res = shield(v, w, scan, builder.beam_angles, r["min_v"], r["max_v"][1], r["max_w"])
+        out.append((res.v, res.w))
+    return np.asarray(out)
+
+
+def test_policy_node_and_monitor_on_a_real_master(roscore, tiny_policy, tmp_path):
+    cfg = dict(
+        SCAN,
+        speed=SPEED,
+        t0=100.0,
+        pose=POSE,
+        vel=VEL,
+        goal=GOAL,
+        connect_timeout=40.0,
+        scans={"clear": CLEAR, "near": NEAR},
+        # (name, sim seconds, scan): the obstacle comes, goes, then the scan stops
+        phases=[["clear", 3.0, "clear"], ["near", 1.5, "near"], ["after", 1.0, "clear"]]
+        + [["silent", 1.5, None]],
+    )
+    (tmp_path / "cfg.json").write_text(json.dumps(cfg))
+    log = open(tmp_path / "nodes.log", "w")
+    # launch order as on the robot: the monitor first, then the policy
+    monitor = _node(roscore, "ros1_safety_monitor.py", "scan:=/scan_raw", log=log)
+    policy = _node(
+        roscore, "ros1_policy_node.py", f"_policy:={tiny_policy}", "_scan_topic:=/scan_raw", log=log
+    )
+    try:
+        driver = subprocess.run(
+            [
+                ROSPY_PYTHON,
+                str(ROOT / "tests" / "ros1_driver.py"),
+                *(str(tmp_path / n) for n in ("cfg.json", "out.json")),
+            ],
+            env=roscore,
+            capture_output=True,
+            text=True,
+            timeout=90,
+        )
+    finally:
+        _stop(policy), _stop(monitor)
+        log.close()
+    assert driver.returncode == 0, driver.stderr[-2000:] + (tmp_path / "nodes.log").read_text()
+    rec = json.loads((tmp_path / "out.json").read_text())
+    ph = rec["phases"]
+    msgs = rec["messages"]
+
+    def between(topic, t0, t1):
+        return np.asarray(
+            [m[1:] for m in msgs if m[0] == topic and t0 <= m[1] < t1], float
+        ).reshape(-1, 4)  # sim t, wall t, v, w
+
+    # 1. the policy's commands, in order, are jaxnav.deploy's on the same inputs
+    cmd = between("cmd", ph["goal"], ph["near"])
+    assert len(cmd) >= 10, cmd
+    want = _expected(tiny_policy, len(cmd))
+    np.testing.assert_allclose(cmd[:, 2:], want, atol=1e-5)
+    assert np.abs(want[:, 0]).max() > 1e-3  # a real forward command, relayed below
+    # the monitor relays them unchanged while the way is clear
+    safe = between("safe", ph["goal"] + 0.3, ph["near"])
+    assert len(safe) >= 8
+    gap = np.abs(safe[:, None, 2:] - want[None]).max(-1).min(-1)  # to the nearest command
+    assert gap.max() < 1e-5, gap
+    # 2. the timer runs on /clock: 0.2 s of sim time apart, 0.1 s of wall time at 2x
+    dt = float(load_policy(tiny_policy).meta["action"]["dt"])
+    assert abs(np.diff(cmd[:, 0]).mean() - dt) < 0.1 * dt
+    assert abs(np.diff(cmd[:, 1]).mean() - dt / SPEED) < 0.3 * dt / SPEED
+    # 3. an obstacle 0.13 m ahead: zero out of the monitor, and the node's own shield
+    #    (0.2 m) already cut forward motion
+    safe = between("safe", ph["near"] + 0.3, ph["after"])
+    assert len(safe) >= 5 and not safe[:, 2:].any()
+    assert not between("cmd", ph["near"] + 0.3, ph["after"])[:, 2].any()
+    # cleared again: commands pass
+    assert between("safe", ph["after"] + 0.3, ph["silent"])[:, 2].max() > 1e-3
+    # 4. the scan stops: after the 0.5 s timeout both send zero
+    for topic in ("safe", "cmd"):
+        late = between(topic, ph["silent"] + 0.8, ph["end"])
+        assert len(late) >= 2 and not late[:, 2:].any(), topic
+
+
+def test_unknown_policy_name_is_one_line_and_exit_2(roscore):
+    proc = subprocess.run(
+        [ROSPY_PYTHON, str(ROOT / "scripts" / "ros1_policy_node.py"), "_policy:=no_such_policy"],
+        env=roscore,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "'no_such_policy'" in lines[0] and "policy.npz" in lines[0]
