@@ -1,0 +1,3 @@
+from jaxnav.bag.cli import run
+
+run()
