@@ -1,0 +1,116 @@
+"""The robot-side pieces of jaxnav.deploy the ROS nodes stand on: the stop rule shared by
+the shield and the safety monitor, LaserScan decoding, the control-rate check, the
+policy resolver and one control step."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from jaxnav.deploy import (
+    ObservationBuilder,
+    PolicyFileError,
+    PolicyRunner,
+    RateMonitor,
+    front_nearest,
+    load_policy,
+    resolve_policy,
+    scan_readings,
+    shield,
+    too_close,
+    yaw_of_quaternion,
+)
+
+
+def test_front_nearest_sector_edges_and_wrapping():
+    ang = np.array([-math.pi / 6, math.pi / 6 + 1e-3, 2 * math.pi + 0.1, math.pi, 0.0])
+    r = np.array([0.5, 0.1, 0.4, 0.05, np.nan])
+    # -pi/6 is on the edge (inside), pi/6 + 1e-3 outside, 2 pi + 0.1 wraps to 0.1 (inside),
+    # pi is behind; NaN is ignored
+    assert front_nearest(r, ang) == 0.4
+    assert front_nearest(r, ang, front_half_angle=math.pi) == 0.05
+    assert front_nearest(np.array([np.nan]), np.array([0.0])) == math.inf
+    assert front_nearest(np.array([np.inf]), np.array([0.0])) == math.inf
+
+
+def test_stop_rule_is_strict_and_shared_with_the_shield():
+    assert too_close(0.149, 0.15) and not too_close(0.15, 0.15)
+    beams = np.linspace(-math.pi, math.pi, 36, endpoint=False)
+    ranges = np.full(36, 3.0)
+    ranges[18] = 0.2  # exactly at the threshold: passes
+    assert not shield(0.2, 0.0, ranges, beams, 0.0, 0.22, 2.84).stopped
+    ranges[18] = 0.1999
+    assert shield(0.2, 0.0, ranges, beams, 0.0, 0.22, 2.84).stopped
+    assert not shield(-0.1, 0.0, ranges, beams, -0.2, 0.22, 2.84).stopped  # reversing away
+
+
+def test_scan_readings_decode_rep117():
+    ang, m = scan_readings([1.0, 0.0, -np.inf, np.inf, 9.0, 0.05, np.nan], math.pi, -0.5, 0.1, 8.0)
+    np.testing.assert_allclose(
+        ang,
+        [
+            -math.pi,
+            math.pi - 0.5,
+            math.pi - 1,
+            math.pi - 1.5,
+            math.pi - 2,
+            math.pi - 2.5,
+            math.pi - 3,
+        ],
+    )
+    np.testing.assert_array_equal(m, [1.0, np.nan, 0.0, np.inf, np.inf, np.nan, np.nan])
+
+
+def test_rate_monitor():
+    mon = RateMonitor(5.0, window=5)
+    assert all(mon.tick(0.2 * k) is None for k in range(10))  # on time
+    slow = RateMonitor(5.0, window=5)
+    warnings = [slow.tick(0.25 * k) for k in range(5)]  # 4 Hz: 20 % off
+    assert warnings[:4] == [None] * 4 and "4.0 Hz" in warnings[4] and "5.0 Hz" in warnings[4]
+    assert RateMonitor(5.0, window=5).tick(0.0) is None
+    jitter = RateMonitor(5.0, window=5)  # 4 % late on average: within 10 %
+    assert all(jitter.tick(0.208 * k) is None for k in range(8))
+    back = RateMonitor(5.0, window=3)
+    for t in (10.0, 10.25, 10.5):
+        back.tick(t)
+    assert back.tick(0.0) is None  # a clock jump back (a bag replayed again) restarts
+
+
+def test_resolve_policy(tmp_path, tiny_policy):
+    assert resolve_policy(str(tiny_policy)) == tiny_policy
+    assert resolve_policy(str(tiny_policy.parent)) == tiny_policy  # an export folder
+    with pytest.raises(PolicyFileError, match=r"'turtlebot3_lds'.*shipped: .*policy\.npz"):
+        resolve_policy("turtlebot3_lds")
+
+
+def test_yaw_of_quaternion():
+    for yaw in (0.0, 0.3, -2.0, math.pi - 1e-6):
+        assert yaw_of_quaternion(0, 0, math.sin(yaw / 2), math.cos(yaw / 2)) == pytest.approx(yaw)
+
+
+def test_policy_runner_is_the_deploy_recipe(tiny_policy):
+    policy = load_policy(tiny_policy)
+    runner = PolicyRunner(policy, stop_distance=0.2, goal_tolerance=0.2)
+    builder = ObservationBuilder(policy.meta)
+    r = policy.meta["robot"]
+    ranges = np.full(360, 2.0)
+    ranges[180] = 0.15  # ahead, under the shield's 0.2 m
+    for k, front in enumerate((2.0, 2.0, 0.15)):
+        ranges[180] = front
+        scan = runner.scan(ranges, -math.pi, 2 * math.pi / 360, 0.12, 3.5)
+        pose, vel, goal = (0.1 * k, 0.0, 0.2), (0.1, 0.0), (2.0, 1.0)
+        cmd = runner.step(scan, pose, vel, goal)
+        obs = builder.build(
+            builder.scan_from_laserscan(ranges, -math.pi, 2 * math.pi / 360, 0.12, 3.5),
+            builder.goal_in_robot_frame(pose, goal),
+            vel,
+        )
+        v, w = policy.command(obs)
+        builder.record_action(policy.raw_action(obs))
+        want = shield(v, w, scan, builder.beam_angles, r["min_v"], r["max_v"][1], r["max_w"])
+        assert (cmd.v, cmd.w, cmd.reason) == (want.v, want.w, want.reason)
+    assert cmd.v == 0.0 and "forward stop" in cmd.reason
+    at_goal = runner.step(scan, (2.0, 1.1, 0.0), (0.0, 0.0), (2.0, 1.0))
+    assert at_goal.at_goal and (at_goal.v, at_goal.w) == (0.0, 0.0)
