@@ -24,7 +24,9 @@ def _parser() -> argparse.ArgumentParser:
         c = sub.add_parser(name, help=help, description=help)
         c.add_argument("bag", help="a ROS 1 .bag file or a ROS 2 bag folder")
         c.add_argument("--odom", default="/odom", help="nav_msgs/Odometry topic (/odom)")
-        c.add_argument("--scan", default="/scan", help="sensor_msgs/LaserScan topic (/scan)")
+        c.add_argument(
+            "--scan", default="/scan", help="sensor_msgs/LaserScan topic (/scan; metrics: '' skips)"
+        )
         c.add_argument("--radius", type=float, default=None, help="robot radius, m (0.105)")
         c.add_argument("--out", default="", help="write the result here (JSON, .npz)")
         return c
