@@ -31,6 +31,7 @@ LINK = 0.15  # m, the widest gap between neighbouring returns of one surface
 TOLERANCE = 0.02  # m, how far a simplified wall may stray from the returns
 LONE = 0.05  # m, the length of the segment standing for a lone return
 WINDOW = 1.0  # s before an event whose frames are kept
+EPS = 1e-6  # s: stamps are whole nanoseconds, so a scan exactly WINDOW before stays in
 
 
 @dataclasses.dataclass(frozen=True)
@@ -158,7 +159,11 @@ def fragile_states(
 
     events = find_events(scans, radius)
     frames = sorted(
-        {i for e in events for i in np.flatnonzero((scans.t >= e.t - window) & (scans.t <= e.t))}
+        {
+            i
+            for e in events
+            for i in np.flatnonzero((scans.t >= e.t - window - EPS) & (scans.t <= e.t))
+        }
     )
     frames = [i for i in frames if latest_before(odom.t, scans.t[i]) >= 0]
     if not frames:
