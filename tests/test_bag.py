@@ -429,3 +429,15 @@ def test_bad_input_is_one_line(tmp_path, tiny_policy):
     assert p.stderr.count("\n") == 1 and "not a readable ROS 1 .bag" in p.stderr
     p = subprocess.run([sys.executable, "-m", "jaxnav.bag", "nope"], capture_output=True, text=True)
     assert p.returncode == 2 and p.stderr.count("\n") == 1 and "invalid choice" in p.stderr
+
+
+def test_window_keeps_the_scan_exactly_one_second_before(tmp_path):
+    from jaxnav.bag.failures import fragile_states
+    from jaxnav.config import EnvConfig
+
+    scans = [(1.0 + 0.2 * k, _free(0.5 if k < 10 else 0.13)) for k in range(12)]
+    with Bag(_write(tmp_path / "w.bag", _straight(3.0), scans)) as b:
+        group, events, frames = fragile_states(b.read_scans(), b.read_odometry(), None, EnvConfig())
+    assert [(e.first, e.last) for e in events] == [(10, 11)]
+    assert frames == list(range(5, 11))  # t = 2.0 ... 3.0 s, both ends in
+    np.testing.assert_allclose(group.initial[1].goal[:, 0], [[0.6, 0.0]] * 6)  # last odometry
