@@ -196,6 +196,7 @@ def test_failures_write_fragile_states_the_failure_bank_loads(tmp_path, fmt):
     np.testing.assert_allclose(agents.vel[:, 0], [[0.2, 0.0]] * 5 + [[0.0, 0.0]], atol=1e-6)
     np.testing.assert_allclose(agents.goal[:, 0], [[3.0, 0.5]] * 6)
     np.testing.assert_allclose(agents.radius, R, atol=1e-7)
+    np.testing.assert_allclose(agents.max_v, 0.22, atol=1e-7)  # the TurtleBot3 preset's
     # the wall, rebuilt: one segment on x = 1 (its returns are colinear)
     assert world.segment_mask.sum(axis=1).tolist() == [1] * 6
     seg = world.segments[0, 0]

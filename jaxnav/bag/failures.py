@@ -147,7 +147,8 @@ def fragile_states(
 
     Each scan within ``window`` s before an event's first scan, that scan included, is
     one case (a scan in the window of two events counts once); its pose and velocity
-    are the last odometry message at or before it. The worlds are padded to ``env``'s
+    are the last odometry message at or before it, its top speed ``env``'s robot's. The
+    worlds are padded to ``env``'s
     sizes (``max_segments`` walls, no pillars, boxes or pedestrians) so that a training
     env with that config takes the file as its failure bank.
 
@@ -181,7 +182,10 @@ def fragile_states(
     bounds = np.zeros((f, 4), np.float32)
     from jaxnav.sim.dynamics import ROBOT_PRESETS
 
-    diff = ROBOT_PRESETS[env.dynamics].kind == "diff"
+    preset = ROBOT_PRESETS[env.dynamics]
+    diff = preset.kind == "diff"
+    # the top speed the observation carries: the training robot's, not the field run's
+    max_v = (env.robot.max_v or preset.max_v)[1]
     for row, i in enumerate(frames):
         k = int(latest_before(odom.t, scans.t[i]))
         pose = (float(odom.pos[k, 0]), float(odom.pos[k, 1]), float(odom.yaw[k]))
@@ -212,7 +216,7 @@ def fragile_states(
         theta=f32(theta),
         vel=f32(vel),
         radius=np.full((f, 1), radius, np.float32),
-        max_v=np.full((f, 1), max(float(np.abs(odom.twist[:, 0]).max()), 1e-3), np.float32),
+        max_v=np.full((f, 1), max_v, np.float32),
         goal=f32(goal),
         done=np.zeros((f, 1), bool),
         success=np.zeros((f, 1), bool),
