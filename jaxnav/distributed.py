@@ -324,10 +324,12 @@ def world_axes(state):
     out = {}
     for name in state.__dataclass_fields__:
         value = getattr(state, name)
+        # buffers: only the transitions split; ptr, size and any priorities (one device
+        # only, see check_divisible) are replicated
         if isinstance(value, ShardedReplayBuffer):  # (R, M, ...): agents second
-            out[name] = value.replace(data=field_axes(value.data, 1), ptr=-1, size=-1)
+            out[name] = field_axes(value, -1).replace(data=field_axes(value.data, 1))
         elif value is not None and _is_buffer(value):  # flat (capacity, ...): split, too
-            out[name] = value.replace(data=field_axes(value.data, 0), ptr=-1, size=-1)
+            out[name] = field_axes(value, -1).replace(data=field_axes(value.data, 0))
         else:
             out[name] = field_axes(value, WORLD_FIELDS.get(name, -1))
     return state.replace(**out)

@@ -98,6 +98,29 @@ def test_uniform_sampling_has_unit_weights():
     assert buf.update_priorities(idx, jnp.ones(64), 0.6, 1e-3) is buf
 
 
+@pytest.mark.parametrize("prioritized", [False, True])
+def test_buffer_shardings_split_transitions_and_replicate_the_rest(prioritized):
+    """The mesh layout of a learner state's buffer (seed axis first): transitions over
+    worlds, pointers and priorities replicated (DQN's prioritized state once failed
+    here before its first update)."""
+    from flax import struct
+
+    from jaxnav.distributed import make_topology, world_axes
+
+    @struct.dataclass
+    class State:
+        buffer: ReplayBuffer
+        step: jax.Array
+
+    buf = ReplayBuffer.create(8, {"x": jnp.zeros((3,))}, prioritized=prioritized)
+    state = jax.tree_util.tree_map(lambda x: x[None], State(buf, jnp.zeros((), jnp.int32)))
+    axes = world_axes(state)
+    assert axes.buffer.data == {"x": 0} and axes.buffer.ptr == -1 and axes.step == -1
+    assert axes.buffer.priority == (-1 if prioritized else None)
+    shardings = make_topology("all").shardings(jax.eval_shape(lambda: state))
+    assert jax.tree_util.tree_structure(shardings) == jax.tree_util.tree_structure(state)
+
+
 # -- targets, heads, schedules -----------------------------------------------------------
 
 
