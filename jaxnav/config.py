@@ -137,8 +137,24 @@ class ScenarioConfig:
     # the map's frame), one per agent; empty: drawn in the reachable free space
     starts: tuple[tuple[float, ...], ...] = ()
     goals: tuple[tuple[float, ...], ...] = ()
+    # a world mixture (jaxnav.scenarios.mixture): entries [{name: stage3, weight: 2, ...}],
+    # each this section's fields (other than mix) overridden by the entry's; every world
+    # draws one entry at reset, with probability weight / sum of weights
+    mix: tuple[dict[str, Any], ...] = ()
+
+    def mix_entries(self) -> tuple[tuple[ScenarioConfig, float], ...]:
+        """The mixture's (scenario, weight) entries, validated (() without a mixture).
+
+        Raises:
+            ConfigError: naming ``mix[i].<key>`` of the first bad entry.
+        """
+        from jaxnav.scenarios.mixture import mix_entries
+
+        return mix_entries(self)
 
     def __post_init__(self) -> None:
+        if self.mix:
+            self.mix_entries()
         _require(self.arena[0] > 0 and self.arena[1] > 0, "arena", "must be positive (m)")
         _require(self.max_segments >= 0, "max_segments", "must be >= 0")
         _require(self.max_circles >= 0, "max_circles", "must be >= 0")
@@ -408,6 +424,24 @@ class PPOConfig:
 
 
 @dataclass(frozen=True)
+class CurriculumConfig:
+    """How training moves weight between ``env.scenario.mix`` entries (see
+    :mod:`jaxnav.curriculum`)."""
+
+    mode: str = "none"  # none | ladder (open entries in order) | success (weight 1 - success)
+    promote_at: float = 0.8  # ladder: an entry's training success that opens the next one
+    window: int = 200  # most recent finished episodes per entry its success is taken over
+    floor: float = 0.05  # the least probability of an open entry
+
+    def __post_init__(self) -> None:
+        modes = ("none", "ladder", "success")
+        _require(self.mode in modes, "mode", f"choose from {modes}")
+        _require(0 < self.promote_at <= 1, "promote_at", "must be in (0, 1]")
+        _require(self.window >= 1, "window", "must be >= 1 episode")
+        _require(0 <= self.floor < 1, "floor", "must be in [0, 1)")
+
+
+@dataclass(frozen=True)
 class TrainConfig:
     """The host loop: budget, seeds, logging, evaluation, checkpoints."""
 
@@ -427,6 +461,7 @@ class TrainConfig:
     # env overrides (a nested mapping merged onto `env`) for the held-out evaluation, e.g.
     # train on random crossings, evaluate on circle swap: {scenario: {name: circle-swap}}
     eval_env: dict[str, Any] = field(default_factory=dict)
+    curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
     # Scaling out (README "Scaling out"): the worlds are sharded over `devices` (all, or a
     # count; env.num_worlds must split evenly). Several processes (hosts) join through
     # jax.distributed: from the cluster's environment (SLURM, JAX_COORDINATOR_ADDRESS) or
@@ -659,6 +694,23 @@ class Config:
 
         _require(self.algo in LEARNERS, "algo", f"choose from {list(LEARNERS)}")
         self.eval_env_config()  # fail at load time, naming train.eval_env.<key>
+        cur, mix = self.train.curriculum, self.env.scenario.mix
+        if cur.mode != "none":
+            _require(
+                len(mix) >= 2,
+                "train.curriculum.mode",
+                f"{cur.mode} needs env.scenario.mix with >= 2 entries (or mode: none)",
+            )
+            _require(
+                self.env.scenario.bank_size == 0,
+                "env.scenario.bank_size",
+                "a bank fixes the worlds, so a curriculum cannot move their mix: set it to 0",
+            )
+            _require(
+                cur.floor * len(mix) <= 1,
+                "train.curriculum.floor",
+                f"floor * entries must be <= 1 (at most {1 / len(mix):.3g} for {len(mix)})",
+            )
         section = getattr(self, self.algo, None)
         if hasattr(section, "check_run"):  # a learner's checks against the whole run
             section.check_run(self, self.algo)

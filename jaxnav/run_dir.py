@@ -47,10 +47,20 @@ class RunDir:
         return rd
 
     # -- checkpoints ----------------------------------------------------------------
-    def save(self, to: CheckpointDir, algo, state: Any, updates: int, best_success: float):
-        """Snapshot ``state`` (seed-batched) after ``updates`` updates into ``to``."""
+    def save(
+        self,
+        to: CheckpointDir,
+        algo,
+        state: Any,
+        updates: int,
+        best_success: float,
+        extra: dict | None = None,
+    ):
+        """Snapshot ``state`` (seed-batched) after ``updates`` updates into ``to``;
+        ``extra`` (JSON data, e.g. a curriculum's state) joins its meta.json."""
         steps = updates * algo.steps_per_update
         meta = {"updates": updates, "best_success": best_success, "env_steps": steps}
+        meta.update(extra or {})
         to.save(steps, algo.checkpoint_state(state), meta)
 
     def restore(self, algo, template: Any, which: CheckpointDir | None = None):

@@ -23,10 +23,12 @@ from jaxnav.algorithms import make_algorithm
 from jaxnav.algorithms.base import Learner
 from jaxnav.checkpoint import CheckpointDir
 from jaxnav.config import Config
+from jaxnav.curriculum import Curriculum, entry_sums
 from jaxnav.eval.periodic import held_out_env, make_periodic_evaluate
 from jaxnav.eval.rollout import eval_key
 from jaxnav.export import export_seeds
 from jaxnav.run_dir import RunDir, load_run
+from jaxnav.scenarios.mixture import set_weights
 from jaxnav.train_log import TrainLog
 
 EXIT_OK, EXIT_NONFINITE, EXIT_INTERRUPTED = 0, 1, 130
@@ -103,9 +105,12 @@ def run_training(cfg: Config, run_dir: Path, resume: bool = False) -> int:
         rd.path, seeds, tensorboard=tc.tensorboard and main, progress=tc.progress and main
     )
     env, env_params = jaxnav.make_env(cfg.env)
+    mix = WorldMix.of(cfg, env.unwrapped.mixture, len(seeds))
+    if mix is not None:  # the first worlds (learner init) already follow the curriculum
+        env_params = set_weights(env_params, mix.weights[0])
     algo = make_algorithm(cfg, env, env_params)
     distributed.check_divisible(cfg, algo, topo.num_devices)
-    run = _Session(cfg, rd, log, env, algo, seeds, topo)
+    run = _Session(cfg, rd, log, env, algo, seeds, topo, mix)
     if resume:
         run.resume()
     if main:
@@ -132,7 +137,9 @@ def _train(run: _Session, interrupt: _Interrupt) -> int:
         if not (np.isfinite(m["loss"]).all() and bool(run.topo.to_host(finite))):
             return run.stop_nonfinite(m, prev)
         run.state, run.updates = new_state, prev + k
-        run.log.train(m, prev)
+        run.log.train(m, prev, None if run.mix is None else run.mix.log_rows())
+        if run.mix is not None:
+            run.mix.update(m)
         if _crossed(prev, run.updates, run.spu, tc.eval_every):
             run.evaluate()
         if _crossed(prev, run.updates, run.spu, tc.checkpoint_every):
@@ -160,6 +167,78 @@ def _finite(tree) -> jax.Array:
     return jnp.all(jnp.stack(ok)) if ok else jnp.asarray(True)
 
 
+def _chunk_with_weights(algo: Learner, state, weights: jax.Array):
+    """``algo.chunk(state)`` with the world mixture's (E,) draw weights ``weights``.
+
+    Why this way: learners read ``algo.env_params`` when their chunk is traced (every
+    reset inside it draws from those params), so tracing with the weights swapped in as
+    a traced value makes them an input of the compiled chunk rather than a constant,
+    with no learner knowing about mixtures."""
+    fixed = algo.env_params
+    algo.env_params = set_weights(fixed, weights)
+    try:
+        return algo.chunk(state)
+    finally:
+        algo.env_params = fixed
+
+
+class WorldMix:
+    """The host side of a world mixture: each seed's draw weights, its curriculum
+    (``train.curriculum``, None for fixed weights) and what is logged and saved of them.
+
+    Attributes:
+        weights: (S, E) each seed's draw probabilities for the next chunk.
+    """
+
+    def __init__(self, base: np.ndarray, curricula: list[Curriculum] | None, num_seeds: int):
+        self.size = len(base)
+        self.curricula = curricula
+        fixed = np.asarray(base, np.float64) / np.sum(base)
+        self.weights = np.stack(
+            [c.weights for c in curricula] if curricula else [fixed] * num_seeds
+        )
+
+    @classmethod
+    def of(cls, cfg: Config, mixture, num_seeds: int) -> WorldMix | None:
+        """The run's mixture (None without ``env.scenario.mix``)."""
+        if mixture is None:
+            return None
+        cur = cfg.train.curriculum
+        curricula = None
+        if cur.mode != "none":
+            curricula = [Curriculum(cur, mixture.weights) for _ in range(num_seeds)]
+        return cls(mixture.weights, curricula, num_seeds)
+
+    def log_rows(self) -> list[dict]:
+        """Per seed, ``mix/<e>/weight`` of the chunk just run (its rows log them)."""
+        return [{f"mix/{e}/weight": float(w[e]) for e in range(self.size)} for w in self.weights]
+
+    def update(self, m: dict) -> None:
+        """Fold in one chunk's metrics (S, K): the curricula's next weights."""
+        if self.curricula:
+            self.weights = np.stack(
+                [c.update(*entry_sums(m, i, self.size)) for i, c in enumerate(self.curricula)]
+            )
+
+    def state_dict(self) -> dict:
+        return {"curricula": [c.state_dict() for c in self.curricula or []]}
+
+    def load(self, topo: distributed.Topology, state: dict | None) -> None:
+        """Continue from a checkpoint's ``state`` (read on process 0; broadcast)."""
+        import json
+
+        if topo.num_processes > 1:  # JSON bytes from process 0, its length first
+            raw = np.frombuffer(json.dumps(state).encode(), np.uint8) if topo.is_main else None
+            n = int(topo.broadcast(np.asarray(0 if raw is None else raw.size, np.int64)))
+            buf = topo.broadcast(raw if raw is not None else np.zeros(n, np.uint8))
+            state = json.loads(np.asarray(buf).tobytes().decode())
+        if not self.curricula or not state:  # fixed weights (or a run saved without)
+            return
+        for c, saved in zip(self.curricula, state["curricula"]):
+            c.load_state_dict(saved)
+        self.weights = np.stack([c.weights for c in self.curricula])
+
+
 class _Session:
     """One training session: the compiled functions, the seed-batched learner state
     (sharded over ``topo``'s mesh) and where the run stands (``updates``,
@@ -174,8 +253,10 @@ class _Session:
         algo: Learner,
         seeds,
         topo: distributed.Topology | None = None,
+        mix: WorldMix | None = None,
     ):
         self.cfg, self.rd, self.log, self.env, self.algo = cfg, rd, log, env, algo
+        self.mix = mix
         self.topo = topo = topo or distributed.make_topology(cfg.train.devices)
         algo = self.algo = topo.adapt(algo)
         self.spu = algo.steps_per_update
@@ -187,19 +268,34 @@ class _Session:
             return topo.shard_state(jax.vmap(algo.init)(jnp.stack(keys)), width)
 
         self.shardings = topo.shardings(jax.eval_shape(init))
-        chunk = over_seeds(algo.chunk, len(seeds))
+        if mix is None:
+            chunk = over_seeds(algo.chunk, len(seeds))
 
-        def step(state):
-            state, m = chunk(state)
-            return state, m, _finite(state.params)
+            def step(state):
+                state, m = chunk(state)
+                return state, m, _finite(state.params)
 
-        # the state is donated: the replay buffer is updated in place
-        self.chunk = jax.jit(
-            step,
-            in_shardings=(self.shardings,),
-            out_shardings=(self.shardings, rep, rep),
-            donate_argnums=0,
-        )
+            # the state is donated: the replay buffer is updated in place
+            self.chunk = jax.jit(
+                step,
+                in_shardings=(self.shardings,),
+                out_shardings=(self.shardings, rep, rep),
+                donate_argnums=0,
+            )
+        else:  # the mixture's (S, E) weights are an argument: a curriculum moves them
+            chunk = over_seeds(partial(_chunk_with_weights, algo), len(seeds))
+
+            def step(state, weights):
+                state, m = chunk(state, weights)
+                return state, m, _finite(state.params)
+
+            jitted = jax.jit(
+                step,
+                in_shardings=(self.shardings, rep),
+                out_shardings=(self.shardings, rep, rep),
+                donate_argnums=0,
+            )
+            self.chunk = lambda state: jitted(state, jnp.asarray(mix.weights, jnp.float32))
 
         # checkpoints hold the topology-independent layout, gathered to the host
         def canonical(st):
@@ -259,6 +355,8 @@ class _Session:
         if restored is None:  # not process 0: a stand-in of the right structure
             restored = (0, template, {"updates": 0, "best_success": 0.0})
         _, saved, meta = restored
+        if self.mix is not None:
+            self.mix.load(topo, meta.get("mix") if topo.is_main else None)
         saved = topo.broadcast(jax.device_get(saved))
         nums = topo.broadcast(np.asarray([meta["updates"], meta["best_success"]], np.float64))
         saved = topo.place(saved, topo.shardings(saved))
@@ -273,7 +371,8 @@ class _Session:
     def save(self, to: CheckpointDir) -> None:
         state = self.host_state()  # every process takes part in the gather
         if self.topo.is_main:
-            self.rd.save(to, self.algo, state, self.updates, self.best_success)
+            extra = {} if self.mix is None else {"mix": self.mix.state_dict()}
+            self.rd.save(to, self.algo, state, self.updates, self.best_success, extra)
 
     def evaluate(self) -> dict:
         """Held-out evaluation of every seed, logged; a new best success is saved."""

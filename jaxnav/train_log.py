@@ -8,7 +8,10 @@ progress bar and TensorBoard.
   ``success``, ``collision``, ``timeout``, ``length`` (null without finished episodes),
   their rolling means ``rolling/<key>`` over the most recent :data:`WINDOW` finished
   episodes of the seed (see :class:`RollingEpisodes`), ``reward/<term>`` (mean weighted
-  term per agent-step) and the learner's own metrics (``loss``, ...).
+  term per agent-step) and the learner's own metrics (``loss``, ...); in a world
+  mixture (``env.scenario.mix``) also, per entry e, ``mix/<e>/episodes``,
+  ``mix/<e>/success``, ``mix/<e>/collision`` (that update's) and ``mix/<e>/weight``
+  (its draw weight during the update, normalized).
 * ``kind: eval``, one per seed and held-out evaluation: ``eval/<key>``.
 
 This module needs no JAX: the plots and scripts use it too.
@@ -27,6 +30,7 @@ from typing import TextIO
 WINDOW = 100  # finished episodes in the rolling statistics (as Stable-Baselines3's)
 EPISODE_KEYS = ("return", "success", "collision", "timeout", "length")
 ROLLING_KEYS = tuple(f"rolling/{k}" for k in EPISODE_KEYS)
+MIX_KEYS = ("success", "collision")  # per world-mixture entry: mix/<e>/<key>
 
 
 def read_metrics(run_dir: str | Path) -> list[dict]:
@@ -52,6 +56,13 @@ def summarize(m: dict, seed: int, k: int) -> dict:
     for key in list(row):
         if key.startswith("reward/"):
             out[key] = row.pop(key) / active  # mean weighted term per agent-step
+        elif key.startswith("mix/") and key.endswith("/episodes"):  # a world mixture's entry
+            e = key[: -len("episodes")]
+            ne = row.pop(key)
+            out[key] = int(ne)
+            for k in MIX_KEYS:
+                s = row.pop(f"{e}{k}_sum")
+                out[e + k] = s / ne if ne > 0 else None
     out.update(row)
     return out
 
@@ -186,8 +197,9 @@ class TrainLog:
         """Seconds since :meth:`start`."""
         return time.perf_counter() - self._t0
 
-    def train(self, m: dict, first: int) -> None:
-        """Rows of one chunk: metrics ``m`` (S, K) of updates ``first + 1 .. first + K``."""
+    def train(self, m: dict, first: int, extra: list[dict] | None = None) -> None:
+        """Rows of one chunk: metrics ``m`` (S, K) of updates ``first + 1 .. first + K``;
+        ``extra`` (one dict per seed, e.g. world-mixture weights) joins each of its rows."""
         k = next(iter(m.values())).shape[1]
         last = first + k
         sps = (last * self.spu - self._steps0) / max(self.elapsed(), 1e-9)
@@ -201,6 +213,7 @@ class TrainLog:
                     "env_steps": u * self.spu,
                     "sps": sps,
                     **summarize(m, i, j),
+                    **(extra[i] if extra else {}),
                 }
                 row.update(self.rolling[s].add(row))
                 self._write(row, tb=i == 0)

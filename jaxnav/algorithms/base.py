@@ -19,6 +19,7 @@ import jax.numpy as jnp
 
 from jaxnav.networks.normalizer import RunningStats
 from jaxnav.wrappers.batched import batched_step
+from jaxnav.wrappers.episode_stats import entry_stats
 
 State = Any  # a learner's training state: a pytree with a ``params`` field
 Metrics = dict  # name -> array; per update, stacked (K,) along a chunk
@@ -158,11 +159,13 @@ class BaseLearner:
 def step_stats(info: dict, reward: jax.Array) -> dict:
     """Sums over one vectorized step (W worlds, N agents) that the host loop turns into
     episode means: finished episodes (per agent, counted when their world ends), their
-    return/success/collision/timeout/length sums, active agent-steps, and every weighted
-    reward term as ``reward/<name>`` summed over active agent-steps."""
+    return/success/collision/timeout/length sums, active agent-steps, every weighted
+    reward term as ``reward/<name>`` summed over active agent-steps and, in a world
+    mixture, the per-entry sums of :func:`jaxnav.wrappers.episode_stats.entry_stats`."""
     ep, active = info["episode"], info["active"]
     done = jnp.broadcast_to(ep["done"][:, None], reward.shape).astype(jnp.float32)
     return {
+        **entry_stats(ep, done),
         "episodes": jnp.sum(done),
         "return_sum": jnp.sum(done * ep["return"]),
         "success_sum": jnp.sum(done * ep["success"]),

@@ -103,11 +103,8 @@ def load_failures(path: str | Path, key: str = "replay") -> list[FailureGroup]:
     i = 0
     while f"g{i}/suite" in data:
         p = f"g{i}/"
-        parts = []
-        for part, cls in _PARTS:
-            parts.append(
-                cls(**{f.name: data[f"{p}{part}/{f.name}"] for f in dataclasses.fields(cls)})
-            )
+        size = int(data[p + "episode"].shape[0])
+        parts = [_load_part(cls, data, f"{p}{part}/", size) for part, cls in _PARTS]
         env = from_dict(EnvConfig, json.loads(str(data[p + "env"])), "env")
         groups.append(
             FailureGroup(
@@ -123,6 +120,21 @@ def load_failures(path: str | Path, key: str = "replay") -> list[FailureGroup]:
         )
         i += 1
     return groups
+
+
+def _load_part(cls: type, data: dict, prefix: str, size: int):
+    """``cls`` (World, Agents or Pedestrians) of ``size`` stacked cases from ``data``; a
+    field newer than the file (e.g. ``World.entry``) takes its default for every case."""
+    values = {}
+    for f in dataclasses.fields(cls):
+        if prefix + f.name in data:
+            values[f.name] = data[prefix + f.name]
+        elif f.default_factory is not dataclasses.MISSING:
+            d = np.asarray(f.default_factory())
+            values[f.name] = np.broadcast_to(d, (size, *d.shape)).copy()
+        else:
+            raise KeyError(prefix + f.name)
+    return cls(**values)
 
 
 def failure_bank(path: str, spec, num_agents: int) -> tuple:

@@ -37,6 +37,7 @@ class ScenarioSpec:
     grid_primitive: str = "boxes"  # grid scenario: blocks as boxes or as 4 segments each
     starts: tuple = ()  # map scenario: fixed [x, y, heading] per agent
     goals: tuple = ()  # map scenario: fixed [x, y] per agent
+    map_range: tuple[int, int] = (0, 0)  # map scenario: (first, count) of the grids; 0: all
 
 
 def choose_distinct(key: jax.Array, n: int, k: int) -> jax.Array:

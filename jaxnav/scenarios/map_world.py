@@ -63,7 +63,18 @@ def load_maps(cfg: EnvConfig, robot_radius: float, max_step: float) -> GridMaps:
         robot_radius: m, the largest robot radius.
         max_step: m, the farthest a robot moves in one step.
     """
-    paths, maps = map_paths(cfg), []
+    paths = map_paths(cfg)
+    unknown = [cfg.scenario.map_unknown] * len(paths)
+    return load_map_grids(paths, unknown, cfg.scenario.clearance, robot_radius, max_step)
+
+
+def load_map_grids(
+    paths: list[str], unknown: list[str], clearance: float, robot_radius: float, max_step: float
+) -> GridMaps:
+    """Map files (resolved ``paths``, each with its ``map_unknown``) as one
+    :class:`GridMaps`; ``clearance`` m beyond ``robot_radius`` m keeps starts and goals
+    off blocked cells, ``max_step`` m is the farthest a robot moves in one step."""
+    maps = []
     for path in paths:
         m = load_map(path)
         if abs(m.origin[2]) > 1e-9:
@@ -71,9 +82,9 @@ def load_maps(cfg: EnvConfig, robot_radius: float, max_step: float) -> GridMaps:
                 path, "origin", f"yaw {m.origin[2]} is not supported: save the map with yaw 0"
             )
         maps.append(m)
-    margin = robot_radius + cfg.scenario.clearance
+    margin = robot_radius + clearance
     grids = build_grids(
-        [m.blocked(cfg.scenario.map_unknown) for m in maps],
+        [m.blocked(u) for m, u in zip(maps, unknown)],
         [m.resolution for m in maps],
         [m.origin[:2] for m in maps],
         margin=margin,
@@ -109,7 +120,8 @@ def generate(key: jax.Array, params: EnvParams, spec: ScenarioSpec):
     """A world on one of the maps, agents placed in its reachable free space."""
     grids = params.grids
     k_map, k_lim, k_place, k_theta = jax.random.split(key, 4)
-    g = jax.random.randint(k_map, (), 0, grids.num_cells.shape[0])
+    first, count = spec.map_range  # a mixture's map entry: its own maps of the grids
+    g = first + jax.random.randint(k_map, (), 0, count or grids.num_cells.shape[0])
     world = map_world(grids, g, spec)
     n = spec.num_agents
     radius, max_v = draw_agent_limits(k_lim, n, params)
@@ -155,4 +167,12 @@ def _check(cfg: EnvConfig, spec: ScenarioSpec) -> None:
 
 register("map", generate, _check, example=("env.scenario.map=maps/office.yaml",))
 
-__all__ = ["CLEARANCE_EXACT", "OccupancyMap", "generate", "load_maps", "map_paths", "map_world"]
+__all__ = [
+    "CLEARANCE_EXACT",
+    "OccupancyMap",
+    "generate",
+    "load_map_grids",
+    "load_maps",
+    "map_paths",
+    "map_world",
+]

@@ -15,6 +15,7 @@ import numpy as np
 
 from jaxnav.config import ConfigError, EnvConfig
 from jaxnav.scenarios import file_generator, scenario, spec_of
+from jaxnav.scenarios.mixture import entry_params
 from jaxnav.scenarios.pedestrian_file import load_pedestrian_csv
 from jaxnav.scenarios.world_file import load_world_file
 from jaxnav.sim.collision import KIND_NONE, swept_collision
@@ -55,8 +56,13 @@ class NavEnv:
         if sc.max_segments < 4:
             raise ConfigError("env.scenario.max_segments", "must be >= 4 (the arena walls)")
         self.spec = spec_of(cfg)
-        self.world_file = None
-        if sc.name == "file":
+        self.world_file, self.mixture = None, None
+        if sc.mix:  # every world draws one of several scenarios (padded to one shape)
+            from jaxnav.scenarios.mixture import Mixture
+
+            self.mixture = Mixture(cfg, self.robot.radius[1], self._max_step())
+            self.spec, self._generate = self.mixture.spec, self.mixture.generate
+        elif sc.name == "file":
             self.world_file = load_world_file(
                 sc.file,
                 cfg.num_agents,
@@ -71,10 +77,13 @@ class NavEnv:
             registered.check(cfg, self.spec)
             self._generate = registered.generate
         self.grids, self.grid_steps = None, 0
-        if sc.name == "map":
+        if self.mixture is not None:
+            self.grids = self.mixture.grids
+        elif sc.name == "map":
             from jaxnav.scenarios.map_world import load_maps
 
             self.grids = load_maps(cfg, self.robot.radius[1], self._max_step())
+        if self.grids is not None:
             # lidar steps: the farthest a drifting sensor's beam reaches, finest map
             reach = cfg.lidar.max_range / min(cfg.sensors.range_scale[0], 1.0)
             self.grid_steps = ray_steps(reach, float(np.min(np.asarray(self.grids.resolution))))
@@ -84,10 +93,11 @@ class NavEnv:
                 "env.scenario.pedestrian_motion",
                 "policy goes with make_env(cfg, pedestrian_policy=f), and f only with policy",
             )
-        self.motion_ctx = MotionContext(sc.max_pedestrians, sc.num_waypoints, pedestrian_policy)
+        m = self.spec.max_pedestrians  # a mixture's: the largest over its entries
+        self.motion_ctx = MotionContext(m, sc.num_waypoints, pedestrian_policy)
         self.ped_track = None
         if sc.pedestrian_motion == "replay":
-            self.ped_track = load_pedestrian_csv(sc.pedestrian_file, max(sc.max_pedestrians, 1))
+            self.ped_track = load_pedestrian_csv(sc.pedestrian_file, max(m, 1))
         self.table = None if cfg.actions == "continuous" else action_table(self.kind, cfg.actions)
         self.layout = ObsLayout(
             cfg.lidar.num_beams, cfg.observation.frame_stack, cfg.observation.num_neighbors
@@ -119,6 +129,8 @@ class NavEnv:
         failure bank of ``env.scenario.failure_bank`` when one is configured."""
         arena = self.world_file.arena if self.world_file is not None else None
         params = env_params(self.cfg, arena, self.ped_track).replace(grids=self.grids)
+        if self.mixture is not None:
+            params = params.replace(mix=self.mixture.params())
         if self.cfg.scenario.failure_bank:
             from jaxnav.eval.failures import failure_bank
 
@@ -252,7 +264,9 @@ class NavEnv:
         """Start an episode. Returns obs (N, obs_dim) and the state."""
         k_world, k_off, k_scale, k_peds = jax.random.split(key, 4)
         world, agents, _ = self.generate(k_world, params)
-        peds = self.motion.reset(k_peds, params, world, agents, self.motion_ctx)
+        # a mixture's pedestrians come from the drawn entry's settings
+        p_peds = params if params.mix is None else entry_params(params, world.entry)
+        peds = self.motion.reset(k_peds, p_peds, world, agents, self.motion_ctx)
         n = self.num_agents
         agents = agents.replace(  # per-robot sensor calibration for this episode
             lidar_offset=jax.random.uniform(

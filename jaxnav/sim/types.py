@@ -30,6 +30,7 @@ class World:
         box_mask: (K,) bool.
         grid: () int32, the occupancy grid of ``EnvParams.grids`` this world stands in
             (a map world: its cells are obstacles too), -1 for none.
+        entry: () int32, the ``env.scenario.mix`` entry that made this world, -1 for none.
     """
 
     segments: jax.Array
@@ -40,6 +41,7 @@ class World:
     boxes: jax.Array = struct.field(default_factory=lambda: jnp.zeros((0, 4), jnp.float32))
     box_mask: jax.Array = struct.field(default_factory=lambda: jnp.zeros((0,), bool))
     grid: jax.Array = struct.field(default_factory=lambda: jnp.int32(-1))
+    entry: jax.Array = struct.field(default_factory=lambda: jnp.int32(-1))
 
 
 @struct.dataclass
@@ -206,3 +208,4 @@ class EnvParams:
     ped_track: tuple | None = None  # replayed pedestrians: times (M, T) s, xy (M, T, 2) m
     failures: tuple | None = None  # (World, Agents, Pedestrians) failed cases, leading axis
     grids: Any = None  # jaxnav.sim.grid.GridMaps of map worlds, shared by every world
+    mix: Any = None  # jaxnav.scenarios.mixture.MixtureParams of env.scenario.mix

@@ -19,7 +19,8 @@ class EpisodeStatsState:
 class EpisodeStats(Wrapper):
     """Adds ``info["episode"]``: per-agent ``return``, ``length``, ``success``,
     ``collision`` (bool), ``collision_kind``, ``timeout`` (all (N,)) and ``done`` (()),
-    True on the step the whole world finished. Values are the episode's so far on
+    True on the step the whole world finished; with ``env.scenario.mix`` also ``entry``
+    (E,) bool, the one-hot mixture entry of the world. Values are the episode's so far on
     other steps; read them where ``done``."""
 
     def reset(self, key, params):
@@ -43,4 +44,29 @@ class EpisodeStats(Wrapper):
             "timeout": trunc,
             "done": jnp.all(term | trunc),
         }
+        mix = getattr(self.unwrapped, "mixture", None)
+        if mix is not None:  # (E,) one-hot of the world's mixture entry (-1: none of them)
+            entry = innermost_state(inner).world.entry
+            info["episode"]["entry"] = jnp.arange(mix.size) == entry
         return obs, EpisodeStatsState(inner, ret, length), reward, term, trunc, info
+
+
+def entry_stats(episode: dict, done: jax.Array) -> dict:
+    """Per mixture entry e, sums over one step of W worlds x N agents: ``mix/<e>/episodes``,
+    ``mix/<e>/success_sum``, ``mix/<e>/collision_sum`` (empty without a mixture).
+
+    Args:
+        episode: ``info["episode"]`` of a batch (its ``entry`` (W, E) one-hot).
+        done: (W, N) float, 1 where an agent's episode is counted this step.
+    """
+    if "entry" not in episode:
+        return {}
+    onehot = episode["entry"].astype(jnp.float32)  # (W, E)
+    per = lambda x: jnp.einsum("wn,we->e", done * x, onehot)  # (E,)
+    n, s, c = per(1.0), per(episode["success"]), per(episode["collision"])
+    out = {}
+    for e in range(onehot.shape[-1]):
+        out.update(
+            {f"mix/{e}/episodes": n[e], f"mix/{e}/success_sum": s[e], f"mix/{e}/collision_sum": c[e]}
+        )
+    return out
