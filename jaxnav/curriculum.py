@@ -110,7 +110,9 @@ class Curriculum:
             return floor + (1.0 - e * floor) * q / q.sum()
         p = np.zeros(e)
         open_ = np.arange(e) < self.opened
-        mastered = open_ & np.asarray([w.full for w in self.windows]) & (succ >= self.cfg.promote_at)
+        mastered = (
+            open_ & np.asarray([w.full for w in self.windows]) & (succ >= self.cfg.promote_at)
+        )
         learning = open_ & ~mastered
         if not learning.any():  # the whole ladder solved: the configured mix of it
             learning, mastered = open_, np.zeros(e, bool)
@@ -145,8 +147,7 @@ def entry_sums(m: dict, seed: int, size: int) -> tuple[np.ndarray, ...]:
     """(episodes, success_sum, collision_sum), each (K, E), of seed index ``seed`` from a
     chunk's metrics ``m`` (arrays (S, K) keyed ``mix/<e>/<stat>``)."""
     return tuple(
-        np.stack([np.asarray(m[f"mix/{e}/{k}"])[seed] for e in range(size)], axis=-1)
-        for k in STATS
+        np.stack([np.asarray(m[f"mix/{e}/{k}"])[seed] for e in range(size)], axis=-1) for k in STATS
     )
 
 

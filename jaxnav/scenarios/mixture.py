@@ -237,9 +237,7 @@ class Mixture:
 
         def branch(i: int):
             def run(key: jax.Array, params: EnvParams):
-                world, agents, _ = self.generators[i](
-                    key, entry_params(params, i), self.specs[i]
-                )
+                world, agents, _ = self.generators[i](key, entry_params(params, i), self.specs[i])
                 return pad_world(world, self.spec).replace(entry=jnp.int32(i)), agents
 
             return run

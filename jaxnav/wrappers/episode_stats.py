@@ -67,6 +67,10 @@ def entry_stats(episode: dict, done: jax.Array) -> dict:
     out = {}
     for e in range(onehot.shape[-1]):
         out.update(
-            {f"mix/{e}/episodes": n[e], f"mix/{e}/success_sum": s[e], f"mix/{e}/collision_sum": c[e]}
+            {
+                f"mix/{e}/episodes": n[e],
+                f"mix/{e}/success_sum": s[e],
+                f"mix/{e}/collision_sum": c[e],
+            }
         )
     return out
