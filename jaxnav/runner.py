@@ -295,7 +295,9 @@ class _Session:
                 out_shardings=(self.shardings, rep, rep),
                 donate_argnums=0,
             )
-            self.chunk = lambda state: jitted(state, jnp.asarray(mix.weights, jnp.float32))
+            self.chunk = lambda state: jitted(
+                state, topo.place(np.asarray(mix.weights, np.float32), rep)
+            )
 
         # checkpoints hold the topology-independent layout, gathered to the host
         def canonical(st):

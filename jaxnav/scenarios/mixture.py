@@ -105,9 +105,13 @@ def set_weights(params: EnvParams, weights: Any) -> EnvParams:
     return params.replace(mix=mix)
 
 
-def entry_params(params: EnvParams, entry: jax.Array) -> EnvParams:
-    """``params`` with ``scenario`` set to mixture entry ``entry``'s (traceable)."""
-    scenario_e = jax.tree_util.tree_map(lambda x: x[entry], params.mix.scenario)
+def entry_params(params: EnvParams, entry: jax.Array | int) -> EnvParams:
+    """``params`` with ``scenario`` set to mixture entry ``entry``'s (traceable); entry
+    -1 (a world from no entry, e.g. a failure-bank case) keeps the top-level one."""
+    e = jnp.maximum(entry, 0)
+    scenario_e = jax.tree_util.tree_map(
+        lambda x, top: jnp.where(entry >= 0, x[e], top), params.mix.scenario, params.scenario
+    )
     return params.replace(scenario=scenario_e)
 
 
@@ -155,7 +159,7 @@ class Mixture:
         self.specs = [spec_of(c) for c in self.configs]
         self.arenas: list[Any] = [None] * len(entries)  # world files set their own
         self.generators: list[Generator] = []
-        maps: list[str] = []
+        maps: list[tuple[str, str, float]] = []  # (path, map_unknown, clearance)
         for i, c in enumerate(self.configs):
             try:
                 self.generators.append(self._entry_generator(i, c, robot_radius, maps))
