@@ -4,7 +4,8 @@ A :class:`Curriculum` is fed each update's per-entry episode sums (as the traini
 metrics ``mix/<e>/episodes``, ``mix/<e>/success_sum``, ``mix/<e>/collision_sum`` give
 them) and answers the draw probabilities of the entries for the next chunk. Its state
 is plain JSON (:meth:`state_dict`), kept in checkpoints so a resumed run continues
-with the very same weights.
+with the very same weights. :class:`WorldMix` is what the host loop holds: every
+seed's weights and curriculum.
 
 Modes:
 
@@ -20,6 +21,7 @@ Modes:
 
 from __future__ import annotations
 
+import json
 from collections import deque
 from collections.abc import Sequence
 from typing import Any
@@ -151,4 +153,61 @@ def entry_sums(m: dict, seed: int, size: int) -> tuple[np.ndarray, ...]:
     )
 
 
-__all__ = ["Curriculum", "EntryWindow", "entry_sums"]
+class WorldMix:
+    """The host side of a world mixture: each seed's draw weights, its curriculum
+    (``train.curriculum``, None for fixed weights) and what is logged and saved of them.
+
+    Attributes:
+        weights: (S, E) each seed's draw probabilities for the next chunk.
+    """
+
+    def __init__(self, base: np.ndarray, curricula: list[Curriculum] | None, num_seeds: int):
+        self.size = len(base)
+        self.curricula = curricula
+        fixed = np.asarray(base, np.float64) / np.sum(base)
+        self.weights = np.stack(
+            [c.weights for c in curricula] if curricula else [fixed] * num_seeds
+        )
+
+    @classmethod
+    def of(cls, cfg: Any, mixture: Any, num_seeds: int) -> WorldMix | None:
+        """The mixture of run config ``cfg`` (None without ``env.scenario.mix``);
+        ``mixture`` is the env's :class:`jaxnav.scenarios.mixture.Mixture` (or None)."""
+        if mixture is None:
+            return None
+        cur = cfg.train.curriculum
+        curricula = None
+        if cur.mode != "none":
+            curricula = [Curriculum(cur, mixture.weights) for _ in range(num_seeds)]
+        return cls(mixture.weights, curricula, num_seeds)
+
+    def log_rows(self) -> list[dict]:
+        """Per seed, ``mix/<e>/weight`` of the chunk just run (its rows log them)."""
+        return [{f"mix/{e}/weight": float(w[e]) for e in range(self.size)} for w in self.weights]
+
+    def update(self, m: dict) -> None:
+        """Fold in one chunk's metrics (S, K): the curricula's next weights."""
+        if self.curricula:
+            self.weights = np.stack(
+                [c.update(*entry_sums(m, i, self.size)) for i, c in enumerate(self.curricula)]
+            )
+
+    def state_dict(self) -> dict:
+        return {"curricula": [c.state_dict() for c in self.curricula or []]}
+
+    def load(self, topo: Any, state: dict | None) -> None:
+        """Continue from a checkpoint's ``state`` (read on process 0 and broadcast over
+        ``topo``, a :class:`jaxnav.distributed.Topology`)."""
+        if topo.num_processes > 1:  # JSON bytes from process 0, its length first
+            raw = np.frombuffer(json.dumps(state).encode(), np.uint8) if topo.is_main else None
+            n = int(topo.broadcast(np.asarray(0 if raw is None else raw.size, np.int64)))
+            buf = topo.broadcast(raw if raw is not None else np.zeros(n, np.uint8))
+            state = json.loads(np.asarray(buf).tobytes().decode())
+        if not self.curricula or not state:  # fixed weights (or a run saved without)
+            return
+        for c, saved in zip(self.curricula, state["curricula"]):
+            c.load_state_dict(saved)
+        self.weights = np.stack([c.weights for c in self.curricula])
+
+
+__all__ = ["Curriculum", "EntryWindow", "WorldMix", "entry_sums"]

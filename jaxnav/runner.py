@@ -23,7 +23,7 @@ from jaxnav.algorithms import make_algorithm
 from jaxnav.algorithms.base import Learner
 from jaxnav.checkpoint import CheckpointDir
 from jaxnav.config import Config
-from jaxnav.curriculum import Curriculum, entry_sums
+from jaxnav.curriculum import WorldMix
 from jaxnav.eval.periodic import held_out_env, make_periodic_evaluate
 from jaxnav.eval.rollout import eval_key
 from jaxnav.export import export_seeds
@@ -167,7 +167,7 @@ def _finite(tree) -> jax.Array:
     return jnp.all(jnp.stack(ok)) if ok else jnp.asarray(True)
 
 
-def _chunk_with_weights(algo: Learner, state, weights: jax.Array):
+def _with_weights(algo: Learner, state, weights: jax.Array):
     """``algo.chunk(state)`` with the world mixture's (E,) draw weights ``weights``.
 
     Why this way: learners read ``algo.env_params`` when their chunk is traced (every
@@ -180,63 +180,6 @@ def _chunk_with_weights(algo: Learner, state, weights: jax.Array):
         return algo.chunk(state)
     finally:
         algo.env_params = fixed
-
-
-class WorldMix:
-    """The host side of a world mixture: each seed's draw weights, its curriculum
-    (``train.curriculum``, None for fixed weights) and what is logged and saved of them.
-
-    Attributes:
-        weights: (S, E) each seed's draw probabilities for the next chunk.
-    """
-
-    def __init__(self, base: np.ndarray, curricula: list[Curriculum] | None, num_seeds: int):
-        self.size = len(base)
-        self.curricula = curricula
-        fixed = np.asarray(base, np.float64) / np.sum(base)
-        self.weights = np.stack(
-            [c.weights for c in curricula] if curricula else [fixed] * num_seeds
-        )
-
-    @classmethod
-    def of(cls, cfg: Config, mixture, num_seeds: int) -> WorldMix | None:
-        """The run's mixture (None without ``env.scenario.mix``)."""
-        if mixture is None:
-            return None
-        cur = cfg.train.curriculum
-        curricula = None
-        if cur.mode != "none":
-            curricula = [Curriculum(cur, mixture.weights) for _ in range(num_seeds)]
-        return cls(mixture.weights, curricula, num_seeds)
-
-    def log_rows(self) -> list[dict]:
-        """Per seed, ``mix/<e>/weight`` of the chunk just run (its rows log them)."""
-        return [{f"mix/{e}/weight": float(w[e]) for e in range(self.size)} for w in self.weights]
-
-    def update(self, m: dict) -> None:
-        """Fold in one chunk's metrics (S, K): the curricula's next weights."""
-        if self.curricula:
-            self.weights = np.stack(
-                [c.update(*entry_sums(m, i, self.size)) for i, c in enumerate(self.curricula)]
-            )
-
-    def state_dict(self) -> dict:
-        return {"curricula": [c.state_dict() for c in self.curricula or []]}
-
-    def load(self, topo: distributed.Topology, state: dict | None) -> None:
-        """Continue from a checkpoint's ``state`` (read on process 0; broadcast)."""
-        import json
-
-        if topo.num_processes > 1:  # JSON bytes from process 0, its length first
-            raw = np.frombuffer(json.dumps(state).encode(), np.uint8) if topo.is_main else None
-            n = int(topo.broadcast(np.asarray(0 if raw is None else raw.size, np.int64)))
-            buf = topo.broadcast(raw if raw is not None else np.zeros(n, np.uint8))
-            state = json.loads(np.asarray(buf).tobytes().decode())
-        if not self.curricula or not state:  # fixed weights (or a run saved without)
-            return
-        for c, saved in zip(self.curricula, state["curricula"]):
-            c.load_state_dict(saved)
-        self.weights = np.stack([c.weights for c in self.curricula])
 
 
 class _Session:
@@ -268,33 +211,23 @@ class _Session:
             return topo.shard_state(jax.vmap(algo.init)(jnp.stack(keys)), width)
 
         self.shardings = topo.shardings(jax.eval_shape(init))
-        if mix is None:
-            chunk = over_seeds(algo.chunk, len(seeds))
+        # a world mixture's (S, E) draw weights are an input: a curriculum moves them
+        chunk = over_seeds(algo.chunk if mix is None else partial(_with_weights, algo), len(seeds))
+        weights_in = () if mix is None else (rep,)
 
-            def step(state):
-                state, m = chunk(state)
-                return state, m, _finite(state.params)
+        def step(state, *weights):
+            state, m = chunk(state, *weights)
+            return state, m, _finite(state.params)
 
-            # the state is donated: the replay buffer is updated in place
-            self.chunk = jax.jit(
-                step,
-                in_shardings=(self.shardings,),
-                out_shardings=(self.shardings, rep, rep),
-                donate_argnums=0,
-            )
-        else:  # the mixture's (S, E) weights are an argument: a curriculum moves them
-            chunk = over_seeds(partial(_chunk_with_weights, algo), len(seeds))
-
-            def step(state, weights):
-                state, m = chunk(state, weights)
-                return state, m, _finite(state.params)
-
-            jitted = jax.jit(
-                step,
-                in_shardings=(self.shardings, rep),
-                out_shardings=(self.shardings, rep, rep),
-                donate_argnums=0,
-            )
+        # the state is donated: the replay buffer is updated in place
+        self.chunk = jax.jit(
+            step,
+            in_shardings=(self.shardings, *weights_in),
+            out_shardings=(self.shardings, rep, rep),
+            donate_argnums=0,
+        )
+        if mix is not None:
+            jitted = self.chunk
             self.chunk = lambda state: jitted(
                 state, topo.place(np.asarray(mix.weights, np.float32), rep)
             )

@@ -12,8 +12,8 @@ import jaxnav
 from jaxnav import distributed
 from jaxnav.checkpoint import CheckpointDir
 from jaxnav.config import CurriculumConfig
-from jaxnav.curriculum import Curriculum
-from jaxnav.runner import WorldMix, run_training
+from jaxnav.curriculum import Curriculum, WorldMix
+from jaxnav.runner import run_training
 
 
 def _feed(c, n, s):
