@@ -99,9 +99,10 @@ def train(cfg, repeats: int) -> dict:
     ):
         state, _ = chunk(state)
     thread = lambda out, args: (out[0],)
-    c, med = _timed(chunk, (state,), repeats, thread)
+    _, med = _timed(chunk, (state,), repeats, thread)
     steps = learner.steps_per_update * cfg.train.updates_per_chunk
-    return {"compile_s": round(c, 2), "median_s": round(med, 4), "env_steps_per_s": steps / med}
+    # compiled during the warm-up chunks: no compile time apart here
+    return {"compile_s": None, "median_s": round(med, 4), "env_steps_per_s": steps / med}
 
 
 def evaluate(cfg, repeats: int) -> dict:
@@ -109,7 +110,10 @@ def evaluate(cfg, repeats: int) -> dict:
     ev, ev_params = held_out_env(cfg, env.unwrapped)
     n, t = cfg.train.eval_worlds, ev.unwrapped.cfg.max_steps
     run = make_periodic_evaluate(ev, ev_params, n, t)
-    policy = lambda obs: jax.numpy.zeros((*obs.shape[:-1], 2)) + 0.5  # forward, turning
+    # turning in place (v = 0, full omega): no goal, no wall, so every episode runs its
+    # max_steps and n * max_steps steps are simulated (a stage4 pedestrian may still hit
+    # the robot and end an episode early)
+    policy = lambda obs: jax.numpy.zeros((*obs.shape[:-1], 2)) + jax.numpy.array([-1.0, 1.0])
     fn = jax.jit(lambda key: run(policy, key))
     c, med = _timed(fn, (jax.random.PRNGKey(0),), repeats)
     return {"compile_s": round(c, 2), "median_s": round(med, 4), "env_steps_per_s": n * t / med}
