@@ -14,7 +14,8 @@ Rows, each with compile time apart from the steady state (median of ``--repeats`
   each, ``env.max_steps`` steps).
 
 Configs: ``sac.yaml`` (random obstacles, padded 8 walls / 8 pillars), ``sac.yaml`` padded
-to the mixture's sizes (16 / 9 / 4 pedestrians: the padding alone), ``sac_mix.yaml``.
+to the mixture's sizes (16 / 9 / 4 pedestrians: the padding alone), the same without the
+pedestrian slots, ``sac_mix.yaml``.
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ PADDED = [
 CONFIGS = {
     "sac.yaml": ("sac.yaml", []),
     "sac.yaml padded like the mix": ("sac.yaml", PADDED),
+    "sac.yaml padded, no pedestrian slots": ("sac.yaml", [*PADDED[:2], PADDED[3]]),
     "sac_mix.yaml": ("sac_mix.yaml", []),
 }
 
@@ -125,11 +127,13 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=100)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--only", nargs="*", default=["sim", "train", "eval"])
+    ap.add_argument("--configs", nargs="*", default=list(CONFIGS), help="names of CONFIGS")
     ap.add_argument("--json")
     args = ap.parse_args()
     rows = []
     for what in args.only:
-        for name, (path, extra) in CONFIGS.items():
+        for name in args.configs:
+            path, extra = CONFIGS[name]
             cfg = jaxnav.load_config(path, extra)
             if what == "sim":
                 row = sim(cfg, args.worlds, args.steps, args.repeats)
