@@ -15,7 +15,7 @@ import numpy as np
 
 from jaxnav.config import ConfigError, EnvConfig
 from jaxnav.scenarios import file_generator, scenario, spec_of
-from jaxnav.scenarios.mixture import entry_params
+from jaxnav.scenarios.mixture import Mixture, entry_params
 from jaxnav.scenarios.pedestrian_file import load_pedestrian_csv
 from jaxnav.scenarios.world_file import load_world_file
 from jaxnav.sim.collision import KIND_NONE, swept_collision
@@ -58,8 +58,6 @@ class NavEnv:
         self.spec = spec_of(cfg)
         self.world_file, self.mixture = None, None
         if sc.mix:  # every world draws one of several scenarios (padded to one shape)
-            from jaxnav.scenarios.mixture import Mixture
-
             self.mixture = Mixture(cfg, self.robot.radius[1], self._max_step())
             self.spec, self._generate = self.mixture.spec, self.mixture.generate
         elif sc.name == "file":
