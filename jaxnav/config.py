@@ -516,6 +516,7 @@ class OffPolicyConfig:
     priority_beta: float = 0.4  # importance-weight exponent, annealed to 1 over the run
     priority_eps: float = 1e-3
     normalize_obs: bool = True
+    anneal_lr: bool = False  # learning rates fall linearly to 0 over the learning updates
     checkpoint_buffer: bool = False  # include the replay buffer in checkpoints
 
     def __post_init__(self) -> None:
@@ -598,7 +599,6 @@ class DQNConfig(OffPolicyConfig):
     huber_delta: float = 1.0
     target_update_every: int = 1  # gradient steps between target updates
     max_grad_norm: float = 10.0
-    anneal_lr: bool = False  # learning rate falls linearly to 0 over the run's gradient steps
     epsilon_schedule: str = "linear"  # linear | exponential
     epsilon_start: float = 1.0
     epsilon_end: float = 0.02

@@ -34,6 +34,7 @@ from typing import Any
 
 import jax
 import jax.numpy as jnp
+import optax
 from flax import struct
 
 from jaxnav.algorithms.base import BaseLearner, step_stats
@@ -73,6 +74,15 @@ class OffPolicyLearner(BaseLearner):
         super().__init__(cfg, env, env_params, section.num_steps, section.normalize_obs)
         self.o = section
         self.num_actions = env.num_actions  # None: continuous (2,) actions
+
+    def learning_rate(self, lr: float, every: int = 1):
+        """``lr``, or with ``anneal_lr`` a schedule falling linearly to 0 over the run's
+        learning updates of an optimizer that steps every ``every``-th gradient step (the
+        optimizers count only the gradient steps after the warm-up)."""
+        if not self.o.anneal_lr:
+            return lr
+        learning = self.num_updates - self.o.warmup_steps // self.steps_per_update
+        return optax.linear_schedule(lr, 0.0, max(learning * self.o.gradient_steps // every, 1))
 
     # -- hooks (see the module docstring) ---------------------------------------------
     def action_example(self) -> jax.Array:

@@ -71,10 +71,7 @@ class DQN(OffPolicyLearner):
         enc = encoder_kwargs(cfg.network, env.layout)
         self.qnet = QNetwork(env.num_actions, enc, d.dueling)
         self.policy_net = CategoricalActor(env.num_actions, enc)  # the folded Q head
-        lr = d.learning_rate
-        if d.anneal_lr:  # the optimizer counts only the gradient steps after the warm-up
-            learning = self.num_updates - d.warmup_steps // self.steps_per_update
-            lr = optax.linear_schedule(lr, 0.0, max(learning, 1) * d.gradient_steps)
+        lr = self.learning_rate(d.learning_rate)
         self.tx = optax.chain(optax.clip_by_global_norm(d.max_grad_norm), optax.adam(lr))
 
     # -- policy -------------------------------------------------------------------------

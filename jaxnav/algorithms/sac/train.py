@@ -42,7 +42,12 @@ class SAC(OffPolicyLearner):
         enc = encoder_kwargs(cfg.network, env.layout)
         self.actor = TanhGaussianActor(2, enc)
         self.critic = QCritic(enc)
-        self.tx = {k: optax.adam(s.learning_rate) for k in ("actor", "critic", "alpha")}
+        lr = self.learning_rate(s.learning_rate)  # the temperature keeps a constant rate
+        self.tx = {
+            "actor": optax.adam(lr),
+            "critic": optax.adam(lr),
+            "alpha": optax.adam(s.learning_rate),
+        }
 
     # -- policy ---------------------------------------------------------------------
     def act(self, actor_params, obs_stats: RunningStats, obs: jax.Array) -> jax.Array:

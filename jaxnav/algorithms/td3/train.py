@@ -75,8 +75,10 @@ class TD3(OffPolicyLearner):
         self.critic = QCritic(enc)
         self.critics = ("q1", "q2") if t.twin else ("q1",)
         self.tx = {
-            "actor": optax.adam(t.actor_learning_rate or t.learning_rate),
-            "critic": optax.adam(t.learning_rate),
+            "actor": optax.adam(
+                self.learning_rate(t.actor_learning_rate or t.learning_rate, t.policy_delay)
+            ),
+            "critic": optax.adam(self.learning_rate(t.learning_rate)),
         }
 
     # -- policy -------------------------------------------------------------------------
