@@ -28,8 +28,9 @@ MARKER = "COMMITTED"
 _HEAD_ORDER = ("mean", "raw_log_std", "logits", "value", "q")
 _AUTO = re.compile(r"(Encoder|Dense|Conv)_(\d+)")
 # State fields added after snapshots were written: an older snapshot restores with these
-# taken from the template (their defaults), e.g. a world's map index (-1: no map).
-_ADDED = re.compile(r"(^|/)world/grid$")
+# taken from the template (their defaults), e.g. a world's map index (-1: no map), the
+# agents' presence mask (all present).
+_ADDED = re.compile(r"(^|/)(world/grid|agents/present)$")
 
 
 def _flat(state: Any) -> dict[str, np.ndarray]:

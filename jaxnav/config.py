@@ -284,7 +284,11 @@ class SafetyConfig:
 class EnvConfig:
     """The simulator: robots, sensors, world source, observation and reward."""
 
-    num_agents: int = 1
+    num_agents: int = 1  # robot slots per world (N, the most robots present)
+    # [lo, hi]: the number of robots present, drawn uniformly per world at reset (the
+    # other slots are absent: invisible, never colliding, masked out of every loss and
+    # statistic); unset: all num_agents present
+    agents_range: tuple[int, int] | None = None
     num_worlds: int = 64  # parallel worlds used by the trainers
     dynamics: str = "turtlebot3_burger"  # preset name, see jaxnav.sim.dynamics.ROBOT_PRESETS
     actions: str = "continuous"  # continuous | discrete5 | discrete11
@@ -309,6 +313,14 @@ class EnvConfig:
 
         _require(self.num_agents >= 1, "num_agents", f"must be >= 1, got {self.num_agents}")
         _require(self.num_worlds >= 1, "num_worlds", f"must be >= 1, got {self.num_worlds}")
+        if self.agents_range is not None:
+            lo, hi = self.agents_range
+            _require(
+                1 <= lo <= hi <= self.num_agents,
+                "agents_range",
+                f"must be [lo, hi] with 1 <= lo <= hi <= num_agents={self.num_agents} "
+                "(raise env.num_agents, or unset agents_range for all robots)",
+            )
         _require(
             self.dynamics in ROBOT_PRESETS,
             "dynamics",
@@ -341,6 +353,12 @@ class NetworkConfig:
     lidar_encoder: str = "mlp"  # mlp: the scan is a plain input; conv: circular 1D convs
     conv_channels: tuple[int, ...] = (16, 16)
     conv_kernel: int = 5
+    # the observation's neighbour slots: flat (plain inputs, as the rest) | deepsets (a
+    # per-neighbour MLP, pooled) | attention (SARL-style softmax over neighbours); the
+    # set encoders take any number of slots (see jaxnav.networks.neighbors)
+    neighbors: str = "flat"
+    neighbor_hidden: tuple[int, ...] = (64, 64)  # the per-neighbour MLP
+    neighbor_pool: str = "mean"  # deepsets pooling over valid neighbours: sum | mean | max
 
     def __post_init__(self) -> None:
         _require(
@@ -363,6 +381,19 @@ class NetworkConfig:
             self.conv_kernel >= 1 and self.conv_kernel % 2 == 1,
             "conv_kernel",
             "must be odd and >= 1",
+        )
+        _require(
+            self.neighbors in ("flat", "deepsets", "attention"),
+            "neighbors",
+            "choose flat, deepsets or attention",
+        )
+        _require(
+            len(self.neighbor_hidden) >= 1 and min(self.neighbor_hidden) >= 1,
+            "neighbor_hidden",
+            "need >= 1 layer of >= 1 unit",
+        )
+        _require(
+            self.neighbor_pool in ("sum", "mean", "max"), "neighbor_pool", "choose sum, mean or max"
         )
 
 
@@ -658,6 +689,12 @@ class Config:
         from jaxnav.algorithms import LEARNERS  # the registry (imports no learner module)
 
         _require(self.algo in LEARNERS, "algo", f"choose from {list(LEARNERS)}")
+        _require(
+            self.network.neighbors == "flat" or self.env.observation.num_neighbors > 0,
+            "network.neighbors",
+            f"{self.network.neighbors} encodes neighbour slots: set "
+            "env.observation.num_neighbors >= 1 (or network.neighbors=flat)",
+        )
         self.eval_env_config()  # fail at load time, naming train.eval_env.<key>
         section = getattr(self, self.algo, None)
         if hasattr(section, "check_run"):  # a learner's checks against the whole run

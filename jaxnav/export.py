@@ -9,9 +9,15 @@ The pair is everything :mod:`jaxnav.deploy` needs to run the policy with NumPy a
 * ``policy.npz`` (``allow_pickle=False``): ``actor/<module path>/<param>`` weight arrays,
   ``obs_mean`` and ``obs_var`` (the observation normalizer; identity when disabled).
 * ``policy.json``: ``format_version``, ``algorithm``, ``network`` (hidden sizes,
-  activation, encoder), ``observation`` (size, named slices, lidar beams and angles,
-  range limits, normalization clip), ``action`` (type, table, units, bounds, dt),
-  ``robot`` limits, ``jaxnav_version`` and ``sha256`` of the weights.
+  activation, encoder, neighbour encoder), ``observation`` (size, named slices, lidar
+  beams and angles, range limits, neighbour slot layout, normalization clip),
+  ``action`` (type, table, units, bounds, dt), ``robot`` limits, ``jaxnav_version`` and
+  ``sha256`` of the weights.
+
+A policy with a set encoder of the neighbours (``network.neighbors`` deepsets or
+attention) runs with any number of neighbour slots: its normalizer is the identity over
+the neighbour block (0 and 1 in ``obs_mean``/``obs_var``), so a deployment with K' slots
+extends it with more of the same (:mod:`jaxnav.deploy.policy` does).
 """
 
 from __future__ import annotations
@@ -28,7 +34,9 @@ from flax import traverse_util
 import jaxnav
 from jaxnav.config import Config, to_dict
 from jaxnav.deploy.policy import HEAD_RULES, weights_sha256  # shared with the loader
+from jaxnav.networks.neighbors import raw_neighbors
 from jaxnav.networks.normalizer import CLIP, RunningStats
+from jaxnav.sim.observation import NEIGHBOR_FEATURES
 from jaxnav.sim.raycast import beam_offsets
 
 FORMAT_VERSION = 2
@@ -79,6 +87,9 @@ def policy_metadata(cfg: Config, env, algorithm: str, policy_kind: str, arrays: 
             "lidar_max_range": float(p.lidar.max_range),
             "lidar_encoding": "clip(range, min_range, max_range) / max_range",
             "goal_encoding": "distance_m, cos(bearing), sin(bearing) in the robot frame",
+            "neighbor_encoding": f"{NEIGHBOR_FEATURES} per slot, nearest first: x, y (m), "
+            "vx, vy (m/s, relative) in the robot frame, radius (m), valid (1 real, 0 "
+            "padding: an all-zero slot)",
             "normalization": {"clip": CLIP, "eps": 1e-8},
         },
         "action": {
@@ -117,6 +128,8 @@ def export_policy(
     """Write ``<out>.npz`` and ``<out>.json``; ``normalize``: whether the policy used
     ``obs_stats`` (identity normalizer otherwise). Returns the npz path."""
     out = Path(out)
+    if normalize and cfg.network.neighbors != "flat":  # what the learner's normalize did
+        obs_stats = raw_neighbors(obs_stats, env.layout.slices["neighbors"])
     arrays = policy_arrays(actor_params, obs_stats, normalize)
     meta = policy_metadata(cfg, env, algorithm, policy_kind, arrays)
     buf = io.BytesIO()

@@ -338,6 +338,7 @@ def test_pedestrian_policy_reciprocates_with_robots():
             collision=jnp.zeros(1, jnp.int32),
             lidar_offset=jnp.zeros(1),
             range_scale=jnp.ones(1),
+            present=jnp.ones(1, bool),
         )
         peds = Pedestrians(  # 0 walks at the robot, 1 walks freely, 2 is padding
             pos=jnp.array([[0.0, 0.0], [0.0, 5.0], [1.0, 1.0]]),

@@ -17,6 +17,7 @@ from typing import Any, Protocol, runtime_checkable
 import jax
 import jax.numpy as jnp
 
+from jaxnav.networks.neighbors import raw_neighbors
 from jaxnav.networks.normalizer import RunningStats
 from jaxnav.wrappers.batched import batched_step
 
@@ -112,6 +113,10 @@ class BaseLearner:
             cfg.train.total_steps, self.steps_per_update, cfg.train.updates_per_chunk
         )
         self.normalizes_obs = normalize_obs
+        # a set encoder of the neighbour slots reads them un-normalized (K-agnostic)
+        self._raw_block = None
+        if cfg.network.neighbors != "flat":
+            self._raw_block = env.layout.slices["neighbors"]
         self._v_reset = jax.vmap(env.reset, (0, None))
         self._v_step = batched_step(env)  # vmapped step; only finished worlds reset
 
@@ -128,7 +133,11 @@ class BaseLearner:
 
     # -- policy -------------------------------------------------------------------
     def normalize(self, stats: RunningStats, obs: jax.Array) -> jax.Array:
-        return stats.normalize(obs) if self.normalizes_obs else obs
+        if not self.normalizes_obs:
+            return obs
+        if self._raw_block is not None:
+            stats = raw_neighbors(stats, self._raw_block)
+        return stats.normalize(obs)
 
     def policy_params(self, state) -> tuple[Any, RunningStats]:
         return state.params["actor"], state.obs_stats
@@ -159,9 +168,12 @@ def step_stats(info: dict, reward: jax.Array) -> dict:
     """Sums over one vectorized step (W worlds, N agents) that the host loop turns into
     episode means: finished episodes (per agent, counted when their world ends), their
     return/success/collision/timeout/length sums, active agent-steps, and every weighted
-    reward term as ``reward/<name>`` summed over active agent-steps."""
+    reward term as ``reward/<name>`` summed over active agent-steps. Absent slots
+    (``env.agents_range``) are no episodes."""
     ep, active = info["episode"], info["active"]
     done = jnp.broadcast_to(ep["done"][:, None], reward.shape).astype(jnp.float32)
+    if "present" in ep:
+        done = done * ep["present"]
     return {
         "episodes": jnp.sum(done),
         "return_sum": jnp.sum(done * ep["return"]),

@@ -5,6 +5,10 @@ Weight names (format 2) follow the explicit layer names of :mod:`jaxnav.networks
 (``actor/mean/*`` or ``actor/logits/*``, see :data:`HEADS`). Format 1 files carry flax's
 automatic names (``actor/Encoder_0/Dense_{i}/*``, ``actor/Dense_0/*``, ...); they load
 with their weights renamed to the format-2 names.
+
+A policy whose ``network.neighbors`` is a set encoder (``deepsets``, ``attention``; see
+:mod:`jaxnav.deploy.neighbors`) takes any number K' of neighbour slots: an observation
+of ``slices.neighbors[0] + 6 K'`` values. Files without ``network.neighbors`` are flat.
 """
 
 from __future__ import annotations
@@ -15,6 +19,14 @@ import re
 from pathlib import Path
 
 import numpy as np
+
+from jaxnav.deploy.neighbors import (
+    NEIGHBOR_FEATURES,
+    POOLS,
+    SET_ENCODERS,
+    encode_neighbors,
+    neighbor_layers,
+)
 
 SUPPORTED_FORMATS = (1, 2)  # jaxnav.export writes the newest
 # network.policy -> the layer whose output is the action: clipped (gaussian),
@@ -97,6 +109,15 @@ def check_metadata(meta: dict, where: str = "policy.json") -> None:
         raise PolicyFileError(
             f"{where}: network.lidar_encoder {net.get('lidar_encoder')!r} is not mlp or conv"
         )
+    neighbors = net.get("neighbors", "flat")
+    if neighbors not in ("flat", *SET_ENCODERS):
+        raise PolicyFileError(
+            f"{where}: network.neighbors {neighbors!r} is not flat, deepsets or attention"
+        )
+    if neighbors == "deepsets" and net.get("neighbor_pool") not in POOLS:
+        raise PolicyFileError(
+            f"{where}: network.neighbor_pool {net.get('neighbor_pool')!r} is not one of {POOLS}"
+        )
 
 
 def upgrade_weights(
@@ -146,13 +167,31 @@ class Policy:
         clip = meta["observation"]["normalization"]
         self._clip, self._eps = float(clip["clip"]), float(clip["eps"])
         self._head = HEADS[net["policy"]]
+        self._neighbors = net.get("neighbors", "flat")
+        self._set = self._neighbors != "flat"
+        if self._set:
+            self._nstart = int(meta["observation"]["slices"]["neighbors"][0])
+            self._nhidden = len(net["neighbor_hidden"])
+            self._pool = net.get("neighbor_pool", "mean")
         missing = [k for k in self.weight_names() if k not in self.w]
         if missing:
             raise PolicyFileError(f"{source}: missing weights {missing} (policy.json network)")
+        if self._set:  # the set encoder reads its slots un-normalized (any K)
+            block = slice(self._nstart, None)
+            ident = np.allclose(self.w["obs_mean"][block], 0.0) and np.allclose(
+                self.w["obs_var"][block], 1.0, atol=1e-6
+            )
+            if not ident:
+                raise PolicyFileError(
+                    f"{source}: a {self._neighbors} policy needs the identity normalizer "
+                    "over the neighbour block (re-export it with python -m jaxnav.export)"
+                )
 
     def weight_names(self) -> list[str]:
         """The arrays ``act`` reads (format-2 names)."""
         layers = [f"encoder/conv_{i}" for i in range(self._nconv)]
+        if self._set:
+            layers += neighbor_layers(self._neighbors, self._nhidden)
         layers += [f"encoder/hidden_{i}" for i in range(self._hidden)] + [self._head]
         names = [f"actor/{layer}/{p}" for layer in layers for p in ("kernel", "bias")]
         return [*names, "obs_mean", "obs_var"]
@@ -160,7 +199,21 @@ class Policy:
     def _dense(self, x, name):
         return x @ self.w[f"actor/{name}/kernel"] + self.w[f"actor/{name}/bias"]
 
+    def accepts(self, size: int) -> bool:
+        """Whether an observation of ``size`` values fits: exactly ``obs_dim``, or with a
+        set encoder of the neighbours, the part before them plus whole slots."""
+        if not self._set:
+            return size == self.obs_dim
+        return size >= self._nstart and (size - self._nstart) % NEIGHBOR_FEATURES == 0
+
     def _encode(self, x):
+        pooled = None
+        if self._set:
+            slots = x[:, self._nstart :].reshape(x.shape[0], -1, NEIGHBOR_FEATURES)
+            pooled = encode_neighbors(
+                slots, self.w, self._neighbors, self._nhidden, self._pool, self._act
+            )
+            x = x[:, : self._nstart]
         if self._conv:
             sl = self.meta["observation"]["slices"]["lidar"]
             frames = int(self.meta["observation"]["frame_stack"])
@@ -175,6 +228,8 @@ class Policy:
                     np.einsum("bwki,kio->bwo", windows, k) + self.w[f"actor/encoder/conv_{i}/bias"]
                 )
             x = np.concatenate([h.reshape(h.shape[0], -1), x[:, : sl[0]], x[:, sl[1] :]], axis=1)
+        if pooled is not None:
+            x = np.concatenate([x, pooled], axis=1)
         for i in range(self._hidden):
             x = self._act(self._dense(x, f"encoder/hidden_{i}"))
         return x
@@ -184,16 +239,18 @@ class Policy:
         obs = np.asarray(obs, np.float32)
         single = obs.ndim == 1
         x = obs[None] if single else obs
-        if x.shape[-1] != self.obs_dim:
+        if not self.accepts(x.shape[-1]):
+            want = f"{self._nstart} + 6 K" if self._set else str(self.obs_dim)
             raise ValueError(
                 f"observation has {x.shape[-1]} values, the policy expects "
-                f"{self.obs_dim} (see policy.json observation.slices)"
+                f"{want} (see policy.json observation.slices)"
             )
-        x = np.clip(
-            (x - self.w["obs_mean"]) / np.sqrt(self.w["obs_var"] + self._eps),
-            -self._clip,
-            self._clip,
-        )
+        d = x.shape[-1]
+        mean, var = self.w["obs_mean"], self.w["obs_var"]
+        if self._set:  # the identity over any number of neighbour slots
+            mean = np.concatenate([mean[: self._nstart], np.zeros(d - self._nstart, np.float32)])
+            var = np.concatenate([var[: self._nstart], np.ones(d - self._nstart, np.float32)])
+        x = np.clip((x - mean) / np.sqrt(var + self._eps), -self._clip, self._clip)
         out = self._dense(self._encode(x), self._head)
         a = head_action(self.meta["network"]["policy"], out)
         return a[0] if single else a

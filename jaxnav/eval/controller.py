@@ -47,6 +47,8 @@ class Loaded:
             policy's own for trained policies; a suite's for baselines, None).
         obs_size: the observation size the policy expects (None for baselines).
         source: where it came from (a path, or ``baseline``).
+        neighbor_start: for a set encoder of the neighbours (``network.neighbors``), where
+            its slots start: it then takes any number of them (None otherwise).
     """
 
     name: str
@@ -54,6 +56,14 @@ class Loaded:
     env: EnvConfig | None
     obs_size: int | None
     source: str
+    neighbor_start: int | None = None
+
+    def expected_size(self, env) -> int | None:
+        """The observation size it takes in ``env`` (a bare or wrapped NavEnv)."""
+        start = self.neighbor_start
+        if start is not None and env.layout.slices["neighbors"][0] == start:
+            return env.obs_size  # the same observation but for the number of neighbours
+        return self.obs_size
 
 
 def from_policy_fn(fn: Callable[[jax.Array], jax.Array]) -> Controller:
@@ -157,17 +167,26 @@ def _policy_file(path: Path) -> Loaded:
             }
         )
     }
-    mean, var = jnp.asarray(w["obs_mean"]), jnp.asarray(w["obs_var"])
     clip, eps = pol._clip, pol._eps
+    start = pol._nstart if pol._set else None
 
     def make(env) -> Controller:
+        mean, var = jnp.asarray(w["obs_mean"]), jnp.asarray(w["obs_var"])
+        if start is not None:  # the identity normalizer over however many slots
+            mean, var = _resized(mean, start, env.obs_size, 0.0), _resized(var, start, env.obs_size, 1.0)
+
         def act(key, obs, state, env_params):
             x = jnp.clip((obs - mean) / jnp.sqrt(var + eps), -clip, clip)
             return deterministic_action(kind, module.apply(params, x))
 
         return act
 
-    return Loaded(path.stem, make, env_cfg, pol.obs_dim, str(path))
+    return Loaded(path.stem, make, env_cfg, pol.obs_dim, str(path), start)
+
+
+def _resized(x: jax.Array, start: int, size: int, fill: float) -> jax.Array:
+    """The first ``start`` values of ``x`` (D,) padded with ``fill`` to ``size``."""
+    return jnp.concatenate([x[:start], jnp.full((size - start,), fill, x.dtype)])
 
 
 def _run_dir(path: Path, checkpoint: str) -> Loaded:
@@ -177,10 +196,16 @@ def _run_dir(path: Path, checkpoint: str) -> Loaded:
     first = jax.tree_util.tree_map(lambda x: x[0], state)  # seed train.seed
     actor, stats = algo.policy_params(first)
 
-    def make(bare) -> Controller:
-        return from_policy_fn(lambda obs: algo.act(actor, stats, obs))
+    start = None if cfg.network.neighbors == "flat" else env.layout.slices["neighbors"][0]
 
-    return Loaded(f"{cfg.algo}:{path.name}", make, cfg.env, env.obs_size, str(path))
+    def make(bare) -> Controller:
+        s = stats
+        if start is not None and bare.obs_size != env.obs_size:  # other neighbour count
+            size = bare.obs_size
+            s = s.replace(mean=_resized(s.mean, start, size, 0.0), var=_resized(s.var, start, size, 1.0))
+        return from_policy_fn(lambda obs: algo.act(actor, s, obs))
+
+    return Loaded(f"{cfg.algo}:{path.name}", make, cfg.env, env.obs_size, str(path), start)
 
 
 def load_controller(policy: str = "", baseline: str = "", checkpoint: str = "latest") -> Loaded:

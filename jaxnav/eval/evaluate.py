@@ -71,7 +71,8 @@ def _env_and_controller(loaded: Loaded, cfg: EnvConfig, label: str = ""):
     """The evaluation env of ``cfg`` (ORCA pedestrians for ``pedestrian_motion=policy``),
     its params and ``loaded``'s controller for it; the observation size is checked."""
     env, params = eval_env(cfg, _pedestrian_policy(cfg))
-    check_observation(env, loaded.obs_size, f"{loaded.name} on {label or cfg.scenario.name}")
+    what = f"{loaded.name} on {label or cfg.scenario.name}"
+    check_observation(env, loaded.expected_size(env), what)
     return env, params, loaded.make(env.unwrapped)
 
 

@@ -105,9 +105,10 @@ def load_failures(path: str | Path, key: str = "replay") -> list[FailureGroup]:
         p = f"g{i}/"
         parts = []
         for part, cls in _PARTS:
-            parts.append(
-                cls(**{f.name: data[f"{p}{part}/{f.name}"] for f in dataclasses.fields(cls)})
-            )
+            fields = {f.name: data.get(f"{p}{part}/{f.name}") for f in dataclasses.fields(cls)}
+            if part == "agents" and fields["present"] is None:  # written before agents_range
+                fields["present"] = np.ones_like(fields["done"], bool)
+            parts.append(cls(**fields))
         env = from_dict(EnvConfig, json.loads(str(data[p + "env"])), "env")
         groups.append(
             FailureGroup(

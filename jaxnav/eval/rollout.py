@@ -168,6 +168,7 @@ def make_rollout(
             "ped_pos0": sim0.peds.pos,
             "success": final.success,
             "collision_kind": final.collision,
+            "present": final.present,
             "steps": jnp.sum(steps["active"], axis=0),
             "return": ret,
             "initial": (sim0.world, a0, sim0.peds),
@@ -179,21 +180,24 @@ def make_rollout(
 def summary(record: dict, dt: float) -> dict:
     """The periodic-evaluation rates of a rollout record (jittable): per-agent
     ``success``, ``collision``, ``timeout`` (they sum to 1), ``return`` (mean episode
-    return), ``time_to_goal`` (mean seconds, successful agents), ``collision/<kind>``."""
+    return), ``time_to_goal`` (mean seconds, successful agents), ``collision/<kind>``,
+    over the robots present (``env.agents_range``: absent slots are no agents)."""
     success = record["success"].astype(jnp.float32)
     kind = record["collision_kind"]
     collision = (kind > 0).astype(jnp.float32)
+    present = record["present"].astype(jnp.float32) if "present" in record else None
+    mean = jnp.mean if present is None else lambda x: jnp.sum(x * present) / jnp.sum(present)
     out = {
-        "success": jnp.mean(success),
-        "collision": jnp.mean(collision),
-        "timeout": jnp.mean(1.0 - success - collision),
-        "return": jnp.mean(record["return"]),
+        "success": mean(success),
+        "collision": mean(collision),
+        "timeout": mean(1.0 - success - collision),
+        "return": mean(record["return"]),
         "time_to_goal": jnp.sum(record["steps"] * success)
         / jnp.maximum(jnp.sum(success), 1.0)
         * dt,
     }
     for k, name in enumerate(KIND_NAMES[1:], start=1):
-        out[f"collision/{name}"] = jnp.mean((kind == k).astype(jnp.float32))
+        out[f"collision/{name}"] = mean((kind == k).astype(jnp.float32))
     return out
 
 

@@ -95,14 +95,16 @@ def suite_env(
     a baseline), with the user's ``overrides`` (a nested env mapping) applied last.
 
     Sensors, robot, observation, actions, dynamics and the safety shield stay the
-    policy's; the scenario, agent count and time limit are the suite's; domain
-    randomization (a training device) is off.
+    policy's; the scenario, agent count and time limit are the suite's (every robot
+    present: a policy's ``agents_range`` is a training device, like domain
+    randomization, which is off).
     """
     base = to_dict(policy_env if policy_env is not None else EnvConfig())
     default_scenario = to_dict(EnvConfig().scenario)
     data = _merge(base, {k: v for k, v in suite.env.items() if k != "scenario"})
     data["scenario"] = _merge(default_scenario, suite.env.get("scenario", {}))
     data["randomize"] = {}
+    data["agents_range"] = None
     if overrides:
         data = _merge(data, overrides)
     cfg = from_dict(EnvConfig, data, "env")

@@ -2,12 +2,15 @@
 
 Both run an encoder over the observation: an MLP, optionally preceded by circular 1D
 convolutions over the lidar part (the scan wraps around for a 360-degree lidar, so the
-convolution pads circularly instead of with zeros).
+convolution pads circularly instead of with zeros) and by a permutation-invariant
+encoder of the neighbour slots (:mod:`jaxnav.networks.neighbors`), whose output is
+appended to the MLP's input.
 
 Every layer is named explicitly, so the parameter tree (and the exported
 ``policy.npz``, see :mod:`jaxnav.export`) does not shift when a layer is added:
 
-* ``encoder/conv_{i}`` (conv encoder only), ``encoder/hidden_{i}``;
+* ``encoder/conv_{i}`` (conv encoder only), ``encoder/neighbors/phi_{i}`` (and
+  ``score_0``, ``score_out`` for attention; set encoders only), ``encoder/hidden_{i}``;
 * heads: ``mean`` and ``log_std`` (a parameter, :class:`GaussianActor`) or ``raw_log_std``
   (a layer, :class:`TanhGaussianActor`), ``logits``, ``value``, ``q``.
 """
@@ -20,6 +23,8 @@ from collections.abc import Sequence
 import flax.linen as nn
 import jax
 import jax.numpy as jnp
+
+from jaxnav.networks.neighbors import NeighborEncoder, neighbor_kwargs, split_neighbors
 
 ACTIVATIONS = {"tanh": nn.tanh, "relu": nn.relu, "elu": nn.elu, "silu": nn.silu}
 
@@ -36,10 +41,25 @@ class Encoder(nn.Module):
     lidar: tuple[int, int, int] | None = None  # (start, frames, beams) for the conv encoder
     conv_channels: Sequence[int] = ()
     conv_kernel: int = 5
+    neighbors: str = "flat"  # flat | deepsets | attention
+    # set encoders: (start, tail) of the neighbour block, ``tail`` values after it
+    neighbor_block: tuple[int, int] | None = None
+    neighbor_hidden: Sequence[int] = ()
+    neighbor_pool: str = "mean"
 
     @nn.compact
     def __call__(self, x: jax.Array) -> jax.Array:
         act = ACTIVATIONS[self.activation]
+        pooled = None
+        if self.neighbors != "flat":  # the block comes after the lidar: its slice holds
+            x, slots = split_neighbors(x, *self.neighbor_block)
+            pooled = NeighborEncoder(
+                self.neighbors,
+                self.neighbor_hidden,
+                self.activation,
+                self.neighbor_pool,
+                name="neighbors",
+            )(slots)
         if self.lidar is not None and self.conv_channels:
             start, frames, beams = self.lidar
             stop = start + frames * beams
@@ -59,6 +79,8 @@ class Encoder(nn.Module):
                 )
             h = h.reshape(*x.shape[:-1], -1)
             x = jnp.concatenate([h, x[..., :start], x[..., stop:]], axis=-1)
+        if pooled is not None:
+            x = jnp.concatenate([x, pooled], axis=-1)
         for i, width in enumerate(self.hidden):
             x = act(nn.Dense(width, kernel_init=orthogonal(math.sqrt(2)), name=f"hidden_{i}")(x))
         return x
@@ -115,6 +137,7 @@ def encoder_kwargs(net_cfg, layout) -> dict:
         "lidar": lidar,
         "conv_channels": tuple(net_cfg.conv_channels) if lidar else (),
         "conv_kernel": net_cfg.conv_kernel,
+        **neighbor_kwargs(net_cfg, layout),
     }
 
 
@@ -140,8 +163,13 @@ class QCritic(nn.Module):
 
     @nn.compact
     def __call__(self, obs: jax.Array, action: jax.Array) -> jax.Array:
-        # the action goes last, so the lidar slice of a conv encoder is unchanged
-        h = Encoder(**self.encoder, name="encoder")(jnp.concatenate([obs, action], axis=-1))
+        # the action goes last, so the lidar slice of a conv encoder is unchanged (and
+        # the neighbour block of a set encoder is followed by it)
+        enc = self.encoder
+        if enc.get("neighbor_block") is not None:
+            start, tail = enc["neighbor_block"]
+            enc = {**enc, "neighbor_block": (start, tail + action.shape[-1])}
+        h = Encoder(**enc, name="encoder")(jnp.concatenate([obs, action], axis=-1))
         return nn.Dense(1, kernel_init=orthogonal(1.0), name="q")(h)[..., 0]
 
 

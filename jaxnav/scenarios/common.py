@@ -176,9 +176,17 @@ def spawn_pedestrians(
 
 
 def make_agents(
-    pos: jax.Array, theta: jax.Array, goal: jax.Array, radius: jax.Array, max_v: jax.Array
+    pos: jax.Array,
+    theta: jax.Array,
+    goal: jax.Array,
+    radius: jax.Array,
+    max_v: jax.Array,
+    present: jax.Array | None = None,
 ) -> Agents:
+    """Agents at rest at their starts; ``present`` (N,) bool (default all) marks the
+    slots that hold a robot (absent ones start done)."""
     n = pos.shape[0]
+    present = jnp.ones((n,), bool) if present is None else present
     return Agents(
         pos=pos.astype(jnp.float32),
         theta=theta.astype(jnp.float32),
@@ -186,11 +194,12 @@ def make_agents(
         radius=radius.astype(jnp.float32),
         max_v=max_v.astype(jnp.float32),
         goal=goal.astype(jnp.float32),
-        done=jnp.zeros((n,), bool),
+        done=~present,
         success=jnp.zeros((n,), bool),
         collision=jnp.zeros((n,), jnp.int32),
         lidar_offset=jnp.zeros((n,)),
         range_scale=jnp.ones((n,)),
+        present=present,
     )
 
 

@@ -4,6 +4,11 @@
   walls; starts and goals keep ``clearance`` from every obstacle and from each other.
 * ``circle-swap``: agents evenly on a ring of radius ``swap_radius``, each heading for
   the antipodal point (the classic ORCA/CADRL stress test); the ring's phase is random.
+  With fewer robots present than slots (``env.agents_range``) the ring is theirs.
+
+The sequential placements (``random-obstacles``, ``crossings``, ``grid``) place slot i
+against the earlier slots only, so their first ``num_present`` slots are a valid world
+of that many robots as they stand.
 * ``crossings``: CADRL-style random interacting cases: starts and goals resampled until
   each agent's straight path meets an earlier agent's path.
 * ``grid``: a walled room of square cells, ``grid_fill`` of them solid blocks (solid
@@ -116,7 +121,8 @@ def circle_swap(key: jax.Array, params: EnvParams, spec: ScenarioSpec):
     k1, k2 = jax.random.split(key)
     radius, max_v = draw_agent_limits(k1, n, params)
     phase = jax.random.uniform(k2, (), minval=0.0, maxval=2 * jnp.pi)
-    ang = phase + 2 * jnp.pi * jnp.arange(n) / n
+    # a ring of the robots present (env.agents_range); absent slots fall where they may
+    ang = phase + 2 * jnp.pi * jnp.arange(n) / params.scenario.num_present
     ring = jnp.stack([jnp.cos(ang), jnp.sin(ang)], axis=-1) * params.scenario.swap_radius
     centre = params.scenario.arena / 2
     starts, goals = centre + ring, centre - ring

@@ -45,6 +45,7 @@ def swept_collision(
     ped_radius: jax.Array,
     ped_mask: jax.Array,
     grids: Any = None,
+    agent_mask: jax.Array | None = None,
 ) -> jax.Array:
     """Collision kind of each robot over the step.
 
@@ -56,6 +57,8 @@ def swept_collision(
             ped_mask (M,).
         grids: the params' :class:`jaxnav.sim.grid.GridMaps`, for a map world: its
             blocked cells count as walls.
+        agent_mask: (N,) bool, the robots that are there (``Agents.present``); an
+            absent one is no obstacle (default: all are).
 
     Returns:
         (N,) int32 kind: KIND_WALL, KIND_PILLAR, KIND_AGENT, KIND_PEDESTRIAN or
@@ -96,6 +99,8 @@ def swept_collision(
         pillar = jnp.zeros((n,), bool)
     da = _min_pair_distance(p0, p1, p0, p1)
     not_self = ~jnp.eye(n, dtype=bool)
+    if agent_mask is not None:
+        not_self = not_self & agent_mask[None, :]
     agent = jnp.any((da < (r + radius[None, :]) ** 2) & not_self, axis=-1)
     if ped_p0.shape[0] > 0:
         dp = _min_pair_distance(p0, p1, ped_p0, ped_p1)

@@ -5,6 +5,11 @@ Multi-agent first: every array has an agent axis N. Each agent finishes on its o
 (goal or collision: ``terminated``); a finished agent is frozen where it stopped, stays
 an obstacle for the others, and its later transitions are marked inactive
 (``info["active"]``). The time limit truncates all agents still running at once.
+
+With ``env.agents_range`` the N slots are the most robots a world holds: each world
+draws how many are present at reset, and an absent slot is done from the start (never
+active) and invisible (``Agents.present``: no lidar return, no collision, no
+neighbour slot, no episode statistic).
 """
 
 from __future__ import annotations
@@ -129,8 +134,22 @@ class NavEnv:
     def make_bank(self, key: jax.Array, params: EnvParams, size: int) -> EnvParams:
         """Params whose resets draw from ``size`` pre-generated worlds (cheap resets)."""
         keys = jax.random.split(key, size)
-        bank = jax.jit(jax.vmap(lambda k: self._generate(k, params, self.spec)))(keys)
+        bank = jax.jit(jax.vmap(lambda k: self._fresh(k, params)))(keys)
         return params.replace(bank=bank)
+
+    def _fresh(self, key: jax.Array, params: EnvParams) -> tuple[World, Agents, Pedestrians]:
+        """A world from the scenario; with ``env.agents_range``, with its number of
+        present robots drawn first (the generator places the first ``num_present``
+        slots, e.g. a ring of that many) and the other slots marked absent."""
+        if self.cfg.agents_range is None:
+            return self._generate(key, params, self.spec)
+        k_count, key = jax.random.split(key)
+        lo, hi = self.cfg.agents_range
+        count = jax.random.randint(k_count, (), lo, hi + 1)
+        params = params.replace(scenario=params.scenario.replace(num_present=count))
+        world, agents, peds = self._generate(key, params, self.spec)
+        present = agents.present & (jnp.arange(self.num_agents) < count)
+        return world, agents.replace(present=present, done=agents.done | ~present), peds
 
     def generate(self, key: jax.Array, params: EnvParams) -> tuple[World, Agents, Pedestrians]:
         """A fresh world: from the bank when params carry one, else from the scenario;
@@ -143,7 +162,7 @@ class NavEnv:
             use = jax.random.bernoulli(k_pick, w / (1.0 + w))
             return jax.tree_util.tree_map(lambda a, b: jnp.where(use, a, b), case, fresh)
         if params.bank is None:
-            return self._generate(key, params, self.spec)
+            return self._fresh(key, params)
         return _draw(key, params.bank)
 
     # -- sensing ------------------------------------------------------------------
@@ -168,7 +187,9 @@ class NavEnv:
         reach = params.lidar.max_range / agents.range_scale
 
         def one(i, origin, dx, dy, reach):
-            mask = jnp.concatenate([world.circle_mask, jnp.arange(n) != i, peds.mask])
+            # other robots are circles, absent ones (agents_range) are not there at all
+            others = (jnp.arange(n) != i) & agents.present
+            mask = jnp.concatenate([world.circle_mask, others, peds.mask])
             return cast_rays_along(
                 origin,
                 dx,
@@ -210,9 +231,8 @@ class NavEnv:
         other_pos = jnp.concatenate([tile(a.pos), tile(peds.pos)], axis=1)
         other_vel = jnp.concatenate([tile(vel_w), tile(peds.vel)], axis=1)
         other_r = jnp.concatenate([tile(a.radius), tile(peds.radius)], axis=1)
-        other_mask = jnp.concatenate(
-            [~jnp.eye(n, dtype=bool), jnp.broadcast_to(peds.mask[None], (n, m))], axis=1
-        )
+        robots = ~jnp.eye(n, dtype=bool) & a.present[None, :]  # absent robots are no one
+        other_mask = jnp.concatenate([robots, jnp.broadcast_to(peds.mask[None], (n, m))], axis=1)
         neigh, gap = neighbor_features(
             a.pos,
             a.theta,
@@ -320,6 +340,7 @@ class NavEnv:
             peds.radius,
             peds.mask,
             params.grids,
+            a.present,
         )
         collided = active & (kind != KIND_NONE)
         reached = (

@@ -13,6 +13,12 @@ Layout (in this order; ``ObsLayout.slices`` gives each part's index range):
     neighbors  6*K  K nearest other discs (robots and pedestrians) by edge gap, each
                     relative position and velocity in the robot frame (m, m/s),
                     radius (m) and a validity flag (1 real, 0 padding)
+
+The neighbour block is always last. Slot k (nearest first) is ``x, y, vx, vy, radius,
+valid`` at ``neighbors[0] + 6k``; a slot with no disc in it (fewer than K other discs
+present: absent robots of ``env.agents_range`` and padded pedestrians are no discs) is
+all zeros, its flag included. The set encoders of ``network.neighbors`` read the flag
+as the slot's mask and take any K (see :mod:`jaxnav.networks.neighbors`).
 """
 
 from __future__ import annotations

@@ -95,6 +95,7 @@ def env_params(cfg: EnvConfig, arena: Any = None, ped_track: tuple | None = None
         scenario=section_params(
             ScenarioParams,
             cfg.scenario,
+            num_present=np.int32(cfg.num_agents),
             **({} if arena is None else {"arena": f32(arena)}),
         ),
         safety=section_params(SafetyParams, cfg.safety),

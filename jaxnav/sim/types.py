@@ -60,6 +60,9 @@ class Agents:
         collision: (N,) int32 collision kind (``jaxnav.sim.collision.KIND_*``), 0 if none.
         lidar_offset: (N,) lidar mounting offset (rad) and range_scale (N,) range drift of
             each robot's sensor, drawn at reset (0 and 1 for a perfect sensor).
+        present: (N,) bool, the slot holds a robot in this world (``env.agents_range``);
+            an absent one is done from the start and, unlike a finished robot, invisible:
+            no lidar return, no collision, no neighbour slot.
     """
 
     pos: jax.Array
@@ -73,6 +76,7 @@ class Agents:
     collision: jax.Array
     lidar_offset: jax.Array
     range_scale: jax.Array
+    present: jax.Array
 
 
 @struct.dataclass
@@ -173,6 +177,9 @@ class ScenarioParams:
     pedestrian_speed: jax.Array  # (2,) m/s
     pedestrian_radius: jax.Array  # (2,) m
     failure_weight: jax.Array  # a failure-bank case's weight against a fresh world
+    # () int32 robots present in the world being generated (the first num_present
+    # slots); the env sets it per world from env.agents_range, else num_agents
+    num_present: jax.Array
 
 
 @struct.dataclass

@@ -18,9 +18,10 @@ class EpisodeStatsState:
 
 class EpisodeStats(Wrapper):
     """Adds ``info["episode"]``: per-agent ``return``, ``length``, ``success``,
-    ``collision`` (bool), ``collision_kind``, ``timeout`` (all (N,)) and ``done`` (()),
-    True on the step the whole world finished. Values are the episode's so far on
-    other steps; read them where ``done``."""
+    ``collision`` (bool), ``collision_kind``, ``timeout``, ``present`` (all (N,); an
+    absent slot of ``env.agents_range`` is no episode) and ``done`` (()), True on the
+    step the whole world finished. Values are the episode's so far on other steps; read
+    them where ``done``."""
 
     def reset(self, key, params):
         obs, inner = self._env.reset(key, params)
@@ -41,6 +42,7 @@ class EpisodeStats(Wrapper):
             "collision": agents.collision > 0,
             "collision_kind": agents.collision,
             "timeout": trunc,
+            "present": agents.present,
             "done": jnp.all(term | trunc),
         }
         return obs, EpisodeStatsState(inner, ret, length), reward, term, trunc, info

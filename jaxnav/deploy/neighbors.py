@@ -1,0 +1,59 @@
+"""NumPy forward pass of the set encoders of the neighbour slots (``network.neighbors``
+deepsets or attention), the same computation as :mod:`jaxnav.networks.neighbors`.
+
+Slots are (B, K, 6) ``(x, y, vx, vy, radius, valid)`` for any K (0 included); weights
+are read as ``actor/encoder/neighbors/<layer>/{kernel,bias}``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+NEIGHBOR_FEATURES = 6  # jaxnav.sim.observation.NEIGHBOR_FEATURES (deploy imports no JAX)
+SET_ENCODERS = ("deepsets", "attention")
+POOLS = ("sum", "mean", "max")
+_NEG = np.float32(-1e9)
+
+
+def neighbor_layers(kind: str, num_hidden: int) -> list[str]:
+    """The layer names of a set encoder with ``num_hidden`` phi layers."""
+    layers = [f"encoder/neighbors/phi_{i}" for i in range(num_hidden)]
+    if kind == "attention":
+        layers += ["encoder/neighbors/score_0", "encoder/neighbors/score_out"]
+    return layers
+
+
+def encode_neighbors(
+    slots: np.ndarray,
+    w: dict[str, np.ndarray],
+    kind: str,
+    num_hidden: int,
+    pool: str,
+    act: Callable[[np.ndarray], np.ndarray],
+) -> np.ndarray:
+    """(B, K, 6) slots -> (B, H) features (H: the last phi width)."""
+    dense = lambda x, name: x @ w[f"actor/{name}/kernel"] + w[f"actor/{name}/bias"]
+    valid = slots[..., NEIGHBOR_FEATURES - 1] > 0.5  # (B, K)
+    m = valid[..., None].astype(np.float32)
+    e = slots
+    for i in range(num_hidden):
+        e = act(dense(e, f"encoder/neighbors/phi_{i}"))
+    total = np.sum(e * m, axis=1)
+    count = np.maximum(np.sum(m, axis=1), 1.0)
+    if kind == "deepsets":
+        if pool == "sum":
+            return total
+        if pool == "mean":
+            return total / count
+        best = np.max(np.where(valid[..., None], e, _NEG), axis=1, initial=_NEG)
+        return np.where(np.any(valid, axis=1)[:, None], best, 0.0).astype(np.float32)
+    mean = np.broadcast_to((total / count)[:, None, :], e.shape)
+    z = act(dense(np.concatenate([e, mean], axis=-1), "encoder/neighbors/score_0"))
+    s = dense(z, "encoder/neighbors/score_out")[..., 0]  # (B, K)
+    s = np.where(valid, s, _NEG)
+    top = np.max(s, axis=1, keepdims=True, initial=_NEG)
+    ex = np.exp(s - top) * m[..., 0]
+    wts = ex / np.maximum(np.sum(ex, axis=1, keepdims=True), 1e-12)
+    return np.sum(wts[..., None] * e, axis=1).astype(np.float32)
