@@ -99,15 +99,16 @@ def draw_state(
             ax.add_patch(mpatches.Rectangle(bx[:2], *(bx[2:] - bx[:2]), color="dimgray"))
     a = state.agents
     pos, theta, radius = np.asarray(a.pos), np.asarray(a.theta), np.asarray(a.radius)
+    present = np.asarray(a.present)  # absent slots (env.agents_range) are not drawn
     if rays:
         offsets = np.asarray(beam_offsets(env.num_beams, params.lidar.fov))
         ranges = np.asarray(state.scans)[:, -1]
-        for i in range(pos.shape[0]):
+        for i in np.flatnonzero(present):
             ang = theta[i] + offsets
             ends = pos[i] + ranges[i][:, None] * np.stack([np.cos(ang), np.sin(ang)], -1)
             for e in ends:
                 ax.plot([pos[i, 0], e[0]], [pos[i, 1], e[1]], color="red", lw=0.3, alpha=0.5)
-    for i in range(pos.shape[0]):
+    for i in np.flatnonzero(present):
         col = _COLORS[i % len(_COLORS)]
         if trail is not None:
             ax.plot(trail[:, i, 0], trail[:, i, 1], color=col, lw=1, alpha=0.7)

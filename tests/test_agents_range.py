@@ -200,3 +200,20 @@ def test_wrapped_episode_reports_presence_and_suites_fill_every_slot(crossing):
     np.testing.assert_array_equal(np.asarray(info["active"])[~present], False)
     # an evaluation suite fixes the count: all its robots present
     assert suite_env(SUITES["crossing-2"], cfg.env).agents_range is None
+
+
+def test_a_checkpoint_from_before_agents_range_restores(tmp_path):
+    """Snapshots without ``agents/present`` take it from the template (all present)."""
+    from jaxnav.checkpoint import CheckpointDir
+
+    template = {
+        "env_state": {"agents": {"pos": jnp.zeros((2, 2)), "present": jnp.ones((2,), bool)}},
+        "update": jnp.int32(0),
+    }
+    old = {"env_state": {"agents": {"pos": jnp.ones((2, 2))}}, "update": jnp.int32(7)}
+    ck = CheckpointDir(tmp_path, keep=1)
+    ck.save(8, old, {})
+    restored, _ = ck.restore(8, template)
+    np.testing.assert_array_equal(restored["env_state"]["agents"]["pos"], 1.0)
+    np.testing.assert_array_equal(restored["env_state"]["agents"]["present"], True)
+    assert int(restored["update"]) == 7

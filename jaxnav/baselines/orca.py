@@ -696,7 +696,7 @@ def orca_controller(
         vel = jnp.concatenate([vel_w, peds.vel])
         radius = jnp.concatenate([a.radius, peds.radius])
         reciprocal = jnp.concatenate([~a.done, jnp.zeros((m,), bool)])
-        present = jnp.concatenate([jnp.ones((n,), bool), peds.mask])
+        present = jnp.concatenate([a.present, peds.mask])  # absent robots are no one
         mask = jnp.broadcast_to(present[None], (n, n + m))
         pref = _toward(a.goal, a.pos, a.max_v, params.dt)
         # RVO2's examples' symmetry breaking: a small random push on the preferred
@@ -769,13 +769,13 @@ def orca_pedestrian_policy(
 
     def policy(key: jax.Array, state: EnvState, params: EnvParams) -> jax.Array:
         a, peds = state.agents, state.peds
-        n, m = a.pos.shape[0], peds.pos.shape[0]
+        m = peds.pos.shape[0]
         vel_r = jnp.where(a.done[:, None], 0.0, world_velocity(a.vel, a.theta, kind))
         pos = jnp.concatenate([peds.pos, a.pos])
         vel = jnp.concatenate([peds.vel, vel_r])
         radius = jnp.concatenate([peds.radius, a.radius])
         reciprocal = jnp.concatenate([jnp.ones((m,), bool), ~a.done])
-        present = jnp.concatenate([peds.mask, jnp.ones((n,), bool)])
+        present = jnp.concatenate([peds.mask, a.present])
         mask = peds.mask[:, None] & present[None]
         speed = jnp.where(peds.mask, peds.speed, 0.0)
         if peds.waypoints.shape[1] > 0:

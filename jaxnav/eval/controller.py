@@ -173,7 +173,8 @@ def _policy_file(path: Path) -> Loaded:
     def make(env) -> Controller:
         mean, var = jnp.asarray(w["obs_mean"]), jnp.asarray(w["obs_var"])
         if start is not None:  # the identity normalizer over however many slots
-            mean, var = _resized(mean, start, env.obs_size, 0.0), _resized(var, start, env.obs_size, 1.0)
+            d = env.obs_size
+            mean, var = _resized(mean, start, d, 0.0), _resized(var, start, d, 1.0)
 
         def act(key, obs, state, env_params):
             x = jnp.clip((obs - mean) / jnp.sqrt(var + eps), -clip, clip)
@@ -201,8 +202,8 @@ def _run_dir(path: Path, checkpoint: str) -> Loaded:
     def make(bare) -> Controller:
         s = stats
         if start is not None and bare.obs_size != env.obs_size:  # other neighbour count
-            size = bare.obs_size
-            s = s.replace(mean=_resized(s.mean, start, size, 0.0), var=_resized(s.var, start, size, 1.0))
+            d = bare.obs_size
+            s = s.replace(mean=_resized(s.mean, start, d, 0.0), var=_resized(s.var, start, d, 1.0))
         return from_policy_fn(lambda obs: algo.act(actor, s, obs))
 
     return Loaded(f"{cfg.algo}:{path.name}", make, cfg.env, env.obs_size, str(path), start)

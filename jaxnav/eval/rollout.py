@@ -88,7 +88,7 @@ def clearances(
         static = jnp.minimum(static, jnp.where(world.grid >= 0, on_map, inf))
     n = p.shape[0]
     pair = norm(p[:, None] - p[None]) - r[:, None] - r[None]
-    pair = jnp.where(jnp.eye(n, dtype=bool), inf, pair)
+    pair = jnp.where(jnp.eye(n, dtype=bool) | ~agents.present[None], inf, pair)  # absent: no one
     ped = norm(p[:, None] - peds.pos[None]) - r[:, None] - peds.radius[None]
     ped = jnp.where(peds.mask[None], ped, inf)
     gap = jnp.min(jnp.concatenate([pair, ped], axis=1), axis=1, initial=inf)
