@@ -170,3 +170,32 @@ def test_evaluation_runs_a_policy_file_with_more_neighbours(exported):
     act = loaded.make(env4)
     a = jax.jit(act)(jax.random.PRNGKey(1), obs, state, params4)
     np.testing.assert_allclose(np.asarray(a), load_policy(path).act(np.asarray(obs)), atol=1e-5)
+
+
+def test_q_critic_finds_the_neighbour_block_before_the_action():
+    """SAC's Q(s, a) appends the action after the neighbour slots: more (padded) slots
+    give the same value, and the action still counts."""
+    from jaxnav.networks import QCritic
+
+    enc = {
+        "hidden": (8,),
+        "activation": "tanh",
+        "lidar": None,
+        "conv_channels": (),
+        "conv_kernel": 3,
+        "neighbors": "attention",
+        "neighbor_block": (4, 0),
+        "neighbor_hidden": (6,),
+        "neighbor_pool": "mean",
+    }
+    rng = np.random.default_rng(3)
+    obs2 = _obs(rng, 8, 4, 2)
+    obs5 = np.concatenate([obs2, np.zeros((8, 18), np.float32)], axis=1)
+    act = rng.normal(size=(8, 2)).astype(np.float32)
+    q = QCritic(enc)
+    params = q.init(jax.random.PRNGKey(0), jnp.asarray(obs2), jnp.asarray(act))
+    q2 = np.asarray(q.apply(params, jnp.asarray(obs2), jnp.asarray(act)))
+    q5 = np.asarray(q.apply(params, jnp.asarray(obs5), jnp.asarray(act)))
+    np.testing.assert_allclose(q5, q2, atol=1e-6)
+    other = np.asarray(q.apply(params, jnp.asarray(obs2), jnp.asarray(act + 1.0)))
+    assert np.abs(other - q2).max() > 1e-4
