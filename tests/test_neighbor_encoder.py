@@ -194,8 +194,9 @@ def test_q_critic_finds_the_neighbour_block_before_the_action():
     act = rng.normal(size=(8, 2)).astype(np.float32)
     q = QCritic(enc)
     params = q.init(jax.random.PRNGKey(0), jnp.asarray(obs2), jnp.asarray(act))
-    q2 = np.asarray(q.apply(params, jnp.asarray(obs2), jnp.asarray(act)))
-    q5 = np.asarray(q.apply(params, jnp.asarray(obs5), jnp.asarray(act)))
+    apply = jax.jit(q.apply)
+    q2 = np.asarray(apply(params, jnp.asarray(obs2), jnp.asarray(act)))
+    q5 = np.asarray(apply(params, jnp.asarray(obs5), jnp.asarray(act)))
     np.testing.assert_allclose(q5, q2, atol=1e-6)
-    other = np.asarray(q.apply(params, jnp.asarray(obs2), jnp.asarray(act + 1.0)))
+    other = np.asarray(apply(params, jnp.asarray(obs2), jnp.asarray(act + 1.0)))
     assert np.abs(other - q2).max() > 1e-4
