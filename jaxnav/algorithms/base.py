@@ -17,6 +17,7 @@ from typing import Any, Protocol, runtime_checkable
 import jax
 import jax.numpy as jnp
 
+from jaxnav.networks.neighbors import raw_neighbors
 from jaxnav.networks.normalizer import RunningStats
 from jaxnav.wrappers.batched import batched_step
 from jaxnav.wrappers.episode_stats import entry_stats
@@ -113,6 +114,10 @@ class BaseLearner:
             cfg.train.total_steps, self.steps_per_update, cfg.train.updates_per_chunk
         )
         self.normalizes_obs = normalize_obs
+        # a set encoder of the neighbour slots reads them un-normalized (K-agnostic)
+        self._raw_block = None
+        if cfg.network.neighbors != "flat":
+            self._raw_block = env.layout.slices["neighbors"]
         self._v_reset = jax.vmap(env.reset, (0, None))
         self._v_step = batched_step(env)  # vmapped step; only finished worlds reset
 
@@ -129,7 +134,11 @@ class BaseLearner:
 
     # -- policy -------------------------------------------------------------------
     def normalize(self, stats: RunningStats, obs: jax.Array) -> jax.Array:
-        return stats.normalize(obs) if self.normalizes_obs else obs
+        if not self.normalizes_obs:
+            return obs
+        if self._raw_block is not None:
+            stats = raw_neighbors(stats, self._raw_block)
+        return stats.normalize(obs)
 
     def policy_params(self, state) -> tuple[Any, RunningStats]:
         return state.params["actor"], state.obs_stats
@@ -161,9 +170,12 @@ def step_stats(info: dict, reward: jax.Array) -> dict:
     episode means: finished episodes (per agent, counted when their world ends), their
     return/success/collision/timeout/length sums, active agent-steps, every weighted
     reward term as ``reward/<name>`` summed over active agent-steps and, in a world
-    mixture, the per-entry sums of :func:`jaxnav.wrappers.episode_stats.entry_stats`."""
+    mixture, the per-entry sums of :func:`jaxnav.wrappers.episode_stats.entry_stats`.
+    Absent slots (``env.agents_range``) are no episodes."""
     ep, active = info["episode"], info["active"]
     done = jnp.broadcast_to(ep["done"][:, None], reward.shape).astype(jnp.float32)
+    if "present" in ep:
+        done = done * ep["present"]
     return {
         **entry_stats(ep, done),
         "episodes": jnp.sum(done),

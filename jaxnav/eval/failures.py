@@ -104,7 +104,12 @@ def load_failures(path: str | Path, key: str = "replay") -> list[FailureGroup]:
     while f"g{i}/suite" in data:
         p = f"g{i}/"
         size = int(data[p + "episode"].shape[0])
-        parts = [_load_part(cls, data, f"{p}{part}/", size) for part, cls in _PARTS]
+        parts = []
+        for part, cls in _PARTS:
+            fill = {}
+            if part == "agents" and f"{p}agents/present" not in data:  # before agents_range
+                fill["present"] = np.ones_like(data[f"{p}agents/done"], bool)
+            parts.append(_load_part(cls, data, f"{p}{part}/", size, fill))
         env = from_dict(EnvConfig, json.loads(str(data[p + "env"])), "env")
         groups.append(
             FailureGroup(
@@ -122,13 +127,16 @@ def load_failures(path: str | Path, key: str = "replay") -> list[FailureGroup]:
     return groups
 
 
-def _load_part(cls: type, data: dict, prefix: str, size: int):
+def _load_part(cls: type, data: dict, prefix: str, size: int, fill: dict | None = None):
     """``cls`` (World, Agents or Pedestrians) of ``size`` stacked cases from ``data``; a
-    field newer than the file (e.g. ``World.entry``) takes its default for every case."""
+    field newer than the file takes ``fill[name]`` or else its default for every case
+    (e.g. ``World.entry``)."""
     values = {}
     for f in dataclasses.fields(cls):
         if prefix + f.name in data:
             values[f.name] = data[prefix + f.name]
+        elif fill and f.name in fill:
+            values[f.name] = fill[f.name]
         elif f.default_factory is not dataclasses.MISSING:
             d = np.asarray(f.default_factory())
             values[f.name] = np.broadcast_to(d, (size, *d.shape)).copy()
