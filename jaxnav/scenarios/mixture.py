@@ -107,12 +107,14 @@ def set_weights(params: EnvParams, weights: Any) -> EnvParams:
 
 def entry_params(params: EnvParams, entry: jax.Array | int) -> EnvParams:
     """``params`` with ``scenario`` set to mixture entry ``entry``'s (traceable); entry
-    -1 (a world from no entry, e.g. a failure-bank case) keeps the top-level one."""
+    -1 (a world from no entry, e.g. a failure-bank case) keeps the top-level one. The
+    number of robots present is the world's (drawn per world with ``env.agents_range``),
+    never the entry's."""
     e = jnp.maximum(entry, 0)
     scenario_e = jax.tree_util.tree_map(
         lambda x, top: jnp.where(entry >= 0, x[e], top), params.mix.scenario, params.scenario
     )
-    return params.replace(scenario=scenario_e)
+    return params.replace(scenario=scenario_e.replace(num_present=params.scenario.num_present))
 
 
 def _pad_rows(x: jax.Array, mask: jax.Array, n: int) -> tuple[jax.Array, jax.Array]:
@@ -219,6 +221,7 @@ class Mixture:
             section_params(
                 ScenarioParams,
                 c.scenario,
+                num_present=np.int32(c.num_agents),  # replaced by the world's own count
                 **({} if a is None else {"arena": np.asarray(a, np.float32)}),
             )
             for c, a in zip(self.configs, self.arenas)
