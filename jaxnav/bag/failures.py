@@ -210,6 +210,7 @@ def fragile_states(
         boxes=np.zeros((f, k_max, 4), np.float32),
         box_mask=np.zeros((f, k_max), bool),
         grid=np.full((f,), -1, np.int32),
+        entry=np.full((f,), -1, np.int32),  # from no world mixture entry
     )
     agents = Agents(
         pos=f32(pos),
@@ -219,6 +220,7 @@ def fragile_states(
         max_v=np.full((f, 1), max_v, np.float32),
         goal=f32(goal),
         done=np.zeros((f, 1), bool),
+        present=np.ones((f, 1), bool),
         success=np.zeros((f, 1), bool),
         collision=np.zeros((f, 1), np.int32),
         lidar_offset=np.zeros((f, 1), np.float32),
