@@ -201,6 +201,23 @@ def test_bad_learner_values_name_the_key(overrides, key):
     assert e.value.key == key
 
 
+@pytest.mark.parametrize("algo", ["sac", "td3"])
+def test_anneal_lr_falls_to_zero_over_the_learning_updates(algo):
+    """Learning rates fall linearly from the configured rate to 0 over the gradient
+    steps after the warm-up (a delayed actor over its own, fewer, updates)."""
+    env = ProbeEnv(lambda k: jnp.ones(1), lambda o, a: 0.0)
+    over = [f"algo={algo}", f"{algo}.warmup_steps=64", f"{algo}.gradient_steps=2"]
+    over += ["env.num_worlds=8", "train.total_steps=800"]
+    assert make_algorithm(jaxnav.load_config(None, over), env, None).learning_rate(1e-3) == 1e-3
+    learner = make_algorithm(jaxnav.load_config(None, [*over, f"{algo}.anneal_lr=true"]), env, None)
+    n = (learner.num_updates - 64 // learner.steps_per_update) * 2  # gradient steps learning
+    sched = learner.learning_rate(1e-3)
+    assert float(sched(0)) == pytest.approx(1e-3) and float(sched(n)) == 0.0
+    assert float(sched(n // 2)) == pytest.approx(5e-4)
+    delayed = learner.learning_rate(1e-3, every=2)
+    assert float(delayed(n // 2)) == 0.0 and float(delayed(n // 4)) == pytest.approx(5e-4)
+
+
 def test_exploration_schedules_of_the_learners():
     env = ProbeEnv(lambda k: jnp.ones(1), lambda o, a: 0.0, num_actions=3)
     cfg = jaxnav.load_config(
