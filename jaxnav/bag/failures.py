@@ -156,7 +156,10 @@ def fragile_states(
         (the group, None when there is no event; the events; the scan index of each
         case).
     """
-    from jaxnav.sim.types import Agents, Pedestrians, World
+    import jax
+
+    from jaxnav.scenarios.common import make_agents
+    from jaxnav.sim.types import Pedestrians, World
 
     events = find_events(scans, radius)
     frames = sorted(
@@ -212,20 +215,16 @@ def fragile_states(
         grid=np.full((f,), -1, np.int32),
         entry=np.full((f,), -1, np.int32),  # from no world mixture entry
     )
-    agents = Agents(
-        pos=f32(pos),
-        theta=f32(theta),
-        vel=f32(vel),
-        radius=np.full((f, 1), radius, np.float32),
-        max_v=np.full((f, 1), max_v, np.float32),
-        goal=f32(goal),
-        done=np.zeros((f, 1), bool),
-        present=np.ones((f, 1), bool),
-        success=np.zeros((f, 1), bool),
-        collision=np.zeros((f, 1), np.int32),
-        lidar_offset=np.zeros((f, 1), np.float32),
-        range_scale=np.ones((f, 1), np.float32),
+    # the scenarios' own constructor (every Agents field, present robots), with the
+    # recorded velocity: one fragile state per frame
+    agents = jax.vmap(make_agents)(
+        f32(pos),
+        f32(theta),
+        f32(goal),
+        np.full((f, 1), radius, np.float32),
+        np.full((f, 1), max_v, np.float32),
     )
+    agents = jax.tree_util.tree_map(np.asarray, agents.replace(vel=f32(vel)))
     peds = Pedestrians(
         pos=np.zeros((f, m_max, 2), np.float32),
         vel=np.zeros((f, m_max, 2), np.float32),
