@@ -785,13 +785,15 @@ def resolve_config_path(path: str | Path) -> Path:
 
 
 def load_config(
-    path: str | Path | None = None, overrides: typing.Sequence[str] = (), cls: type = Config
+    path: str | Path | typing.Mapping[str, Any] | None = None,
+    overrides: typing.Sequence[str] = (),
+    cls: type = Config,
 ) -> Any:
     """Load a config from YAML plus ``section.key=value`` overrides.
 
     Args:
-        path: a YAML file, or the bare name of a shipped config (``"ppo.yaml"``);
-            ``None`` starts from the defaults.
+        path: a YAML file, the bare name of a shipped config (``"ppo.yaml"``) or a
+            mapping of the same sections; ``None`` starts from the defaults.
         overrides: dotted assignments such as ``"env.lidar.num_beams=64"``; values are
             parsed as YAML (``[0.2, 0.8]``, ``true``, ``1e-3``).
         cls: the root dataclass.
@@ -803,7 +805,9 @@ def load_config(
     from omegaconf.errors import OmegaConfBaseException
 
     data: dict[str, Any] = {}
-    if path is not None:
+    if isinstance(path, typing.Mapping):  # an already-loaded config
+        data = dict(path)
+    elif path is not None:
         file = resolve_config_path(path)
         try:
             loaded = OmegaConf.to_container(OmegaConf.load(file), resolve=True)

@@ -27,10 +27,22 @@ except ImportError as e:  # pragma: no cover - exercised only without the extra
 
 
 def _load(config: str | None, overrides: Sequence[str]):
-    cfg = jaxnav.load_config(config, list(overrides))
+    cfg = jaxnav.load_config(_policy_config(config), list(overrides))
     if cfg.env.num_agents != 1:
         raise ConfigError("env.num_agents", "the gymnasium envs drive one robot per world")
     return cfg
+
+
+def _policy_config(config: str | None):
+    """``config`` itself, or for a shipped policy's name (``turtlebot3-generalist``) or a
+    ``policy.npz``, the env the policy trained in (from its ``policy.json``)."""
+    from jaxnav.deploy.resolve import shipped_policies
+
+    if config is None or not (config in shipped_policies() or str(config).endswith(".npz")):
+        return config
+    from jaxnav.deploy import load_policy
+
+    return {"env": load_policy(config).meta["env"]}
 
 
 def _spaces(env):
@@ -46,7 +58,10 @@ def _info(info: dict, i=0) -> dict:
 
 class NavGymEnv(gymnasium.Env):
     """One robot in one world; episodes end on goal, collision (terminated) or the time
-    limit (truncated). Observations and actions as in the README's layout."""
+    limit (truncated). Observations and actions as in the README's layout.
+
+    ``config``: a config file or shipped config's name, or a policy (a ``policy.npz`` or a
+    shipped name such as ``"turtlebot3-generalist"``) for the worlds it trained in."""
 
     metadata = {"render_modes": []}
 

@@ -43,7 +43,7 @@ def main() -> int:
     )
 
     rospy.init_node("jaxnav_policy")
-    spec = str(rospy.get_param("~policy", "policy.npz"))
+    spec = str(rospy.get_param("~policy", "turtlebot3-generalist"))  # name or path
     try:
         runner = PolicyRunner(
             load_policy(resolve_policy(spec)),

@@ -4,7 +4,8 @@
         -p scan_topic:=scan -p odom_topic:=odom -p goal_topic:=goal_pose \
         -p cmd_topic:=cmd_vel -p stamped:=false -r __ns:=/robot1
 
-Parameters: ``policy`` (path), ``scan_topic``, ``odom_topic``, ``goal_topic``
+Parameters: ``policy`` (a policy.npz path or a shipped name; default
+``turtlebot3-generalist``), ``scan_topic``, ``odom_topic``, ``goal_topic``
 (geometry_msgs/PoseStamped in the odometry frame), ``cmd_topic``, ``stamped`` (publish
 TwistStamped, as newer ROS 2 releases expect, instead of Twist), ``frame_id`` (of the
 stamped command), ``stop_distance`` (safety shield, m), ``goal_tolerance`` (m). Several
@@ -33,7 +34,7 @@ def main() -> None:
             p = {
                 name: self.declare_parameter(name, default).value
                 for name, default in (
-                    ("policy", "policy.npz"),
+                    ("policy", "turtlebot3-generalist"),  # a shipped name or a path
                     ("scan_topic", "scan"),
                     ("odom_topic", "odom"),
                     ("goal_topic", "goal_pose"),

@@ -200,3 +200,14 @@ def test_q_critic_finds_the_neighbour_block_before_the_action():
     np.testing.assert_allclose(q5, q2, atol=1e-6)
     other = np.asarray(apply(params, jnp.asarray(obs2), jnp.asarray(act + 1.0)))
     assert np.abs(other - q2).max() > 1e-4
+
+
+def test_raw_neighbors_takes_host_statistics():
+    """Export hands in NumPy statistics (a restored checkpoint's): the neighbour block
+    becomes the identity either way, the rest is kept."""
+    from jaxnav.networks.neighbors import raw_neighbors
+
+    stats = RunningStats(np.full(8, 2.0, np.float32), np.full(8, 3.0, np.float32), np.float32(5))
+    out = raw_neighbors(stats, (2, 8))
+    np.testing.assert_array_equal(np.asarray(out.mean), [2, 2, 0, 0, 0, 0, 0, 0])
+    np.testing.assert_array_equal(np.asarray(out.var), [3, 3, 1, 1, 1, 1, 1, 1])

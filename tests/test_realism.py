@@ -384,6 +384,9 @@ def test_policy_driven_pedestrians_follow_the_policy_capped_at_their_speed():
     np.testing.assert_allclose(np.asarray(s1.peds.pos), np.asarray(want), atol=1e-5)
     with pytest.raises(jaxnav.ConfigError, match="pedestrian_motion"):
         jaxnav.make_env(jaxnav.load_config("ppo.yaml").env, pedestrian_policy=towards_robot)
+    # no policy given: ORCA pedestrians (the crowd suites' model), so training sees them
+    env, _ = jaxnav.make_env(cfg.env, wrap=False)
+    assert env.motion_ctx.policy is not None
 
 
 def test_pedestrians_follow_waypoint_loops():

@@ -279,8 +279,14 @@ class Policy:
 
 
 def load_policy(path: str | Path) -> Policy:
-    """Load ``policy.npz`` (and the ``policy.json`` beside it), verifying the sha256."""
-    path = Path(path)
+    """Load ``policy.npz`` (and the ``policy.json`` beside it), verifying the sha256.
+
+    ``path`` may also be an export folder or a shipped policy's name
+    (``load_policy("turtlebot3-generalist")``): see :func:`jaxnav.deploy.resolve_policy`.
+    """
+    from jaxnav.deploy.resolve import resolve_policy  # it imports this module
+
+    path = resolve_policy(str(path))
     meta_path = path.with_suffix(".json")
     try:
         meta = json.loads(meta_path.read_text())

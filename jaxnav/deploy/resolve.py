@@ -1,21 +1,20 @@
 """Which policy file a node or a tool was asked for: a path, or a shipped policy's name.
 
-One function, so that shipped policies (``jaxnav/policies/NAME.npz``, when they exist)
-and any later source of policies are added in one place.
+One function, so that shipped policies (``jaxnav/policies/NAME/policy.npz``, see
+:mod:`jaxnav.policies`) and any later source of policies are added in one place.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
+from jaxnav import policies
 from jaxnav.deploy.policy import PolicyFileError
-
-SHIPPED_DIR = Path(__file__).resolve().parents[1] / "policies"
 
 
 def shipped_policies() -> list[str]:
-    """Names of the policies shipped with jaxnav (stems of ``jaxnav/policies/*.npz``)."""
-    return sorted(p.stem for p in SHIPPED_DIR.glob("*.npz")) if SHIPPED_DIR.is_dir() else []
+    """Names of the policies shipped with jaxnav (``turtlebot3-generalist``, ...)."""
+    return policies.names()
 
 
 def resolve_policy(spec: str) -> Path:
@@ -30,7 +29,7 @@ def resolve_policy(spec: str) -> Path:
     if path.is_dir() and (path / "policy.npz").is_file():  # a run's export folder
         return path / "policy.npz"
     if spec in shipped_policies():
-        return SHIPPED_DIR / f"{spec}.npz"
+        return policies.policy_path(spec)
     known = ", ".join(shipped_policies()) or "none yet"
     raise PolicyFileError(
         f"policy {spec!r}: no such file and not a shipped policy name (shipped: {known}); "

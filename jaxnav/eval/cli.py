@@ -3,12 +3,14 @@
     python -m jaxnav.eval policy=RUN_DIR|PATH/policy.npz[,...] | baseline=NAME[,...] \\
         suite=NAME[,NAME...] [episodes=N] [seed=S] [out=DIR] [robustness=true] [gif=K] \\
         [embedding=pca|tsne|none] [probe=true] [astar=true] [checkpoint=latest|best|STEP] \\
-        [replay=failures.npz] [env.section.key=value ...]
+        [replay=failures.npz] [sensors=policy|perfect] [env.section.key=value ...]
 
 ``policy`` and ``baseline`` may both be given (comma-separated lists): every controller
 runs every suite on the same worlds, side by side. ``env.*`` overrides apply to every
 suite's env last (e.g. ``env.dynamics=holonomic`` for a baseline). ``replay`` runs the
-failed cases of an earlier evaluation instead of suites.
+failed cases of an earlier evaluation instead of suites. ``sensors=perfect`` runs a
+policy trained with the realism wrappers on perfect sensors (the default, ``policy``,
+keeps the sensors it trained with; ``robustness=true`` always starts from perfect ones).
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ OPTIONS = {
     "astar": "true",
     "checkpoint": "latest",
     "replay": "",
+    "sensors": "policy",
 }
 
 
@@ -67,6 +70,15 @@ def _env_overrides(rest: list[str]) -> dict:
 def main(argv: list[str]) -> int:
     opts, rest = split_args(argv, OPTIONS)
     overrides = _env_overrides(rest)
+    if opts["sensors"] not in ("policy", "perfect"):
+        raise ConfigError("sensors", f"expected policy or perfect, got {opts['sensors']!r}")
+    if opts["sensors"] == "perfect":
+        from jaxnav.config import SensorConfig, to_dict
+
+        overrides = {
+            **overrides,
+            "sensors": {**to_dict(SensorConfig()), **overrides.get("sensors", {})},
+        }
     episodes = None
     if opts["episodes"]:
         episodes = int_option(opts, "episodes")

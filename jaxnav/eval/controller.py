@@ -210,7 +210,8 @@ def _run_dir(path: Path, checkpoint: str) -> Loaded:
 
 
 def load_controller(policy: str = "", baseline: str = "", checkpoint: str = "latest") -> Loaded:
-    """What ``policy=`` (a run directory or a ``policy.npz``) or ``baseline=NAME`` names.
+    """What ``policy=`` (a run directory, a ``policy.npz`` or a shipped policy's name such
+    as ``multirobot-anyn``) or ``baseline=NAME`` names.
 
     Raises:
         ConfigError: naming ``policy`` / ``baseline`` for a missing file, an unreadable
@@ -226,7 +227,16 @@ def load_controller(policy: str = "", baseline: str = "", checkpoint: str = "lat
         return Loaded(baseline, BASELINES[baseline], None, None, "baseline")
     path = Path(policy).expanduser()
     if not path.exists():
-        raise ConfigError("policy", f"no such file or run directory: {path}")
+        from jaxnav.deploy.resolve import shipped_policies
+
+        if policy not in shipped_policies():
+            known = ", ".join(shipped_policies()) or "none"
+            raise ConfigError(
+                "policy", f"no such file or run directory: {path} (shipped names: {known})"
+            )
+        from jaxnav.policies import policy_path
+
+        path = policy_path(policy)
     if path.is_dir():
         if not (path / "config.yaml").exists():
             raise ConfigError("policy", f"{path} is not a run directory (no config.yaml)")

@@ -58,19 +58,11 @@ class SuiteResult:
     initial: tuple = ()
 
 
-def _pedestrian_policy(cfg: EnvConfig):
-    if cfg.scenario.pedestrian_motion != "policy":
-        return None
-    from jaxnav.baselines.orca import orca_pedestrian_policy
-    from jaxnav.sim.dynamics import robot_limits
-
-    return orca_pedestrian_policy(robot_limits(cfg.dynamics, cfg.robot).kind)
-
-
 def _env_and_controller(loaded: Loaded, cfg: EnvConfig, label: str = ""):
-    """The evaluation env of ``cfg`` (ORCA pedestrians for ``pedestrian_motion=policy``),
+    """The evaluation env of ``cfg`` (ORCA pedestrians for ``pedestrian_motion=policy``,
+    make_env's default),
     its params and ``loaded``'s controller for it; the observation size is checked."""
-    env, params = eval_env(cfg, _pedestrian_policy(cfg))
+    env, params = eval_env(cfg)
     what = f"{loaded.name} on {label or cfg.scenario.name}"
     check_observation(env, loaded.expected_size(env), what)
     return env, params, loaded.make(env.unwrapped)

@@ -54,9 +54,9 @@ def raw_neighbors(stats: RunningStats, block: tuple[int, int]) -> RunningStats:
     """``stats`` with the neighbour block ``[start, stop)`` normalized as the identity
     (mean 0, variance 1)."""
     start, stop = block
-    return stats.replace(
-        mean=stats.mean.at[start:stop].set(0.0), var=stats.var.at[start:stop].set(1.0)
-    )
+    # jnp.asarray: export hands in host (NumPy) statistics restored from a checkpoint
+    mean, var = jnp.asarray(stats.mean), jnp.asarray(stats.var)
+    return stats.replace(mean=mean.at[start:stop].set(0.0), var=var.at[start:stop].set(1.0))
 
 
 class NeighborEncoder(nn.Module):

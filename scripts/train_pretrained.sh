@@ -1,0 +1,51 @@
+#!/usr/bin/env bash
+# Reproduce the shipped pretrained policies (jaxnav/policies) from scratch: train each,
+# evaluate it on the frozen suites (perfect sensors, ORCA side by side for the
+# multi-robot one) and under the robustness sweep, then write its model card.
+#
+#   bash scripts/train_pretrained.sh [turtlebot3-generalist|multirobot-anyn|all]
+#
+# OUT (default runs/pretrained) holds the runs, evaluations and cards; SHIP=1 writes the
+# cards over the shipped ones in jaxnav/policies instead of OUT/cards. Each training is
+# about 30-60 min on a 2-core CPU, each evaluation 10-20 min (README "Pretrained
+# policies").
+set -euo pipefail
+cd "$(dirname "$0")/.."
+WHICH=${1:-all}
+OUT=${OUT:-runs/pretrained}
+mkdir -p "$OUT"
+EVAL="python -m jaxnav.eval embedding=none probe=false sensors=perfect"
+
+train() {  # name config: trains, and leaves the trainer's wall time in OUT/name.wall_s
+    python -m jaxnav.train config="$2" train.run_dir="$OUT/$1" train.progress=false \
+        | tee "$OUT/$1.log"
+    sed -n 's/^done: .* env steps in \([0-9.]*\) s.*/\1/p' "$OUT/$1.log" > "$OUT/$1.wall_s"
+}
+
+card() {  # name checks: the model card from OUT/name-suites and OUT/name-robust
+    local dest=""
+    [ "${SHIP:-0}" = 1 ] || dest="dest=$OUT/cards/$1"
+    python scripts/make_model_card.py name="$1" run="$OUT/$1" eval="$OUT/$1-suites" \
+        robust="$OUT/$1-robust" check="$2" picture=auto wall_s="$(cat "$OUT/$1.wall_s")" \
+        notes="benchmarks/pretrained/$1.md" $dest
+}
+
+if [ "$WHICH" = all ] || [ "$WHICH" = turtlebot3-generalist ]; then
+    n=turtlebot3-generalist
+    train $n configs/turtlebot3_generalist.yaml
+    $EVAL policy="$OUT/$n/policy.npz" episodes=200 out="$OUT/$n-suites" \
+        suite=random-obstacles,stage1,stage2,stage3,stage4,stage5,turtlebot3-world,rooms,corridor
+    $EVAL policy="$OUT/$n/policy.npz" episodes=200 out="$OUT/$n-robust" robustness=true \
+        astar=false suite=random-obstacles,turtlebot3-world,rooms,corridor
+    card $n random-obstacles:48,rooms:32
+fi
+if [ "$WHICH" = all ] || [ "$WHICH" = multirobot-anyn ]; then
+    n=multirobot-anyn
+    train $n configs/multirobot_anyn.yaml
+    $EVAL policy="$OUT/$n/policy.npz" baseline=orca env.dynamics=cadrl episodes=100 astar=false \
+        out="$OUT/$n-suites" \
+        suite=crossing-2,crossing-4,crossing-6,crossing-10,circle-4,circle-10,circle-20,crowd-10
+    $EVAL policy="$OUT/$n/policy.npz" episodes=100 out="$OUT/$n-robust" robustness=true \
+        astar=false suite=crossing-4,circle-10
+    card $n crossing-4:16,circle-10:8
+fi
