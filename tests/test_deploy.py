@@ -246,6 +246,61 @@ def test_observation_builder_reproduces_the_simulator(tmp_path):
         obs, state, *_ = step(jax.random.PRNGKey(t), state, action, params)
 
 
+@pytest.mark.parametrize("m, k", [(5, 3), (2, 4), (0, 2)])
+def test_neighbor_slots_match_the_simulator(m, k):
+    """Tracked discs -> the neighbour block, against jaxnav.sim.observation's own."""
+    from jaxnav.deploy.neighbors import neighbor_slots
+    from jaxnav.sim.observation import neighbor_features
+
+    rng = np.random.default_rng(m + k)
+    pose, vel, radius = (0.3, -0.2, 0.7), np.array([0.4, -0.1]), 0.25
+    others = np.concatenate(
+        [rng.uniform(-3, 3, (m, 2)), rng.uniform(-1, 1, (m, 2)), rng.uniform(0.2, 0.5, (m, 1))], 1
+    )
+    want, _ = neighbor_features(
+        jnp.array([pose[:2]]),
+        jnp.array([pose[2]]),
+        jnp.array([radius]),
+        jnp.array([vel]),
+        jnp.asarray(others[None, :, :2]),
+        jnp.asarray(others[None, :, 2:4]),
+        jnp.asarray(others[None, :, 4]),
+        jnp.ones((1, m), bool),
+        k,
+    )
+    got = neighbor_slots(pose, tuple(vel), radius, others, k)
+    np.testing.assert_allclose(got.reshape(-1), np.asarray(want[0]), atol=1e-5)
+
+
+def test_observation_builder_reproduces_a_multi_robot_observation(tmp_path):
+    """Holonomic robots seeing each other: the robot-side builder, given the others'
+    tracks (odometry-frame pose, velocity, radius), rebuilds the simulator's observation."""
+    from jaxnav.sim.dynamics import world_velocity
+
+    over = ["env.num_agents=4", "env.dynamics=cadrl", "env.observation.num_neighbors=2"]
+    _, _, _, path, env = _export(tmp_path, [*over, "env.scenario.name=circle-swap"])
+    bare, params = jaxnav.make_env(env.cfg, wrap=False)
+    obs, state = bare.reset(jax.random.PRNGKey(1), params)
+    step = jax.jit(bare.step)
+    meta = load_policy(path).meta
+    for t in range(3):
+        a = state.agents
+        world_vel = np.asarray(world_velocity(a.vel, a.theta, "holonomic"))
+        tracks = np.concatenate([np.asarray(a.pos), world_vel, np.asarray(a.radius)[:, None]], 1)
+        for i in range(4):
+            builder = ObservationBuilder(meta, radius=float(a.radius[i]), max_v=float(a.max_v[i]))
+            builder.prev_action = np.asarray(state.prev_action[i])
+            pose = (float(a.pos[i, 0]), float(a.pos[i, 1]), float(a.theta[i]))
+            goal = builder.goal_in_robot_frame(pose, np.asarray(a.goal[i]))
+            slots = builder.neighbors_from_tracks(
+                pose, np.asarray(a.vel[i]), np.delete(tracks, i, 0)
+            )
+            built = builder.build(np.asarray(state.scans[i, -1]), goal, np.asarray(a.vel[i]), slots)
+            np.testing.assert_allclose(built, np.asarray(obs[i]), atol=1e-4)
+        action = jnp.tile(jnp.array([[0.6, 0.2 * t]], jnp.float32), (4, 1))
+        obs, state, *_ = step(jax.random.PRNGKey(t), state, action, params)
+
+
 def test_shield_stops_forward_but_allows_turning():
     beams = np.linspace(-math.pi, math.pi, 36, endpoint=False)
     ranges = np.full(36, 3.0)

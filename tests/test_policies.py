@@ -52,3 +52,28 @@ def test_short_check_within_card_interval(name, check):
 def test_unknown_name_is_one_line():
     with pytest.raises(KeyError, match="shipped: "):
         policies.policy_path("no-such-policy")
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_lds01_scan_drives_towards_the_goal(name):
+    """Deployed as on a TurtleBot3: an LDS-01 LaserScan (360 beams from 0 rad, 0.12-3.5 m)
+    resampled by the deploy adapter, open space around. The policy drives at a goal
+    ahead and turns towards one on either side."""
+    import math
+
+    import numpy as np
+
+    from jaxnav.deploy import PolicyRunner
+
+    policy = load_policy(name)
+    if policy.meta["env"]["num_agents"] != 1 or policy.meta["env"]["dynamics"] == "cadrl":
+        pytest.skip("a differential-drive single-robot policy")
+    runner = PolicyRunner(policy)
+    ranges = np.full(360, np.inf)  # nothing within 3.5 m (REP 117: +inf)
+    commands = {}
+    for side, goal in (("ahead", (2.0, 0.0)), ("left", (0.0, 2.0)), ("right", (0.0, -2.0))):
+        runner.reset()
+        scan = runner.scan(ranges, 0.0, 2 * math.pi / 360, 0.12, 3.5)
+        commands[side] = runner.step(scan, (0.0, 0.0, 0.0), (0.0, 0.0), goal)
+    assert commands["ahead"].v > 0.05 and abs(commands["ahead"].w) < 1.0, commands
+    assert commands["left"].w > 0.2 and commands["right"].w < -0.2, commands

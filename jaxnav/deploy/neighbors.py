@@ -7,6 +7,7 @@ are read as ``actor/encoder/neighbors/<layer>/{kernel,bias}``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -57,3 +58,43 @@ def encode_neighbors(
     ex = np.exp(s - top) * m[..., 0]
     wts = ex / np.maximum(np.sum(ex, axis=1, keepdims=True), 1e-12)
     return np.sum(wts[..., None] * e, axis=1).astype(np.float32)
+
+
+def neighbor_slots(
+    pose_xy_yaw: tuple[float, float, float],
+    velocity_world: tuple[float, float],
+    radius: float,
+    others: np.ndarray,
+    k: int,
+) -> np.ndarray:
+    """The observation's neighbour block (K, 6) from tracked discs, as the simulator
+    builds it (:func:`jaxnav.sim.observation.neighbor_features`).
+
+    Args:
+        pose_xy_yaw: the robot's pose (m, m, rad) in the frame of ``others``.
+        velocity_world: the robot's velocity (m/s) in that frame.
+        radius: the robot's radius (m).
+        others: (M, 5) other robots or people: x, y, vx, vy (m, m/s, that frame), radius
+            (m); M may be 0.
+        k: the number of slots.
+
+    Returns:
+        (k, 6): the k nearest by edge gap, nearest first, each ``x, y, vx, vy, radius,
+        valid`` with position and velocity relative to the robot in its own frame;
+        unused slots are all zeros.
+    """
+    others = np.asarray(others, np.float64).reshape(-1, 5)
+    x, y, yaw = pose_xy_yaw
+    rel = others[:, :2] - (x, y)
+    vel = others[:, 2:4] - np.asarray(velocity_world, np.float64)
+    gap = np.hypot(rel[:, 0], rel[:, 1]) - radius - others[:, 4]
+    order = np.argsort(gap, kind="stable")[:k]
+    c, s = math.cos(yaw), math.sin(yaw)
+    rot = np.array([[c, s], [-s, c]])  # world -> robot frame
+    out = np.zeros((k, NEIGHBOR_FEATURES), np.float32)
+    n = order.size
+    out[:n, 0:2] = rel[order] @ rot.T
+    out[:n, 2:4] = vel[order] @ rot.T
+    out[:n, 4] = others[order, 4]
+    out[:n, 5] = 1.0
+    return out

@@ -17,6 +17,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from jaxnav.deploy.neighbors import NEIGHBOR_FEATURES, neighbor_slots
+
 
 def _wrap(a: np.ndarray) -> np.ndarray:
     return (a + math.pi) % (2 * math.pi) - math.pi
@@ -146,7 +148,11 @@ class ObservationBuilder:
         return np.array([c * dx + s * dy, -s * dx + c * dy])
 
     def build(
-        self, scan_m: np.ndarray, goal_robot: Sequence[float], velocity: Sequence[float]
+        self,
+        scan_m: np.ndarray,
+        goal_robot: Sequence[float],
+        velocity: Sequence[float],
+        neighbors: np.ndarray | None = None,
     ) -> np.ndarray:
         """The (obs_dim,) observation.
 
@@ -155,6 +161,9 @@ class ObservationBuilder:
             goal_robot: goal (x, y) in the robot frame (m).
             velocity: measured (v, omega) for differential drive (m/s, rad/s) or body
                 (vx, vy) for holonomic robots (m/s).
+            neighbors: (K, 6) neighbour slots (:func:`jaxnav.deploy.neighbors.
+                neighbor_slots`, or :meth:`neighbors_from_tracks`); None leaves them
+                empty (flagged invalid), as for a robot that tracks no one.
         """
         scan_m = np.asarray(scan_m, np.float32)
         if scan_m.shape != (self.num_beams,):
@@ -182,8 +191,26 @@ class ObservationBuilder:
         obs[lo : lo + 2] = self.prev_action
         lo, _ = self.slices["self"]
         obs[lo : lo + 2] = (self.radius, self.max_v)
-        # neighbours stay zero (flagged invalid) unless a tracker fills them in
+        lo, hi = self.slices["neighbors"]
+        if neighbors is not None and hi > lo:
+            obs[lo:hi] = np.asarray(neighbors, np.float32).reshape(hi - lo)
         return obs
+
+    def neighbors_from_tracks(
+        self, pose_xy_yaw: Sequence[float], velocity: Sequence[float], others: np.ndarray
+    ) -> np.ndarray:
+        """The policy's (K, 6) neighbour slots from tracked discs ``others`` (M, 5):
+        x, y, vx, vy, radius in the odometry frame of ``pose_xy_yaw`` (a fleet's shared
+        odometry, a people tracker); ``velocity`` as in :meth:`build`."""
+        x, y, yaw = pose_xy_yaw
+        c, s = math.cos(yaw), math.sin(yaw)
+        if self.kind == "diff":
+            vel_world = (velocity[0] * c, velocity[0] * s)
+        else:  # body (vx, vy) -> odometry frame
+            vel_world = (c * velocity[0] - s * velocity[1], s * velocity[0] + c * velocity[1])
+        lo, hi = self.slices["neighbors"]
+        k = (hi - lo) // NEIGHBOR_FEATURES
+        return neighbor_slots(pose_xy_yaw, vel_world, self.radius, others, k)
 
     def record_action(self, action: np.ndarray) -> None:
         """Remember the action sent (``policy.raw_action``: a normalized (2,) action or

@@ -51,6 +51,7 @@ class PolicyRunner:
         pose_xy_yaw: Sequence[float],
         velocity: Sequence[float],
         goal_xy: Sequence[float],
+        others: np.ndarray | None = None,
     ) -> Command:
         """The command for one tick.
 
@@ -59,11 +60,16 @@ class PolicyRunner:
             pose_xy_yaw: odometry pose (m, m, rad) in the goal's frame.
             velocity: measured (v m/s, omega rad/s), or body (vx, vy) m/s (holonomic).
             goal_xy: goal (m) in the odometry frame.
+            others: (M, 5) tracked robots or people (x, y, vx, vy, radius in the
+                odometry frame) for a policy that observes neighbours; None: none seen.
         """
         goal = self.builder.goal_in_robot_frame(pose_xy_yaw, goal_xy)
         if math.hypot(*goal) < self.goal_tolerance:
             return Command(0.0, 0.0, True, "")
-        obs = self.builder.build(scan_m, goal, velocity)
+        slots = None
+        if others is not None:
+            slots = self.builder.neighbors_from_tracks(pose_xy_yaw, velocity, others)
+        obs = self.builder.build(scan_m, goal, velocity, slots)
         v, w = self.policy.command(obs)
         self.builder.record_action(self.policy.raw_action(obs))
         r = self.policy.meta["robot"]

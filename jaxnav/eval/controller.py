@@ -121,6 +121,8 @@ def _actor_module(kind: str, net_cfg, layout, num_actions: int | None):
 
 
 def _policy_file(path: Path) -> Loaded:
+    """A ``policy.npz``, labelled by its stem, or an exported ``policy.npz`` by the folder
+    it is in (the run's or the shipped policy's name)."""
     from flax import traverse_util
 
     from jaxnav.deploy.policy import PolicyFileError, load_policy
@@ -182,7 +184,8 @@ def _policy_file(path: Path) -> Loaded:
 
         return act
 
-    return Loaded(path.stem, make, env_cfg, pol.obs_dim, str(path), start)
+    name = path.parent.name if path.stem == "policy" and path.parent.name else path.stem
+    return Loaded(name, make, env_cfg, pol.obs_dim, str(path), start)
 
 
 def _resized(x: jax.Array, start: int, size: int, fill: float) -> jax.Array:
