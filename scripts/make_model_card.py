@@ -257,7 +257,9 @@ def main(argv: list[str]) -> int:
         "",
         f"`{suites.get('command')}`",
         "",
-        "Rates per robot-episode with 95% Wilson intervals; other metrics mean [95% CI].",
+        "Rates per robot-episode with 95% Wilson intervals; other metrics mean [95% CI]. "
+        "Paths in the commands are the machine's that made the card; "
+        "`scripts/train_pretrained.sh` runs the same ones under `runs/pretrained`.",
         "",
         *suite_rows(results),
         "",

@@ -56,7 +56,7 @@ sac:
   init_alpha: 0.1
   n_step: 3
 train:
-  total_steps: 3000000
+  total_steps: 2750000  # the shipped run: 2,748,800 steps (58 min on a shared 2-core CPU)
   updates_per_chunk: 50
   eval_every: 250000
   checkpoint_every: 100000
