@@ -198,8 +198,11 @@ def main(argv: list[str]) -> int:
 
         worst = min(results, key=lambda r: r["aggregate"]["success"]["mean"])
         picture = str(Path(opts["eval"]) / f"traj_{_slug(mine)}_{_slug(worst['suite'])}.png")
-    if picture:
-        shutil.copyfile(picture, dest / "failures.png")
+    if picture:  # a 256-colour palette: a quarter of the size, the same plot
+        from PIL import Image
+
+        with Image.open(picture) as im:
+            im.convert("RGB").quantize(256).save(dest / "failures.png", optimize=True)
     checks = []
     for item in opts["check"].split(","):
         suite, episodes = item.split(":")

@@ -43,7 +43,7 @@ env:
 network: {hidden: [256, 256], neighbors: attention, neighbor_hidden: [64, 64]}
 ppo: {num_steps: 64, num_epochs: 4, num_minibatches: 4}
 train:
-  total_steps: 4000000
+  total_steps: 2830000  # the shipped run: 2,830,336 steps (80 min wall, 58 of them shared)
   eval_every: 250000
   checkpoint_every: 100000
   eval_worlds: 128
