@@ -4,7 +4,7 @@ model card from the evaluations (``MODEL_CARD.md`` for people, ``card.json`` for
     python scripts/make_model_card.py name=turtlebot3-generalist run=runs/pre/X \\
         eval=OUT/suites robust=OUT/robust check=random-obstacles:48,stage3:24 \\
         notes=NOTES.md picture=OUT/suites/traj_X_stage4.png [file=policy|policy_best] \\
-        wall_s=SECONDS [dest=DIR] [command="bash scripts/train_pretrained.sh"] [title="..."]
+        wall_s=SECONDS [dest=DIR] [commit=REV] [command="..."] [title="..."]
 
 ``eval`` and ``robust`` are ``python -m jaxnav.eval`` output folders (``eval.json``;
 the first controller of ``eval`` is the policy, others such as ``baseline=orca`` are
@@ -13,7 +13,9 @@ sensors, see :mod:`jaxnav.policies.check`); ``notes`` a Markdown file with the k
 failure modes (written by a person who looked at the pictures); ``picture`` a PNG, or
 ``auto`` for the trajectories of the suite it fails most, shipped as ``failures.png``;
 ``wall_s`` the training's wall-clock time (the trainer's last line); ``dest`` where the
-card goes (default: the shipped folder, ``jaxnav/policies/NAME``).
+card goes (default: the shipped folder, ``jaxnav/policies/NAME``); ``commit`` the code
+the policy trained on (default: the checkout writing the card); ``command`` how it was
+trained (default: ``bash scripts/train_pretrained.sh``).
 """
 
 from __future__ import annotations
@@ -171,6 +173,7 @@ def main(argv: list[str]) -> int:
             "title": "",
             "wall_s": "",
             "dest": "",
+            "commit": "",
         },
     )
     if rest:
@@ -178,6 +181,10 @@ def main(argv: list[str]) -> int:
     for k in ("name", "run", "eval", "check", "wall_s"):
         if not opts[k]:
             raise ConfigError(k, f"give {k}=...")
+    try:
+        wall_s = float(opts["wall_s"])
+    except ValueError:
+        raise ConfigError("wall_s", f"expected seconds, got {opts['wall_s']!r}") from None
     from jaxnav import policies
     from jaxnav.policies.check import short_check
 
@@ -198,6 +205,7 @@ def main(argv: list[str]) -> int:
 
         worst = min(results, key=lambda r: r["aggregate"]["success"]["mean"])
         picture = str(Path(opts["eval"]) / f"traj_{_slug(mine)}_{_slug(worst['suite'])}.png")
+    (dest / "failures.png").unlink(missing_ok=True)  # never a stale one from a previous card
     if picture:  # a 256-colour palette: a quarter of the size, the same plot
         from PIL import Image
 
@@ -208,12 +216,15 @@ def main(argv: list[str]) -> int:
         suite, episodes = item.split(":")
         checks.append(short_check(dest / "policy.npz", suite, int(episodes)))
         print(json.dumps(checks[-1]), flush=True)
-    commit = subprocess.run(
-        ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True
-    ).stdout.strip()
+    commit = (
+        opts["commit"]
+        or subprocess.run(  # default: the commit writing the card
+            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True
+        ).stdout.strip()
+    )
     training = {
         "env_steps": _env_steps(run),
-        "wall_s": float(opts["wall_s"]),
+        "wall_s": wall_s,
         "command": opts["command"],
         "config": "config.yaml (beside this card; the run's resolved config)",
         "commit": commit,
@@ -254,7 +265,7 @@ def main(argv: list[str]) -> int:
         'layout").',
         f"- Command: `{training['command']}` (config: `config.yaml` beside this card).",
         f"- {training['env_steps']:,} env steps in {minutes:.1f} min on {training['machine']} "
-        f"(commit {commit}); exported: `{opts['file']}.npz`.",
+        f"(code at commit {commit}); exported: `{opts['file']}.npz`.",
         "",
         "## Frozen suites (perfect sensors)",
         "",

@@ -45,14 +45,16 @@ def main() -> int:
     rospy.init_node("jaxnav_policy")
     spec = str(rospy.get_param("~policy", "turtlebot3-generalist"))  # name or path
     try:
+        path = resolve_policy(spec)
         runner = PolicyRunner(
-            load_policy(resolve_policy(spec)),
+            load_policy(path),
             stop_distance=float(rospy.get_param("~stop_distance", 0.2)),
             goal_tolerance=float(rospy.get_param("~goal_tolerance", 0.2)),
         )
     except (PolicyFileError, OSError, ValueError) as e:
         print(f"error: ~policy: {e}".splitlines()[0], file=sys.stderr)
         return 2
+    rospy.loginfo("jaxnav policy: %s (~policy %s)", path, spec)  # the default is a name
     scan_timeout = float(rospy.get_param("~scan_timeout", 0.5))
     lock = threading.Lock()  # callbacks and the timer run on different threads
     latest: dict = {"scan": None, "scan_t": 0.0, "pose": None, "vel": None, "goal": None}

@@ -47,6 +47,7 @@ def main() -> None:
             }
             self.p = p
             self.policy = load_policy(p["policy"])
+            self.get_logger().info(f"jaxnav policy: {self.policy.source} ({p['policy']})")
             self.builder = ObservationBuilder(self.policy.meta)
             self.dt = float(self.policy.meta["action"]["dt"])
             self.scan = self.pose = self.vel = self.goal = None

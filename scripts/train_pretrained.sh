@@ -12,22 +12,29 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 WHICH=${1:-all}
+case "$WHICH" in
+    all | turtlebot3-generalist | multirobot-anyn) ;;
+    *) echo "error: which policy: turtlebot3-generalist, multirobot-anyn or all (got $WHICH)" >&2
+       exit 2 ;;
+esac
 OUT=${OUT:-runs/pretrained}
 mkdir -p "$OUT"
 EVAL="python -m jaxnav.eval embedding=none probe=false sensors=perfect"
 
 train() {  # name config: trains, and leaves the trainer's wall time in OUT/name.wall_s
-    python -m jaxnav.train config="$2" train.run_dir="$OUT/$1" train.progress=false \
+    python -m jaxnav.train config="$2" train.run_dir="$OUT/$1" train.progress=false 2>&1 \
         | tee "$OUT/$1.log"
     sed -n 's/^done: .* env steps in \([0-9.]*\) s.*/\1/p' "$OUT/$1.log" > "$OUT/$1.wall_s"
+    # an interrupted training leaves no "done:" line: stop before the evaluations
+    [ -s "$OUT/$1.wall_s" ] || { echo "error: $2 did not finish (see $OUT/$1.log)" >&2; exit 1; }
 }
 
 card() {  # name checks: the model card from OUT/name-suites and OUT/name-robust
-    local dest=""
-    [ "${SHIP:-0}" = 1 ] || dest="dest=$OUT/cards/$1"
+    local dest=()
+    [ "${SHIP:-0}" = 1 ] || dest=("dest=$OUT/cards/$1")
     python scripts/make_model_card.py name="$1" run="$OUT/$1" eval="$OUT/$1-suites" \
         robust="$OUT/$1-robust" check="$2" picture=auto wall_s="$(cat "$OUT/$1.wall_s")" \
-        notes="benchmarks/pretrained/$1.md" $dest
+        notes="benchmarks/pretrained/$1.md" "${dest[@]}"
 }
 
 if [ "$WHICH" = all ] || [ "$WHICH" = turtlebot3-generalist ]; then

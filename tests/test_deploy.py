@@ -272,20 +272,28 @@ def test_neighbor_slots_match_the_simulator(m, k):
     np.testing.assert_allclose(got.reshape(-1), np.asarray(want[0]), atol=1e-5)
 
 
-def test_observation_builder_reproduces_a_multi_robot_observation(tmp_path):
-    """Holonomic robots seeing each other: the robot-side builder, given the others'
-    tracks (odometry-frame pose, velocity, radius), rebuilds the simulator's observation."""
+@pytest.mark.parametrize(
+    ("dynamics", "kind", "scenario"),
+    # CADRL radii differ per robot; equal burgers on a ring would tie in gap (the slot
+    # order of a tie is float rounding), so they cross at random instead
+    [("cadrl", "holonomic", "circle-swap"), ("turtlebot3_burger", "diff", "crossings")],
+)
+def test_observation_builder_reproduces_a_multi_robot_observation(
+    tmp_path, dynamics, kind, scenario
+):
+    """Robots seeing each other: the robot-side builder, given the others' tracks
+    (odometry-frame pose, velocity, radius), rebuilds the simulator's observation."""
     from jaxnav.sim.dynamics import world_velocity
 
-    over = ["env.num_agents=4", "env.dynamics=cadrl", "env.observation.num_neighbors=2"]
-    _, _, _, path, env = _export(tmp_path, [*over, "env.scenario.name=circle-swap"])
+    over = ["env.num_agents=4", f"env.dynamics={dynamics}", "env.observation.num_neighbors=2"]
+    _, _, _, path, env = _export(tmp_path, [*over, f"env.scenario.name={scenario}"])
     bare, params = jaxnav.make_env(env.cfg, wrap=False)
     obs, state = bare.reset(jax.random.PRNGKey(1), params)
     step = jax.jit(bare.step)
     meta = load_policy(path).meta
     for t in range(3):
         a = state.agents
-        world_vel = np.asarray(world_velocity(a.vel, a.theta, "holonomic"))
+        world_vel = np.asarray(world_velocity(a.vel, a.theta, kind))
         tracks = np.concatenate([np.asarray(a.pos), world_vel, np.asarray(a.radius)[:, None]], 1)
         for i in range(4):
             builder = ObservationBuilder(meta, radius=float(a.radius[i]), max_v=float(a.max_v[i]))

@@ -1,6 +1,6 @@
 """The shipped pretrained policies (jaxnav/policies): files intact, names resolve
-everywhere a policy is taken, and a short evaluation still lands inside the interval
-each model card recorded (a simulator change that breaks a shipped policy fails here)."""
+everywhere a policy is taken, and a short evaluation still gives what each model card
+recorded (a simulator change that breaks a shipped policy fails here)."""
 
 from __future__ import annotations
 
@@ -43,9 +43,12 @@ def test_gym_env_of_a_policy(name):
 
 @pytest.mark.parametrize(("name", "check"), CHECKS, ids=[f"{n}-{c['suite']}" for n, c in CHECKS])
 def test_short_check_within_card_interval(name, check):
-    from jaxnav.policies.check import short_check
+    from jaxnav.policies.check import short_check, tolerance
 
     now = short_check(name, check["suite"], check["episodes"])
+    tol = tolerance(check)
+    assert abs(now["success"] - check["success"]) <= tol, (now, check)
+    assert abs(now["collision"] - check["collision"]) <= tol, (now, check)
     assert check["ci_low"] <= now["success"] <= check["ci_high"], (now, check)
 
 

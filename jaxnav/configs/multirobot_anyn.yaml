@@ -47,6 +47,7 @@ train:
   eval_every: 250000
   checkpoint_every: 100000
   eval_worlds: 128
-  # held-out evaluation (and the best checkpoint) on the 10-robot crossings of the suites
+  # held-out evaluation (and the best checkpoint): all 10 robots in a 12 m arena; eval_env
+  # merges over the training scenario, so the mixture (pedestrians included) stays
   eval_env: {num_agents: 10, agents_range: null, max_steps: 200,
              scenario: {name: crossings, arena: [12.0, 12.0], min_goal_distance: 3.0}}

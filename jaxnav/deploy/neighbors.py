@@ -75,7 +75,7 @@ def neighbor_slots(
         velocity_world: the robot's velocity (m/s) in that frame.
         radius: the robot's radius (m).
         others: (M, 5) other robots or people: x, y, vx, vy (m, m/s, that frame), radius
-            (m); M may be 0.
+            (m), not the robot itself (it would take slot 0); M may be 0.
         k: the number of slots.
 
     Returns:

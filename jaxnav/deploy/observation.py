@@ -201,9 +201,9 @@ class ObservationBuilder:
     ) -> np.ndarray:
         """The policy's (K, 6) neighbour slots from tracked discs ``others`` (M, 5):
         x, y, vx, vy, radius in the odometry frame of ``pose_xy_yaw`` (a fleet's shared
-        odometry, a people tracker); ``velocity`` as in :meth:`build`."""
-        x, y, yaw = pose_xy_yaw
-        c, s = math.cos(yaw), math.sin(yaw)
+        odometry, a people tracker), the robot itself left out; ``velocity`` as in
+        :meth:`build`."""
+        c, s = math.cos(pose_xy_yaw[2]), math.sin(pose_xy_yaw[2])
         if self.kind == "diff":
             vel_world = (velocity[0] * c, velocity[0] * s)
         else:  # body (vx, vy) -> odometry frame

@@ -154,6 +154,7 @@ class Policy:
     def __init__(self, arrays: dict[str, np.ndarray], meta: dict, source: str = "policy.npz"):
         check_metadata(meta, str(Path(source).with_suffix(".json")))
         self.w = upgrade_weights(arrays, meta, source)
+        self.source = str(source)  # the file it came from
         self.meta = meta
         self.obs_dim = int(meta["observation"]["size"])
         self.discrete = meta["action"]["type"] == "discrete"

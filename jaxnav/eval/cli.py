@@ -11,6 +11,8 @@ suite's env last (e.g. ``env.dynamics=holonomic`` for a baseline). ``replay`` ru
 failed cases of an earlier evaluation instead of suites. ``sensors=perfect`` runs a
 policy trained with the realism wrappers on perfect sensors (the default, ``policy``,
 keeps the sensors it trained with; ``robustness=true`` always starts from perfect ones).
+``replay`` runs each failed case in the env it was saved with: ``env.*`` overrides and
+``sensors`` do not apply to it.
 """
 
 from __future__ import annotations

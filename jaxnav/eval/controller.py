@@ -228,22 +228,25 @@ def load_controller(policy: str = "", baseline: str = "", checkpoint: str = "lat
                 "baseline", f"unknown baseline {baseline!r} (known: {sorted(BASELINES)})"
             )
         return Loaded(baseline, BASELINES[baseline], None, None, "baseline")
-    path = Path(policy).expanduser()
-    if not path.exists():
-        from jaxnav.deploy.resolve import shipped_policies
+    from jaxnav.deploy.resolve import shipped_policies
 
-        if policy not in shipped_policies():
-            known = ", ".join(shipped_policies()) or "none"
-            raise ConfigError(
-                "policy", f"no such file or run directory: {path} (shipped names: {known})"
-            )
+    path = Path(policy).expanduser()
+    if path.is_dir() and (path / "config.yaml").exists():
+        return _run_dir(path, checkpoint)
+    # then the order of jaxnav.deploy.resolve_policy: a file, an export folder, a name
+    if path.is_dir() and (path / "policy.npz").is_file():
+        path = path / "policy.npz"
+    elif not path.is_file() and policy in shipped_policies():
         from jaxnav.policies import policy_path
 
         path = policy_path(policy)
-    if path.is_dir():
-        if not (path / "config.yaml").exists():
-            raise ConfigError("policy", f"{path} is not a run directory (no config.yaml)")
-        return _run_dir(path, checkpoint)
+    elif not path.exists():
+        known = ", ".join(shipped_policies()) or "none"
+        raise ConfigError(
+            "policy", f"no such file or run directory: {path} (shipped names: {known})"
+        )
+    elif path.is_dir():
+        raise ConfigError("policy", f"{path} is not a run directory (no config.yaml)")
     if path.suffix != ".npz":
         raise ConfigError("policy", f"{path}: expected a run directory or a policy .npz file")
     return _policy_file(path)

@@ -2,8 +2,10 @@
 
 A few suites, few episodes, perfect sensors, no A*: seconds, deterministic (a suite's
 episode ``i`` always comes from the same key). ``tests/test_policies.py`` checks that
-today's simulator still lands inside the 95% interval the card recorded, so a change
-that silently breaks a shipped policy fails CI.
+today's simulator still gives the card's success and collision rates (to within
+:func:`tolerance`: floating point may flip an episode or two on another machine) and
+lands inside the card's 95% interval, so a change that silently breaks (or improves)
+a shipped policy fails CI until its card is remade.
 """
 
 from __future__ import annotations
@@ -16,8 +18,9 @@ def short_check(policy: str | Path, suite: str, episodes: int) -> dict:
     ``episodes`` worlds of ``suite`` with perfect sensors.
 
     Returns:
-        {"suite", "episodes", "success", "ci_low", "ci_high", "collision"} (rates per
-        agent-episode; the interval is the 95% Wilson interval of ``success``).
+        {"suite", "episodes", "agents", "success", "ci_low", "ci_high", "collision"}
+        (rates per agent-episode; the interval is the 95% Wilson interval of
+        ``success``).
     """
     from jaxnav.config import SensorConfig
     from jaxnav.eval.controller import load_controller
@@ -32,8 +35,14 @@ def short_check(policy: str | Path, suite: str, episodes: int) -> dict:
     return {
         "suite": suite,
         "episodes": episodes,
+        "agents": int(res.traj.num_agents),
         "success": round(float(s["mean"]), 4),
         "ci_low": round(float(s["ci_low"]), 4),
         "ci_high": round(float(s["ci_high"]), 4),
         "collision": round(float(c["mean"]), 4),
     }
+
+
+def tolerance(check: dict) -> float:
+    """How far a rerun's rates may move from the recorded ones: two agent-episodes."""
+    return 2.0 / (check["episodes"] * check["agents"]) + 1e-9
