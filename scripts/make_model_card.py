@@ -310,8 +310,8 @@ def main(argv: list[str]) -> int:
         "## CI check",
         "",
         "`tests/test_policies.py` checks every file's sha256 (`card.json`) and reruns these "
-        "(perfect sensors, the suites' first episodes); each must land in its recorded "
-        "95% interval:",
+        "(perfect sensors, the suites' first episodes): success and collision must come out "
+        "as recorded, to within two robot-episodes, and inside the recorded 95% interval:",
         "",
         "| suite | episodes | success [95% CI] | collision |",
         "| --- | ---: | ---: | ---: |",
