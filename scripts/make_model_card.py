@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
+import os
 import platform
 import shutil
 import subprocess
@@ -37,16 +37,6 @@ NETWORK = ("hidden", "activation", "lidar_encoder", "neighbors", "neighbor_hidde
 
 def sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
-def _ci(a: dict, key: str, digits: int = 3) -> str:
-    v = a.get(key, {})
-    m = v.get("mean")
-    if m is None or (isinstance(m, float) and not math.isfinite(m)):
-        return "n/a"
-    if v.get("ci_low") is None:
-        return f"{m:.{digits}f}"
-    return f"{m:.{digits}f} [{v['ci_low']:.{digits}f}, {v['ci_high']:.{digits}f}]"
 
 
 def _num(v) -> str:
@@ -64,6 +54,8 @@ def suite_rows(results: list[dict]) -> list[str]:
         "extra time (s) | path / A* | sharp turns / 10 m | velocity fluctuation | "
         "field acceptance |"
     )
+    from jaxnav.eval.pictures import _cell  # "mean [lo, hi]", as the eval report writes it
+
     rows = [head, "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |"]
     for r in results:
         a = r["aggregate"]
@@ -71,10 +63,11 @@ def suite_rows(results: list[dict]) -> list[str]:
         verdicts = [v.get("pass") for v in fa.values() if v.get("pass") is not None]
         field = "n/a" if not verdicts else ("pass" if all(verdicts) else "**fail**")
         rows.append(
-            f"| {r['suite']} | {r['episodes']} x {r['agents']} | {_ci(a, 'success')} | "
-            f"{_ci(a, 'collision')} | {_ci(a, 'timeout')} | {_ci(a, 'extra_time', 1)} | "
-            f"{_ci(a, 'path_ratio_astar')} | {_ci(a, 'sharp_turns_per_10m', 2)} | "
-            f"{_ci(a, 'velocity_fluctuation')} | {field} |"
+            f"| {r['suite']} | {r['episodes']} x {r['agents']} | {_cell(a.get('success'), 3)} | "
+            f"{_cell(a.get('collision'), 3)} | {_cell(a.get('timeout'), 3)} | "
+            f"{_cell(a.get('extra_time'), 1)} | {_cell(a.get('path_ratio_astar'), 3)} | "
+            f"{_cell(a.get('sharp_turns_per_10m'), 2)} | "
+            f"{_cell(a.get('velocity_fluctuation'), 3)} | {field} |"
         )
     return rows
 
@@ -228,7 +221,7 @@ def main(argv: list[str]) -> int:
         "command": opts["command"],
         "config": "config.yaml (beside this card; the run's resolved config)",
         "commit": commit,
-        "machine": f"{platform.machine()} CPU, {__import__('os').cpu_count()} cores",
+        "machine": f"{platform.machine()} CPU, {os.cpu_count()} cores",
         "exported": opts["file"],
     }
     card = {
