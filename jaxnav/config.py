@@ -463,6 +463,9 @@ class CurriculumConfig:
     promote_at: float = 0.8  # ladder: an entry's training success that opens the next one
     window: int = 200  # most recent finished episodes per entry its success is taken over
     floor: float = 0.05  # the least probability of an open entry
+    # success: the most probability one entry takes (1: no cap); keeps an entry no policy
+    # solves from taking most of the draws
+    cap: float = 1.0
 
     def __post_init__(self) -> None:
         modes = ("none", "ladder", "success")
@@ -470,6 +473,7 @@ class CurriculumConfig:
         _require(0 < self.promote_at <= 1, "promote_at", "must be in (0, 1]")
         _require(self.window >= 1, "window", "must be >= 1 episode")
         _require(0 <= self.floor < 1, "floor", "must be in [0, 1)")
+        _require(self.floor <= self.cap <= 1, "cap", "must be in [floor, 1]")
 
 
 @dataclass(frozen=True)
@@ -747,6 +751,11 @@ class Config:
                 cur.floor * len(mix) <= 1,
                 "train.curriculum.floor",
                 f"floor * entries must be <= 1 (at most {1 / len(mix):.3g} for {len(mix)})",
+            )
+            _require(
+                cur.cap * len(mix) >= 1,
+                "train.curriculum.cap",
+                f"cap * entries must be >= 1 (at least {1 / len(mix):.3g} for {len(mix)})",
             )
         section = getattr(self, self.algo, None)
         if hasattr(section, "check_run"):  # a learner's checks against the whole run

@@ -16,7 +16,8 @@ Modes:
   open entries share the rest in proportion to their configured weights.
 * ``success``: every entry is open and weighted by ``weight * (1 - success)`` (an entry
   without finished episodes counts as success 0), each with at least ``floor``
-  (prioritized levels).
+  (prioritized levels) and at most ``cap`` (the excess goes to the others in
+  proportion).
 """
 
 from __future__ import annotations
@@ -64,6 +65,23 @@ class EntryWindow:
         return sum(u[k] for u in self.updates) / n if n > 0 else 0.0
 
 
+def _capped(p: np.ndarray, cap: float) -> np.ndarray:
+    """(E,) probabilities with none above ``cap`` (needs ``cap * E >= 1``): each capped
+    entry's excess is shared by the uncapped ones in proportion to their probability,
+    repeated until none is over (at most E rounds)."""
+    p = p.copy()
+    for _ in range(len(p)):
+        over = p > cap + 1e-12
+        if not over.any():
+            break
+        excess = float(np.sum(p[over] - cap))
+        p[over] = cap
+        free = p < cap - 1e-12
+        share = p[free] if p[free].sum() > 0 else np.ones(int(free.sum()))
+        p[free] += excess * share / share.sum()
+    return p
+
+
 class Curriculum:
     """Draw probabilities over E mixture entries, from their training success.
 
@@ -109,7 +127,7 @@ class Curriculum:
         if self.cfg.mode == "success":
             q = self.base * (1.0 - succ)
             q = q if q.sum() > 0 else self.base  # everything solved: the configured mix
-            return floor + (1.0 - e * floor) * q / q.sum()
+            return _capped(floor + (1.0 - e * floor) * q / q.sum(), self.cfg.cap)
         p = np.zeros(e)
         open_ = np.arange(e) < self.opened
         mastered = (

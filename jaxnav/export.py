@@ -110,6 +110,10 @@ def policy_metadata(cfg: Config, env, algorithm: str, policy_kind: str, arrays: 
             "max_v": np.asarray(p.robot.max_v).tolist(),
             "min_v": float(p.robot.min_v),
             "max_w": float(p.robot.max_w),
+            # the dynamics' acceleration limits (m/s^2, rad/s^2): PolicyRunner holds each
+            # command to what the simulator would have reached from the measured velocity
+            "max_acc_v": float(p.robot.max_acc_v),
+            "max_acc_w": float(p.robot.max_acc_w),
         },
         "sha256": weights_sha256(arrays),
     }

@@ -12,6 +12,7 @@ import os
 import signal
 from functools import partial
 from pathlib import Path
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -340,18 +341,27 @@ class _Session:
         return EXIT_NONFINITE
 
     def stop_interrupted(self, signum: int | None) -> int:
-        """Save and stop; ``signum`` None: another process was interrupted."""
+        """Save, export the policy as it is (a run stopped for time is still usable) and
+        stop; ``signum`` None: another process was interrupted."""
         self.save(self.rd.checkpoints)
         self.log.close_bar()
+        host = self.host_state()
         if not self.topo.is_main:
             return EXIT_INTERRUPTED
+        self.export(host)
         print(
             f"{signal.Signals(signum).name if signum else 'stopped by another process'}: "
             f"saved a checkpoint at "
-            f"{self.updates * self.spu:,} env steps in {self.rd.checkpoints.dir}; resume "
+            f"{self.updates * self.spu:,} env steps in {self.rd.checkpoints.dir} and "
+            f"exported its policy to {self.rd.path / 'policy.npz'}; resume "
             f"with: python -m jaxnav.train train.run_dir={self.rd.path} train.resume=true"
         )
         return EXIT_INTERRUPTED
+
+    def export(self, host: Any) -> None:
+        """policy.npz (and policy_best.npz, with a best snapshot) from the host state."""
+        for out, state in self.rd.policies(self.algo, host):
+            export_seeds(out, self.cfg, self.env, self.algo, state)
 
     def finish(self) -> None:
         """Final evaluation, checkpoint, policy export and summary."""
@@ -362,8 +372,7 @@ class _Session:
         wall, steps = self.log.elapsed(), self.updates * self.spu
         if not self.topo.is_main:
             return
-        for out, state in self.rd.policies(self.algo, host):
-            export_seeds(out, self.cfg, self.env, self.algo, state)
+        self.export(host)
         self.rd.write_summary(
             {
                 "env_steps": steps,

@@ -10,10 +10,12 @@ Private parameters: ``~policy`` (a policy.npz path or a shipped policy name),
 odometry frame, ``move_base_simple/goal`` as RViz's 2D Nav Goal sends it),
 ``~cmd_topic`` (geometry_msgs/Twist, ``cmd_vel``), ``~stop_distance`` (the in-node
 shield, m, 0.2), ``~goal_tolerance`` (m, 0.2), ``~scan_timeout`` (s, 0.5: older scans
-stop the robot). Topic names are relative, so namespaces and remapping
-(``scan:=/scan_raw``) work too. The control timer runs at the policy's own rate
-(``policy.json`` action.dt) on ROS time, so ``/use_sim_time`` (a bag played with
-``--clock``, a simulator) is honoured; a warning says when the measured rate is off.
+stop the robot), ``~limit_acceleration`` (true: commands held to the policy's trained
+acceleration limits from the measured velocity). Topic names are relative, so
+namespaces and remapping (``scan:=/scan_raw``) work too. The control timer runs at the
+policy's own rate (``policy.json`` action.dt) on ROS time, so ``/use_sim_time`` (a bag
+played with ``--clock``, a simulator) is honoured; a warning says when the measured rate
+is off.
 
 All message-to-command logic is ``jaxnav.deploy.PolicyRunner`` (NumPy only, tested
 there and by ``python -m jaxnav.bag replay``); rospy is imported here only. Run it with
@@ -50,6 +52,7 @@ def main() -> int:
             load_policy(path),
             stop_distance=float(rospy.get_param("~stop_distance", 0.2)),
             goal_tolerance=float(rospy.get_param("~goal_tolerance", 0.2)),
+            limit_acceleration=bool(rospy.get_param("~limit_acceleration", True)),
         )
     except (PolicyFileError, OSError, ValueError) as e:
         print(f"error: ~policy: {e}".splitlines()[0], file=sys.stderr)

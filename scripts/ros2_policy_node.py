@@ -8,7 +8,8 @@ Parameters: ``policy`` (a policy.npz path or a shipped name; default
 ``turtlebot3-generalist``), ``scan_topic``, ``odom_topic``, ``goal_topic``
 (geometry_msgs/PoseStamped in the odometry frame), ``cmd_topic``, ``stamped`` (publish
 TwistStamped, as newer ROS 2 releases expect, instead of Twist), ``frame_id`` (of the
-stamped command), ``stop_distance`` (safety shield, m), ``goal_tolerance`` (m). Several
+stamped command), ``stop_distance`` (safety shield, m), ``goal_tolerance`` (m),
+``limit_acceleration`` (hold commands to the trained acceleration limits). Several
 robots share one graph through namespaces. All message-to-observation logic lives in
 ``jaxnav.deploy`` (tested there); rclpy is imported here only.
 """
@@ -26,7 +27,7 @@ def main() -> None:
     from rclpy.node import Node
     from sensor_msgs.msg import LaserScan
 
-    from jaxnav.deploy import ObservationBuilder, load_policy, shield
+    from jaxnav.deploy import PolicyRunner, load_policy
 
     class PolicyNode(Node):
         def __init__(self):
@@ -43,13 +44,20 @@ def main() -> None:
                     ("frame_id", "base_link"),
                     ("stop_distance", 0.2),
                     ("goal_tolerance", 0.2),
+                    ("limit_acceleration", True),
                 )
             }
             self.p = p
             self.policy = load_policy(p["policy"])
             self.get_logger().info(f"jaxnav policy: {self.policy.source} ({p['policy']})")
-            self.builder = ObservationBuilder(self.policy.meta)
-            self.dt = float(self.policy.meta["action"]["dt"])
+            # the same control step as the ROS 1 node and bag replay (jaxnav.deploy)
+            self.runner = PolicyRunner(
+                self.policy,
+                stop_distance=p["stop_distance"],
+                goal_tolerance=p["goal_tolerance"],
+                limit_acceleration=p["limit_acceleration"],
+            )
+            self.dt = self.runner.dt
             self.scan = self.pose = self.vel = self.goal = None
             self.create_subscription(LaserScan, p["scan_topic"], self.on_scan, 10)
             self.create_subscription(Odometry, p["odom_topic"], self.on_odom, 10)
@@ -60,7 +68,7 @@ def main() -> None:
             self.ticks: list[float] = []
 
         def on_scan(self, m):
-            self.scan = self.builder.scan_from_laserscan(
+            self.scan = self.runner.scan(
                 m.ranges, m.angle_min, m.angle_increment, m.range_min, m.range_max
             )
 
@@ -72,7 +80,7 @@ def main() -> None:
 
         def on_goal(self, m):
             self.goal = (m.pose.position.x, m.pose.position.y)
-            self.builder.reset()
+            self.runner.reset()
 
         def publish(self, v, w):
             if self.p["stamped"]:
@@ -97,27 +105,10 @@ def main() -> None:
                     )
             if self.scan is None or self.pose is None or self.goal is None:
                 return
-            goal = self.builder.goal_in_robot_frame(self.pose, self.goal)
-            if math.hypot(*goal) < self.p["goal_tolerance"]:
-                self.publish(0.0, 0.0)
-                return
-            obs = self.builder.build(self.scan, goal, self.vel)
-            v, w = self.policy.command(obs)
-            self.builder.record_action(self.policy.raw_action(obs))
-            r = self.policy.meta["robot"]
-            res = shield(
-                v,
-                w,
-                self.scan,
-                self.builder.beam_angles,
-                r["min_v"],
-                r["max_v"][1],
-                r["max_w"],
-                stop_distance=self.p["stop_distance"],
-            )
-            if res.stopped:
-                self.get_logger().warn(res.reason)
-            self.publish(res.v, res.w)
+            cmd = self.runner.step(self.scan, self.pose, self.vel, self.goal)
+            if "stop" in cmd.reason:
+                self.get_logger().warn(cmd.reason)
+            self.publish(cmd.v, cmd.w)
 
     rclpy.init()
     node = PolicyNode()

@@ -12,7 +12,7 @@ import jaxnav
 from jaxnav import distributed
 from jaxnav.checkpoint import CheckpointDir
 from jaxnav.config import CurriculumConfig
-from jaxnav.curriculum import Curriculum, WorldMix
+from jaxnav.curriculum import Curriculum, WorldMix, _capped
 from jaxnav.runner import run_training
 
 
@@ -42,6 +42,14 @@ def test_success_mode_weights_by_failure_with_a_floor():
     np.testing.assert_allclose(w, 0.1 + 0.7 * np.array([0, 0.5, 1]) / 1.5)
     w = _feed(c, [4, 4, 4], [4, 4, 4])  # all solved: the configured mix
     np.testing.assert_allclose(w, [1 / 3] * 3)
+
+
+def test_success_mode_caps_an_entry_and_shares_its_excess():
+    c = Curriculum(CurriculumConfig("success", window=4, floor=0.05, cap=0.4), [1, 1, 1, 1])
+    w = _feed(c, [4, 4, 4, 4], [4, 4, 4, 0])  # only the last fails: 0.85 uncapped
+    np.testing.assert_allclose(w, [0.2, 0.2, 0.2, 0.4])
+    # the excess moves in proportion; an entry pushed over the cap gives again
+    np.testing.assert_allclose(_capped(np.array([0.6, 0.3, 0.1]), 0.35), [0.35, 0.35, 0.3])
 
 
 def test_a_saved_state_continues_exactly():

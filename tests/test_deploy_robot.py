@@ -15,6 +15,7 @@ from jaxnav.deploy import (
     PolicyRunner,
     RateMonitor,
     front_nearest,
+    limit_acceleration,
     load_policy,
     resolve_policy,
     scan_readings,
@@ -85,6 +86,48 @@ def test_resolve_policy(tmp_path, tiny_policy):
         resolve_policy("turtlebot3_lds")
 
 
+def test_limit_acceleration_matches_the_simulator():
+    import jax.numpy as jnp
+
+    from jaxnav.sim.dynamics import limit_acceleration as sim_limit
+
+    # hand values: burger limits 2.5 m/s^2, 3.2 rad/s^2 at dt 0.2 -> 0.5 m/s, 0.64 rad/s
+    assert limit_acceleration((0.22, -2.84), (0.0, 2.0), "diff", 0.2, 2.5, 3.2) == (
+        pytest.approx(0.22),
+        pytest.approx(1.36),
+    )
+    # holonomic: the change of (vx, vy) is clipped to norm 1.0 * 0.2 = 0.2 m/s
+    vx, vy = limit_acceleration((1.0, 0.0), (0.0, 0.0), "holonomic", 0.2, 1.0, 0.0)
+    assert (vx, vy) == (pytest.approx(0.2), 0.0)
+    rng = np.random.default_rng(0)
+    for kind in ("diff", "holonomic"):
+        cmd, vel = rng.uniform(-2, 2, (2, 8, 2))
+        want = np.asarray(sim_limit(jnp.asarray(vel), jnp.asarray(cmd), kind, 0.2, 1.5, 2.0))
+        got = [limit_acceleration(c, v, kind, 0.2, 1.5, 2.0) for c, v in zip(cmd, vel)]
+        np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-6)
+
+
+def test_policy_runner_passes_old_exports_and_opt_out_through(tiny_policy):
+    policy = load_policy(tiny_policy)
+    scan, pose, goal = np.full(36, 3.0), (0.0, 0.0, 0.0), (2.0, 1.0)
+    for meta_limits, opt in ((True, False), (False, True)):
+        if not meta_limits:  # a policy.json from before the limits were recorded
+            policy.meta["robot"] = {
+                k: v for k, v in policy.meta["robot"].items() if not k.startswith("max_acc")
+            }
+        runner = PolicyRunner(policy, limit_acceleration=opt)
+        assert runner.acc is None
+        cmd = runner.step(scan[: len(runner.builder.beam_angles)], pose, (0.0, 0.0), goal)
+        obs_v, obs_w = policy.command(
+            ObservationBuilder(policy.meta).build(
+                scan[: len(runner.builder.beam_angles)],
+                runner.builder.goal_in_robot_frame(pose, goal),
+                (0.0, 0.0),
+            )
+        )
+        assert (cmd.v, cmd.w) == (pytest.approx(float(obs_v)), pytest.approx(float(obs_w)))
+
+
 def test_yaw_of_quaternion():
     for yaw in (0.0, 0.3, -2.0, math.pi - 1e-6):
         assert yaw_of_quaternion(0, 0, math.sin(yaw / 2), math.cos(yaw / 2)) == pytest.approx(yaw)
@@ -109,6 +152,9 @@ def test_policy_runner_is_the_deploy_recipe(tiny_policy):
         )
         v, w = policy.command(obs)
         builder.record_action(policy.raw_action(obs))
+        # held to the trained acceleration limits from the measured velocity, then shielded
+        acc = (r["max_acc_v"], r["max_acc_w"])
+        v, w = limit_acceleration((float(v), float(w)), vel, "diff", runner.dt, *acc)
         want = shield(v, w, scan, builder.beam_angles, r["min_v"], r["max_v"][1], r["max_w"])
         assert (cmd.v, cmd.w, cmd.reason) == (want.v, want.w, want.reason)
     assert cmd.v == 0.0 and "forward stop" in cmd.reason

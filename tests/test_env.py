@@ -165,6 +165,28 @@ def test_goal_reached_with_greedy_in_empty_arena(bare_jitted):
     assert goal == 10.0  # paid once, on the step the goal is reached
 
 
+def test_angular_change_is_the_executed_turn_rate_step(bare_jitted):
+    from jaxnav.sim.reward import TERMS
+
+    env, params, reset, step = bare_jitted
+    assert env.kind == "diff"
+    k = TERMS.index("angular_change")
+    params = params.replace(
+        reward=params.reward.replace(weights=params.reward.weights.at[k].set(-1.0))
+    )
+    _, state = reset(jax.random.PRNGKey(0), params)
+    for t, turn in enumerate([1.0, 1.0, -1.0]):  # full left, full left, full right
+        w0 = float(state.agents.vel[0, 1])
+        _, state, _, term, _, info = step(
+            jax.random.PRNGKey(t), state, jnp.array([[0.0, turn]]), params
+        )
+        if bool(term[0]):
+            break
+        w1 = float(state.agents.vel[0, 1])
+        assert float(info["reward_terms"]["angular_change"][0]) == pytest.approx(-abs(w1 - w0))
+    assert w1 < w0  # the last step reversed the turn: a change was paid
+
+
 def test_multi_agent_per_agent_done(multi_env):
     env, params, _, _ = multi_env
 

@@ -105,9 +105,12 @@ def _record(cfg, steps=12, worlds=3):
 
 
 def test_each_robustness_perturbation_reaches_what_it_should():
-    from jaxnav.eval.evaluate import PERTURBATIONS, perturbed_sensors
+    from jaxnav.eval.evaluate import COMBINED, PERTURBATIONS, perturbed_sensors
 
-    sensors = perturbed_sensors(list(PERTURBATIONS))  # all combined, one compile
+    # dropout-inf is dropout read as inf instead of max range: the rest as one compile
+    assert perturbed_sensors(["dropout-inf"]).dropout_value == "inf"
+    assert set(PERTURBATIONS) - set(COMBINED) == {"dropout-inf"}
+    sensors = perturbed_sensors(COMBINED)
     for cfg, on in ((_cfg(), False), (_cfg(), True)):
         if on:
             cfg = dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, sensors=sensors))
@@ -122,10 +125,12 @@ def test_each_robustness_perturbation_reaches_what_it_should():
         lo, hi = env.unwrapped.layout.slices["lidar"]
         seen = np.asarray(rec["obs"])[..., lo:hi]
         true = np.asarray(rec["state_before"].scans)[..., -1, :] / 3.5
-        # dropout reported as inf; noise on the beams that returned
-        assert np.isinf(seen).any() == on
-        finite = np.isfinite(seen)
-        assert (np.abs(seen[finite] - true[finite]).max() > 1e-3) == on
+        # dropout reported as max range where the beam had a near return; noise on
+        # the beams that returned (none of them is read as inf)
+        assert np.isfinite(seen).all()
+        assert ((seen == 1.0) & (true < 0.9)).any() == on
+        returned = seen < 1.0
+        assert (np.abs(seen[returned] - true[returned]).max() > 1e-3) == on
         # odometry noise on the goal distance the policy sees
         g = env.unwrapped.layout.slices["goal"][0]
         dist = np.linalg.norm(np.asarray(agents.goal) - np.asarray(agents.pos), axis=-1)

@@ -5,11 +5,28 @@ import pytest
 from jaxnav.sim.reward import REWARD_PRESETS, TERMS, preset_weights, reward_terms
 
 
-def _terms(reached=False, collided=False, prev=2.0, dist=1.9, omega=1.0, gap=1.0, active=True):
+def _terms(
+    reached=False,
+    collided=False,
+    prev=2.0,
+    dist=1.9,
+    omega=1.0,
+    prev_omega=1.0,
+    gap=1.0,
+    active=True,
+):
     a = lambda x: jnp.array([x])
     return np.asarray(
         reward_terms(
-            a(reached), a(collided), a(prev), a(dist), a(omega), a(gap), a(active), jnp.float32(0.2)
+            a(reached),
+            a(collided),
+            a(prev),
+            a(dist),
+            a(omega),
+            a(prev_omega),
+            a(gap),
+            a(active),
+            jnp.float32(0.2),
         )
     )[0]
 
@@ -44,6 +61,15 @@ def test_long2018_preset():
     assert _reward("long2018", omega=0.5) == pytest.approx(2.5 * 0.1, abs=1e-6)
     assert _reward("long2018", omega=-1.0) == pytest.approx(0.25 - 0.1, abs=1e-6)
     assert _reward("long2018", reached=True, omega=0.0) == pytest.approx(15.25, abs=1e-5)
+
+
+def test_angular_change_is_the_turn_rate_step():
+    # omega 1.0 -> -1.5 rad/s is a change of 2.5 rad/s; no change, no term
+    k = TERMS.index("angular_change")
+    assert _terms(omega=-1.5, prev_omega=1.0)[k] == pytest.approx(2.5)
+    assert _terms(omega=0.3, prev_omega=0.3)[k] == 0.0
+    w = preset_weights("progress", {"angular_change": -0.02})
+    assert float(np.dot(_terms(omega=-1.5), w)) == pytest.approx(0.05 - 0.02 * 2.5, abs=1e-6)
 
 
 def test_inactive_agents_get_nothing_and_overrides_apply():

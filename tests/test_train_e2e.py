@@ -195,6 +195,11 @@ def test_sigint_saves_a_checkpoint_and_resume_continues(tmp_path):
     assert "train.resume=true" in out
     steps = CheckpointDir(run / "checkpoints", 3).steps()
     assert steps, out
+    # the interrupted run's policy is exported, loadable without the trainer
+    from jaxnav.deploy import load_policy
+
+    assert load_policy(run / "policy.npz").meta["algorithm"] == "ppo"
+    (run / "policy.npz").unlink()
     # the bare-name config resolves from any directory; resume picks the saved config
     again = _cli(
         f"train.run_dir={run}",

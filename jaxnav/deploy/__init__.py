@@ -9,7 +9,7 @@ obs = builder.build(scan, builder.goal_in_robot_frame(pose, goal), (v, omega))
 v_cmd, w_cmd = policy.command(obs)
 builder.record_action(policy.raw_action(obs))
 
-or, the same step with the shield, as the ROS nodes run it::
+or, the same step with the acceleration limits and the shield, as the ROS nodes run it::
 
 runner = PolicyRunner(load_policy(resolve_policy("policy.npz")))
 cmd = runner.step(runner.scan(msg.ranges, ...), (x, y, yaw), (v, omega), goal_xy)
@@ -19,7 +19,7 @@ from jaxnav.deploy.observation import ObservationBuilder, resample_scan, scan_re
 from jaxnav.deploy.policy import Policy, PolicyFileError, load_policy
 from jaxnav.deploy.rate import RateMonitor
 from jaxnav.deploy.resolve import resolve_policy, shipped_policies
-from jaxnav.deploy.runner import Command, PolicyRunner, yaw_of_quaternion
+from jaxnav.deploy.runner import Command, PolicyRunner, limit_acceleration, yaw_of_quaternion
 from jaxnav.deploy.shield import ShieldResult, front_nearest, shield, too_close
 
 __all__ = [
@@ -31,6 +31,7 @@ __all__ = [
     "RateMonitor",
     "ShieldResult",
     "front_nearest",
+    "limit_acceleration",
     "load_policy",
     "resample_scan",
     "resolve_policy",

@@ -25,12 +25,55 @@ class Command:
     reason: str  # the shield's note, "" when it changed nothing
 
 
+def limit_acceleration(
+    command: Sequence[float],
+    velocity: Sequence[float],
+    kinematics: str,
+    dt: float,
+    max_acc_v: float,
+    max_acc_w: float,
+) -> tuple[float, float]:
+    """The command held to the velocity reachable in ``dt`` s from the measured
+    ``velocity`` (as :func:`jaxnav.sim.dynamics.limit_acceleration` steps the robot):
+    diff drive clips v by ``max_acc_v * dt`` (m/s) and omega by ``max_acc_w * dt``
+    (rad/s); holonomic clips the change of body (vx, vy) to norm ``max_acc_v * dt``."""
+    dv, dw = command[0] - velocity[0], command[1] - velocity[1]
+    if kinematics == "diff":
+        dv = min(max(dv, -max_acc_v * dt), max_acc_v * dt)
+        dw = min(max(dw, -max_acc_w * dt), max_acc_w * dt)
+    else:
+        n = math.hypot(dv, dw)
+        scale = min(1.0, max_acc_v * dt / n) if n > 0 else 1.0
+        dv, dw = dv * scale, dw * scale
+    return velocity[0] + dv, velocity[1] + dw
+
+
 class PolicyRunner:
     """A loaded policy, its observation state (frame stack, previous action) and the
-    shield, stepped once per control tick. Call :meth:`reset` when a new goal comes."""
+    shield, stepped once per control tick. Call :meth:`reset` when a new goal comes.
 
-    def __init__(self, policy: Policy, stop_distance: float = 0.2, goal_tolerance: float = 0.2):
+    A policy exported with the dynamics' acceleration limits (``robot.max_acc_v`` and
+    ``max_acc_w`` in policy.json) has each command rate-limited from the measured
+    velocity, so the base never gets a step the simulator could not have made (a trained
+    policy's turn rate can flip sign from tick to tick); the shield's stop is not limited.
+    ``limit_acceleration=False`` sends the policy's commands as they are.
+    """
+
+    def __init__(
+        self,
+        policy: Policy,
+        stop_distance: float = 0.2,
+        goal_tolerance: float = 0.2,
+        limit_acceleration: bool = True,
+    ):
         self.policy = policy
+        r = policy.meta["robot"]
+        # exports before the limits were recorded have none: their commands go as they are
+        self.acc = (
+            (float(r["max_acc_v"]), float(r["max_acc_w"]))
+            if limit_acceleration and r.get("max_acc_v") is not None
+            else None
+        )
         self.builder = ObservationBuilder(policy.meta)
         self.stop_distance = float(stop_distance)
         self.goal_tolerance = float(goal_tolerance)
@@ -70,12 +113,15 @@ class PolicyRunner:
         if others is not None:
             slots = self.builder.neighbors_from_tracks(pose_xy_yaw, velocity, others)
         obs = self.builder.build(scan_m, goal, velocity, slots)
-        v, w = self.policy.command(obs)
+        v, w = (float(x) for x in self.policy.command(obs))
         self.builder.record_action(self.policy.raw_action(obs))
+        if self.acc is not None:
+            kinematics = self.policy.meta["action"]["kinematics"]
+            v, w = limit_acceleration((v, w), velocity, kinematics, self.dt, *self.acc)
         r = self.policy.meta["robot"]
         res = shield(
-            float(v),
-            float(w),
+            v,
+            w,
             scan_m,
             self.builder.beam_angles,
             r["min_v"],

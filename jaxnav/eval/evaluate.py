@@ -20,15 +20,21 @@ from jaxnav.eval.rollout import check_observation, eval_env, make_rollout, to_tr
 from jaxnav.eval.suites import Suite, suite_env
 from jaxnav.eval.trajectory import Trajectories
 
-# robustness=true: each perturbation alone (env.sensors values), then all combined
+# robustness=true: each perturbation alone (env.sensors values), then all combined (but
+# dropout-inf, which is dropout as a raw driver reports it)
 PERTURBATIONS: dict[str, dict[str, Any]] = {
     "noise": {"range_noise": [0.01, 0.02]},  # std 0.01 m + 2% of the range
     "drift": {"range_scale": [0.97, 0.97]},  # ranges read 3% short
     "offset": {"angle_offset": [0.05, 0.05]},  # lidar mounted 0.05 rad off
     "latency": {"act_latency": [0.08, 0.08]},  # 80 ms actuation delay (rounded up to steps)
-    "dropout": {"dropout": 0.05, "dropout_value": "inf"},  # 5% of beams without return
+    # 5% of beams without return, read as max range: what jaxnav.deploy makes of a
+    # driver's inf (LaserScan range_max + 1)
+    "dropout": {"dropout": 0.05, "dropout_value": "max"},
     "odometry": {"odom_noise": 0.02},  # noise on own velocity and goal (m, rad)
+    # the same beams reported as inf, by a pipeline that forwards the driver's value
+    "dropout-inf": {"dropout": 0.05, "dropout_value": "inf"},
 }
+COMBINED = [k for k in PERTURBATIONS if k != "dropout-inf"]
 
 
 @dataclasses.dataclass
@@ -257,9 +263,10 @@ def robustness(
     seed: int = 0,
     overrides: dict | None = None,
 ) -> dict[str, dict]:
-    """Success under perfect sensors and under each perturbation alone and all combined,
-    on the same worlds. Returns {name: {"success": rate, "delta": paired Δ points}}."""
-    runs = {"clean": [], **{k: [k] for k in PERTURBATIONS}, "combined": list(PERTURBATIONS)}
+    """Success under perfect sensors and under each perturbation alone and all combined
+    (:data:`COMBINED`), on the same worlds. Returns {name: {"success": rate, "delta":
+    paired Δ points}}."""
+    runs = {"clean": [], **{k: [k] for k in PERTURBATIONS}, "combined": COMBINED}
     out, base = {}, None
     for name, pert in runs.items():
         res = evaluate_suite(

@@ -378,13 +378,16 @@ class NavEnv:
             agents=agents, peds=peds, time=state.time + 1, prev_action=norm_act, scans=scans
         )
         obs, gap = self.observe(new_state, params)
-        omega = vel[:, 1] if self.kind == "diff" else jnp.zeros_like(vel[:, 0])
+        diff = self.kind == "diff"
+        omega = vel[:, 1] if diff else jnp.zeros_like(vel[:, 0])
+        prev_omega = a.vel[:, 1] if diff else jnp.zeros_like(vel[:, 0])
         terms = reward_terms(
             reached,
             collided,
             norm(a.goal - a.pos),
             norm(agents.goal - agents.pos),
             omega,
+            prev_omega,
             gap,
             active,
             params.reward.proximity_threshold,

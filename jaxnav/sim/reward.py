@@ -11,6 +11,8 @@ Terms (units):
     distance        distance to goal after the step (m)
     angular         |omega| (rad/s; 0 for holonomic robots)
     angular_excess  |omega| where |omega| > 0.7 rad/s, else 0 (Long et al. 2018)
+    angular_change  |omega - omega before the step| (rad/s; 0 for holonomic robots): a
+                    smoothness term against turn-rate chatter (bang-bang steering)
     proximity       (threshold - gap) / 2 where gap < threshold, else 0 (m); gap is the
                     distance between disc edges to the nearest other robot or pedestrian
                     (CADRL: -0.1 + gap/2 below 0.2 m is weight -1 at threshold 0.2)
@@ -30,6 +32,7 @@ TERMS = (
     "distance",
     "angular",
     "angular_excess",
+    "angular_change",
     "proximity",
     "step",
 )
@@ -56,6 +59,7 @@ def reward_terms(
     prev_dist: jax.Array,
     dist: jax.Array,
     omega: jax.Array,
+    prev_omega: jax.Array,
     gap: jax.Array,
     active: jax.Array,
     proximity_threshold: jax.Array,
@@ -70,6 +74,7 @@ def reward_terms(
             dist,
             aw,
             jnp.where(aw > ANGULAR_EXCESS_THRESHOLD, aw, 0.0),
+            jnp.abs(omega - prev_omega),
             0.5 * jnp.maximum(proximity_threshold - gap, 0.0),
             jnp.ones_like(dist),
         ],
