@@ -55,6 +55,14 @@ def test_bad_entries_name_their_key(override, key):
     assert e.value.key == key and "\n" not in str(e.value)
 
 
+def test_a_cap_under_one_over_the_entries_is_named():
+    # 3 entries cannot each take at most 0.3
+    with pytest.raises(ConfigError) as e:
+        _cfg("train.curriculum={mode: success, floor: 0.05, cap: 0.3}")
+    assert e.value.key == "train.curriculum.cap" and "0.333" in str(e.value)
+    assert _cfg("train.curriculum={mode: success, cap: 0.4}").train.curriculum.cap == 0.4
+
+
 def test_an_entry_below_its_scenarios_sizes_is_named():
     with pytest.raises(ConfigError) as e:
         jaxnav.make_env(
