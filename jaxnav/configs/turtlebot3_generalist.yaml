@@ -1,8 +1,9 @@
 # The shipped TurtleBot3 generalist (jaxnav/policies/turtlebot3-generalist): one burger
 # policy for every single-robot indoor world. SAC (sac.yaml's tuned learner) on a mixture
 # of the nine single-robot worlds, all open from the start and weighted by how often
-# each still fails (train.curriculum mode success), with the realism wrappers on
-# (sac_realism.yaml's sensors) so the robustness sweep holds. Reproduce:
+# each still fails (train.curriculum mode success, no entry above a quarter of the
+# draws), with the realism wrappers on (sac_realism.yaml's sensors) so the robustness
+# sweep holds, and a turn-rate smoothness term. Reproduce:
 # scripts/train_pretrained.sh (README "Pretrained policies").
 algo: sac
 env:
@@ -30,10 +31,11 @@ env:
       - {name: rooms, arena: [6.0, 6.0], rooms: [2, 2], max_segments: 12}
       - {name: corridor, arena: [6.0, 5.0], rooms: [3, 1], max_segments: 16}
       - {name: stage5, arena: [8.0, 6.0], max_segments: 11, max_circles: 3}
-      # moving discs several times the burger's speed: half weight, so an entry no
-      # policy solves cannot take the whole budget
+      # moving discs several times the burger's speed: half weight (and the curriculum's
+      # cap), so an entry no policy solves cannot take the budget
       - {name: stage4, max_pedestrians: 4, num_pedestrians: [4, 4], weight: 0.5}
-  reward: {preset: progress, weights: {step: -0.01, collision: -15.0}}
+  # angular_change: |delta omega| per step (rad/s) against bang-bang steering
+  reward: {preset: progress, weights: {step: -0.01, collision: -15.0, angular_change: -0.02}}
   sensors:
     range_noise: [0.01, 0.02]
     range_scale: [0.96, 1.0]
@@ -56,9 +58,10 @@ sac:
   init_alpha: 0.1
   n_step: 3
 train:
-  total_steps: 2750000  # the shipped run: 2,748,800 steps (58 min on a shared 2-core CPU)
+  total_steps: 2000000  # the shipped run: 43 min on a 2-core CPU shared with another run
   updates_per_chunk: 50
   eval_every: 250000
   checkpoint_every: 100000
   eval_worlds: 256
-  curriculum: {mode: success, window: 200, floor: 0.03}
+  # without the cap stage4 took 40-50% of the draws and still did not improve
+  curriculum: {mode: success, window: 200, floor: 0.03, cap: 0.25}

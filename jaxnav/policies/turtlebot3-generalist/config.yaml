@@ -124,6 +124,7 @@ env:
     weights:
       step: -0.01
       collision: -15.0
+      angular_change: -0.02
     proximity_threshold: 0.2
   sensors:
     range_noise:
@@ -289,10 +290,10 @@ ddpg:
   ou_theta: 0.15
   actor_learning_rate: null
 train:
-  total_steps: 3000000
+  total_steps: 2000000
   seed: 0
   num_seeds: 1
-  run_dir: /work/runs/pre/turtlebot3_generalist
+  run_dir: /work/runs/v2/tb3
   resume: false
   updates_per_chunk: 50
   eval_every: 250000
@@ -308,6 +309,7 @@ train:
     promote_at: 0.8
     window: 200
     floor: 0.03
+    cap: 0.25
   devices: all
   coordinator: ''
   num_processes: 0
