@@ -95,6 +95,8 @@ class Curriculum:
             raise ValueError(f"no curriculum for mode {cfg.mode!r}")
         self.cfg = cfg
         self.base = np.asarray(weights, np.float64)
+        if cfg.mode == "success" and cfg.cap * len(self.base) < 1:
+            raise ValueError(f"cap {cfg.cap} * {len(self.base)} entries must be >= 1")
         self.windows = [EntryWindow(cfg.window) for _ in self.base]
         self.opened = 1 if cfg.mode == "ladder" else len(self.base)
         self.weights = self._weights()

@@ -52,7 +52,9 @@ def main() -> int:
             load_policy(path),
             stop_distance=float(rospy.get_param("~stop_distance", 0.2)),
             goal_tolerance=float(rospy.get_param("~goal_tolerance", 0.2)),
-            limit_acceleration=bool(rospy.get_param("~limit_acceleration", True)),
+            # a string "false" (a launch file's arg) is false too
+            limit_acceleration=str(rospy.get_param("~limit_acceleration", True)).lower()
+            not in ("false", "0"),
         )
     except (PolicyFileError, OSError, ValueError) as e:
         print(f"error: ~policy: {e}".splitlines()[0], file=sys.stderr)

@@ -58,6 +58,7 @@ def main() -> None:
                 limit_acceleration=p["limit_acceleration"],
             )
             self.dt = self.runner.dt
+            self.diff = self.policy.meta["action"]["kinematics"] == "diff"
             self.scan = self.pose = self.vel = self.goal = None
             self.create_subscription(LaserScan, p["scan_topic"], self.on_scan, 10)
             self.create_subscription(Odometry, p["odom_topic"], self.on_odom, 10)
@@ -77,6 +78,8 @@ def main() -> None:
             yaw = math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
             self.pose = (m.pose.pose.position.x, m.pose.pose.position.y, yaw)
             self.vel = (m.twist.twist.linear.x, m.twist.twist.angular.z)
+            if not self.diff:  # holonomic: body (vx, vy), as the policy's commands
+                self.vel = (m.twist.twist.linear.x, m.twist.twist.linear.y)
 
         def on_goal(self, m):
             self.goal = (m.pose.position.x, m.pose.position.y)
@@ -90,7 +93,10 @@ def main() -> None:
                 twist = msg.twist
             else:
                 msg = twist = Twist()
-            twist.linear.x, twist.angular.z = float(v), float(w)
+            if self.diff:
+                twist.linear.x, twist.angular.z = float(v), float(w)
+            else:
+                twist.linear.x, twist.linear.y = float(v), float(w)
             self.pub.publish(msg)
 
         def tick(self):
@@ -106,7 +112,7 @@ def main() -> None:
             if self.scan is None or self.pose is None or self.goal is None:
                 return
             cmd = self.runner.step(self.scan, self.pose, self.vel, self.goal)
-            if "stop" in cmd.reason:
+            if cmd.stopped:
                 self.get_logger().warn(cmd.reason)
             self.publish(cmd.v, cmd.w)
 

@@ -254,7 +254,7 @@ def test_collision_is_told_from_near_miss(tmp_path):
 
 # -- replay --------------------------------------------------------------------------------
 def test_replay_matches_deploy_and_reports_the_recorded_difference(tmp_path, fmt, tiny_policy):
-    from jaxnav.deploy import ObservationBuilder, load_policy, shield
+    from jaxnav.deploy import ObservationBuilder, limit_acceleration, load_policy, shield
 
     policy = load_policy(tiny_policy)
     builder = ObservationBuilder(policy.meta)
@@ -271,6 +271,8 @@ def test_replay_matches_deploy_and_reports_the_recorded_difference(tmp_path, fmt
         obs = builder.build(beams, builder.goal_in_robot_frame(pose, goal), vel)
         v, w = policy.command(obs)
         builder.record_action(policy.raw_action(obs))
+        acc = (rob["max_acc_v"], rob["max_acc_w"])
+        v, w = limit_acceleration((float(v), float(w)), vel, "diff", 0.2, *acc)
         res = shield(v, w, beams, builder.beam_angles, rob["min_v"], rob["max_v"][1], rob["max_w"])
         want.append((res.v, res.w))
         cmds.append((t + 0.02, res.v + (0.05 if k == 3 else 0.0), res.w))

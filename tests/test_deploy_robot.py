@@ -160,3 +160,20 @@ def test_policy_runner_is_the_deploy_recipe(tiny_policy):
     assert cmd.v == 0.0 and "forward stop" in cmd.reason
     at_goal = runner.step(scan, (2.0, 1.1, 0.0), (0.0, 0.0), (2.0, 1.0))
     assert at_goal.at_goal and (at_goal.v, at_goal.w) == (0.0, 0.0)
+
+
+def test_policy_runner_holds_the_turn_rate_to_the_trained_limit(tiny_policy):
+    # from a full turn either way the next command can change omega by max_acc_w * dt
+    policy = load_policy(tiny_policy)
+    r, beams = policy.meta["robot"], np.full(policy.meta["observation"]["num_beams"], 3.0)
+    step = r["max_acc_w"] * float(policy.meta["action"]["dt"])
+    assert step < r["max_w"]  # a bound that can bind
+    changed = False
+    for w0 in (-r["max_w"], r["max_w"]):
+        limited = PolicyRunner(policy).step(beams, (0, 0, 0), (0.0, w0), (2.0, 1.0))
+        free = PolicyRunner(policy, limit_acceleration=False).step(
+            beams, (0, 0, 0), (0.0, w0), (2.0, 1.0)
+        )
+        assert abs(limited.w - w0) <= step + 1e-6
+        changed |= abs(free.w - w0) > step + 1e-6 and limited.w != free.w
+    assert changed

@@ -175,6 +175,7 @@ def test_angular_change_is_the_executed_turn_rate_step(bare_jitted):
         reward=params.reward.replace(weights=params.reward.weights.at[k].set(-1.0))
     )
     _, state = reset(jax.random.PRNGKey(0), params)
+    w0 = w1 = 0.0
     for t, turn in enumerate([1.0, 1.0, -1.0]):  # full left, full left, full right
         w0 = float(state.agents.vel[0, 1])
         _, state, _, term, _, info = step(

@@ -43,6 +43,11 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--goal", default="/move_base_simple/goal", help="PoseStamped goal topic")
     r.add_argument("--plot", default="", help="PNG of the commands and errors over time")
     r.add_argument("--stop-distance", type=float, default=0.2, help="the shield's, m (0.2)")
+    r.add_argument(
+        "--no-limit-acceleration",
+        action="store_true",
+        help="for a bag recorded with the node's limit_acceleration off",
+    )
     s = sub.add_parser("record-sim", help="a simulated episode as a bag (RViz, rosbag play)")
     s.add_argument("out", help="OUT.bag (ROS 1) or OUT (a ROS 2 bag folder)")
     s.add_argument("--policy", required=True, help="a policy.npz path or a shipped policy name")
@@ -149,6 +154,7 @@ def main(argv: list[str]) -> int:
                 _goals(bag, args.goal),
                 bag.read_twists(args.cmd),
                 stop_distance=args.stop_distance,
+                limit_acceleration=not args.no_limit_acceleration,
             )
             summary = result.summary()
             _print_table(summary)

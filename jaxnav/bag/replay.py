@@ -2,12 +2,12 @@
 the recorded ``/cmd_vel``.
 
 Each scan is one control tick of :class:`jaxnav.deploy.PolicyRunner` (the ROS nodes'
-step: observation, policy, shield), with the last odometry message and the last goal at
-or before the scan. The recorded command a tick is compared with is the first one
-recorded at or after the scan (the command the robot sent in answer to it) within
-``max_lag`` s. Open loop: the bag's motion came from whatever drove the robot then, so a
-policy that differs early sees states it would not have reached; the error is a
-per-step difference, not a prediction of a closed-loop run.
+step: observation, policy, acceleration limits, shield), with the last odometry message
+and the last goal at or before the scan. The recorded command a tick is compared with
+is the first one recorded at or after the scan (the command the robot sent in answer to
+it) within ``max_lag`` s. Open loop: the bag's motion came from whatever drove the robot
+then, so a policy that differs early sees states it would not have reached; the error
+is a per-step difference, not a prediction of a closed-loop run.
 """
 
 from __future__ import annotations
@@ -60,11 +60,13 @@ def replay(
     stop_distance: float = 0.2,
     goal_tolerance: float = 0.2,
     max_lag: float = 0.5,
+    limit_acceleration: bool = True,
 ) -> Replay:
     """Run ``policy`` open-loop on the bag (see the module docstring). Without ``goals``
     the goal is the last odometry position. The runner is reset whenever a new goal
-    message applies, as the node resets on each goal."""
-    runner = PolicyRunner(policy, stop_distance, goal_tolerance)
+    message applies, as the node resets on each goal. ``limit_acceleration`` as the
+    node's parameter of that name (false for a bag recorded with it off)."""
+    runner = PolicyRunner(policy, stop_distance, goal_tolerance, limit_acceleration)
     holo = policy.meta["action"]["kinematics"] != "diff"
     rec_all = np.concatenate(
         [cmds.linear[:, :1], cmds.linear[:, 1:] if holo else cmds.angular[:, None]], 1

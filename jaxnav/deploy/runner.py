@@ -23,6 +23,7 @@ class Command:
     w: float  # rad/s (body vy for holonomic robots)
     at_goal: bool  # within the goal tolerance: the command is zero
     reason: str  # the shield's note, "" when it changed nothing
+    stopped: bool = False  # the shield cut forward motion (an obstacle ahead)
 
 
 def limit_acceleration(
@@ -55,8 +56,11 @@ class PolicyRunner:
     A policy exported with the dynamics' acceleration limits (``robot.max_acc_v`` and
     ``max_acc_w`` in policy.json) has each command rate-limited from the measured
     velocity, so the base never gets a step the simulator could not have made (a trained
-    policy's turn rate can flip sign from tick to tick); the shield's stop is not limited.
-    ``limit_acceleration=False`` sends the policy's commands as they are.
+    policy's turn rate can flip sign from tick to tick); the shield's stop and the zero
+    command at the goal are not limited. The limit starts from the measured velocity,
+    as the simulator's from its own: on a base whose odometry lags its commands, it is
+    slower to accelerate than in training. ``limit_acceleration=False`` sends the
+    policy's commands as they are.
     """
 
     def __init__(
@@ -65,13 +69,13 @@ class PolicyRunner:
         stop_distance: float = 0.2,
         goal_tolerance: float = 0.2,
         limit_acceleration: bool = True,
-    ):
+    ) -> None:
         self.policy = policy
         r = policy.meta["robot"]
         # exports before the limits were recorded have none: their commands go as they are
         self.acc = (
             (float(r["max_acc_v"]), float(r["max_acc_w"]))
-            if limit_acceleration and r.get("max_acc_v") is not None
+            if limit_acceleration and None not in (r.get("max_acc_v"), r.get("max_acc_w"))
             else None
         )
         self.builder = ObservationBuilder(policy.meta)
@@ -129,7 +133,7 @@ class PolicyRunner:
             r["max_w"],
             stop_distance=self.stop_distance,
         )
-        return Command(res.v, res.w, False, res.reason)
+        return Command(res.v, res.w, False, res.reason, res.stopped)
 
 
 def yaw_of_quaternion(x: float, y: float, z: float, w: float) -> float:

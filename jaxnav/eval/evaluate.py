@@ -28,13 +28,13 @@ PERTURBATIONS: dict[str, dict[str, Any]] = {
     "offset": {"angle_offset": [0.05, 0.05]},  # lidar mounted 0.05 rad off
     "latency": {"act_latency": [0.08, 0.08]},  # 80 ms actuation delay (rounded up to steps)
     # 5% of beams without return, read as max range: what jaxnav.deploy makes of a
-    # driver's inf (LaserScan range_max + 1)
+    # driver's inf or a reading above range_max (REP 117: no return)
     "dropout": {"dropout": 0.05, "dropout_value": "max"},
     "odometry": {"odom_noise": 0.02},  # noise on own velocity and goal (m, rad)
     # the same beams reported as inf, by a pipeline that forwards the driver's value
     "dropout-inf": {"dropout": 0.05, "dropout_value": "inf"},
 }
-COMBINED = [k for k in PERTURBATIONS if k != "dropout-inf"]
+COMBINED = tuple(k for k in PERTURBATIONS if k != "dropout-inf")
 
 
 @dataclasses.dataclass
@@ -266,7 +266,7 @@ def robustness(
     """Success under perfect sensors and under each perturbation alone and all combined
     (:data:`COMBINED`), on the same worlds. Returns {name: {"success": rate, "delta":
     paired Δ points}}."""
-    runs = {"clean": [], **{k: [k] for k in PERTURBATIONS}, "combined": COMBINED}
+    runs = {"clean": [], **{k: [k] for k in PERTURBATIONS}, "combined": list(COMBINED)}
     out, base = {}, None
     for name, pert in runs.items():
         res = evaluate_suite(

@@ -11,8 +11,9 @@ Terms (units):
     distance        distance to goal after the step (m)
     angular         |omega| (rad/s; 0 for holonomic robots)
     angular_excess  |omega| where |omega| > 0.7 rad/s, else 0 (Long et al. 2018)
-    angular_change  |omega - omega before the step| (rad/s; 0 for holonomic robots): a
-                    smoothness term against turn-rate chatter (bang-bang steering)
+    angular_change  |omega - omega before the step| (rad/s; 0 for holonomic robots) of
+                    the executed turn rate: a smoothness term against weaving (at most
+                    max_acc_w * dt, as the acceleration limit caps the change)
     proximity       (threshold - gap) / 2 where gap < threshold, else 0 (m); gap is the
                     distance between disc edges to the nearest other robot or pedestrian
                     (CADRL: -0.1 + gap/2 below 0.2 m is weight -1 at threshold 0.2)
