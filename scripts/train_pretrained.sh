@@ -29,11 +29,11 @@ train() {  # name config: trains, and leaves the trainer's wall time in OUT/name
     [ -s "$OUT/$1.wall_s" ] || { echo "error: $2 did not finish (see $OUT/$1.log)" >&2; exit 1; }
 }
 
-card() {  # name checks: the model card from OUT/name-suites and OUT/name-robust
+card() {  # name checks [picture]: the model card from OUT/name-suites and OUT/name-robust
     local dest=()
     [ "${SHIP:-0}" = 1 ] || dest=("dest=$OUT/cards/$1")
     python scripts/make_model_card.py name="$1" run="$OUT/$1" eval="$OUT/$1-suites" \
-        robust="$OUT/$1-robust" check="$2" picture=auto wall_s="$(cat "$OUT/$1.wall_s")" \
+        robust="$OUT/$1-robust" check="$2" picture="${3:-auto}" wall_s="$(cat "$OUT/$1.wall_s")" \
         notes="benchmarks/pretrained/$1.md" "${dest[@]}"
 }
 
@@ -44,7 +44,8 @@ if [ "$WHICH" = all ] || [ "$WHICH" = turtlebot3-generalist ]; then
         suite=random-obstacles,stage1,stage2,stage3,stage4,stage5,turtlebot3-world,rooms,corridor
     $EVAL policy="$OUT/$n/policy.npz" episodes=200 out="$OUT/$n-robust" robustness=true \
         astar=false suite=random-obstacles,turtlebot3-world,rooms,corridor
-    card $n random-obstacles:48,rooms:32
+    # the picture: corridor, the worst suite a TurtleBot3 user meets (stage4 is worse)
+    card $n random-obstacles:48,rooms:32 "$OUT/$n-suites/traj_${n}_corridor.png"
 fi
 if [ "$WHICH" = all ] || [ "$WHICH" = multirobot-anyn ]; then
     n=multirobot-anyn
