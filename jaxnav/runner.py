@@ -304,11 +304,13 @@ class _Session:
                 f"({self.updates * self.spu:,} env steps)"
             )
 
-    def save(self, to: CheckpointDir) -> None:
+    def save(self, to: CheckpointDir) -> Any:
+        """Checkpoint to ``to``; the gathered host state, for an export after it."""
         state = self.host_state()  # every process takes part in the gather
         if self.topo.is_main:
             extra = {} if self.mix is None else {"mix": self.mix.state_dict()}
             self.rd.save(to, self.algo, state, self.updates, self.best_success, extra)
+        return state
 
     def evaluate(self) -> dict:
         """Held-out evaluation of every seed, logged; a new best success is saved."""
@@ -343,9 +345,8 @@ class _Session:
     def stop_interrupted(self, signum: int | None) -> int:
         """Save, export the policy as it is (a run stopped for time is still usable) and
         stop; ``signum`` None: another process was interrupted."""
-        self.save(self.rd.checkpoints)
+        host = self.save(self.rd.checkpoints)
         self.log.close_bar()
-        host = self.host_state()
         if not self.topo.is_main:
             return EXIT_INTERRUPTED
         self.export(host)
@@ -367,8 +368,7 @@ class _Session:
         """Final evaluation, checkpoint, policy export and summary."""
         self.log.close_bar()
         res = self.evaluate()
-        self.save(self.rd.checkpoints)
-        host = self.host_state()
+        host = self.save(self.rd.checkpoints)
         wall, steps = self.log.elapsed(), self.updates * self.spu
         if not self.topo.is_main:
             return
