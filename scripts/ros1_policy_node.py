@@ -41,6 +41,8 @@ def main() -> int:
         RateMonitor,
         load_policy,
         resolve_policy,
+        twist_from_command,
+        velocity_from_twist,
         yaw_of_quaternion,
     )
 
@@ -80,9 +82,10 @@ def main() -> int:
         )
         with lock:
             latest["pose"] = pose
-            latest["vel"] = (m.twist.twist.linear.x, m.twist.twist.angular.z)
-            if runner.policy.meta["action"]["kinematics"] != "diff":
-                latest["vel"] = (m.twist.twist.linear.x, m.twist.twist.linear.y)
+            tw = m.twist.twist
+            latest["vel"] = velocity_from_twist(
+                runner.kinematics, tw.linear.x, tw.linear.y, tw.angular.z
+            )
         frames["odom"] = m.header.frame_id
 
     def on_goal(m: PoseStamped) -> None:
@@ -96,10 +99,7 @@ def main() -> int:
 
     def publish(v: float, w: float) -> None:
         msg = Twist()
-        if runner.policy.meta["action"]["kinematics"] == "diff":
-            msg.linear.x, msg.angular.z = float(v), float(w)
-        else:
-            msg.linear.x, msg.linear.y = float(v), float(w)
+        msg.linear.x, msg.linear.y, msg.angular.z = twist_from_command(runner.kinematics, v, w)
         pub.publish(msg)
 
     def tick(_event) -> None:

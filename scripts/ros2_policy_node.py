@@ -16,7 +16,6 @@ robots share one graph through namespaces. All message-to-observation logic live
 
 from __future__ import annotations
 
-import math
 import time
 
 
@@ -27,7 +26,13 @@ def main() -> None:
     from rclpy.node import Node
     from sensor_msgs.msg import LaserScan
 
-    from jaxnav.deploy import PolicyRunner, load_policy
+    from jaxnav.deploy import (
+        PolicyRunner,
+        load_policy,
+        twist_from_command,
+        velocity_from_twist,
+        yaw_of_quaternion,
+    )
 
     class PolicyNode(Node):
         def __init__(self):
@@ -58,7 +63,6 @@ def main() -> None:
                 limit_acceleration=p["limit_acceleration"],
             )
             self.dt = self.runner.dt
-            self.diff = self.policy.meta["action"]["kinematics"] == "diff"
             self.scan = self.pose = self.vel = self.goal = None
             self.create_subscription(LaserScan, p["scan_topic"], self.on_scan, 10)
             self.create_subscription(Odometry, p["odom_topic"], self.on_odom, 10)
@@ -75,11 +79,12 @@ def main() -> None:
 
         def on_odom(self, m):
             q = m.pose.pose.orientation
-            yaw = math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
+            yaw = yaw_of_quaternion(q.x, q.y, q.z, q.w)
             self.pose = (m.pose.pose.position.x, m.pose.pose.position.y, yaw)
-            self.vel = (m.twist.twist.linear.x, m.twist.twist.angular.z)
-            if not self.diff:  # holonomic: body (vx, vy), as the policy's commands
-                self.vel = (m.twist.twist.linear.x, m.twist.twist.linear.y)
+            tw = m.twist.twist
+            self.vel = velocity_from_twist(
+                self.runner.kinematics, tw.linear.x, tw.linear.y, tw.angular.z
+            )
 
         def on_goal(self, m):
             self.goal = (m.pose.position.x, m.pose.position.y)
@@ -93,10 +98,9 @@ def main() -> None:
                 twist = msg.twist
             else:
                 msg = twist = Twist()
-            if self.diff:
-                twist.linear.x, twist.angular.z = float(v), float(w)
-            else:
-                twist.linear.x, twist.linear.y = float(v), float(w)
+            twist.linear.x, twist.linear.y, twist.angular.z = twist_from_command(
+                self.runner.kinematics, v, w
+            )
             self.pub.publish(msg)
 
         def tick(self):

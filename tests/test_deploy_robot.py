@@ -21,6 +21,8 @@ from jaxnav.deploy import (
     scan_readings,
     shield,
     too_close,
+    twist_from_command,
+    velocity_from_twist,
     yaw_of_quaternion,
 )
 
@@ -131,6 +133,17 @@ def test_policy_runner_passes_old_exports_and_opt_out_through(tiny_policy):
 def test_yaw_of_quaternion():
     for yaw in (0.0, 0.3, -2.0, math.pi - 1e-6):
         assert yaw_of_quaternion(0, 0, math.sin(yaw / 2), math.cos(yaw / 2)) == pytest.approx(yaw)
+
+
+def test_twist_conversions_by_kinematics():
+    # an Odometry twist (linear.x, linear.y, angular.z) -> the policy's velocity pair
+    assert velocity_from_twist("diff", 0.2, 0.05, -1.5) == (0.2, -1.5)
+    assert velocity_from_twist("holonomic", 0.2, 0.05, -1.5) == (0.2, 0.05)
+    # a command pair -> cmd_vel; a holonomic robot never turns
+    assert twist_from_command("diff", 0.2, -1.5) == (0.2, 0.0, -1.5)
+    assert twist_from_command("holonomic", 0.2, 0.05) == (0.2, 0.05, 0.0)
+    for kind in ("diff", "holonomic"):
+        assert velocity_from_twist(kind, *twist_from_command(kind, 0.3, 0.7)) == (0.3, 0.7)
 
 
 def test_policy_runner_is_the_deploy_recipe(tiny_policy):

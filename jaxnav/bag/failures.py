@@ -24,6 +24,7 @@ from jaxnav.bag.metrics import DEFAULT_RADIUS, scan_nearest
 from jaxnav.bag.reader import Odometry, Poses, Scans, latest_before
 from jaxnav.config import EnvConfig
 from jaxnav.deploy.observation import scan_readings
+from jaxnav.deploy.runner import velocity_from_twist
 from jaxnav.eval.failures import FailureGroup, save_failures
 from jaxnav.eval.metrics import NEAR_MISS_RANGE
 
@@ -186,7 +187,6 @@ def fragile_states(
     from jaxnav.sim.dynamics import ROBOT_PRESETS
 
     preset = ROBOT_PRESETS[env.dynamics]
-    diff = preset.kind == "diff"
     # the top speed the observation carries: the training robot's, not the field run's
     max_v = (env.robot.max_v or preset.max_v)[1]
     for row, i in enumerate(frames):
@@ -197,8 +197,7 @@ def fragile_states(
             segs = segs[np.argsort(_point_segment_distance(np.asarray(pose[:2]), segs))[:s_max]]
         segments[row, : len(segs)], seg_mask[row, : len(segs)] = segs, True
         pos[row, 0], theta[row, 0] = pose[:2], pose[2]
-        tw = odom.twist[k]
-        vel[row, 0] = (tw[0], tw[2]) if diff else (tw[0], tw[1])
+        vel[row, 0] = velocity_from_twist(preset.kind, *odom.twist[k])
         g = -1 if goals is None else int(latest_before(goals.t, scans.t[i]))
         goal[row, 0] = goals.xy[g] if g >= 0 else odom.pos[-1]
         reach = float(scans.range_max[i]) + 1.0  # arena bounds beyond every return

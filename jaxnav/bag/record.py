@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from jaxnav.bag.writer import BagWriter
+from jaxnav.deploy.runner import twist_from_command
 
 START = 1.0  # s, the first stamp (ROS 1 time 0 means "unset")
 
@@ -117,8 +118,7 @@ def write_episode(ep: Episode, path: str | Path) -> Path:
             t = float(t)
             (x, y), yaw = ep.pos[k], float(ep.theta[k])
             w.write_tf("/tf", t, "odom", "base_link", x, y, yaw)
-            a, b = ep.vel[k]
-            vx, vy, om = (a, 0.0, b) if ep.kind == "diff" else (a, b, 0.0)
+            vx, vy, om = twist_from_command(ep.kind, *ep.vel[k])
             w.write_odometry("/odom", t, "odom", "base_link", x, y, yaw, vx, vy, om)
             # REP 117: no return within range is +inf, a return closer than range_min -inf
             r = np.where(ep.scans[k] >= ep.range_max, np.inf, ep.scans[k])
@@ -134,7 +134,5 @@ def write_episode(ep: Episode, path: str | Path) -> Path:
                 ep.range_max,
                 scan_time=dt,
             )
-            a, b = ep.cmd[k]
-            vx, vy, om = (a, 0.0, b) if ep.kind == "diff" else (a, b, 0.0)
-            w.write_twist("/cmd_vel", t, vx, vy, om)
+            w.write_twist("/cmd_vel", t, *twist_from_command(ep.kind, *ep.cmd[k]))
     return path

@@ -19,7 +19,7 @@ import numpy as np
 
 from jaxnav.bag.reader import Odometry, Poses, Scans, Twists, latest_before
 from jaxnav.deploy.policy import Policy
-from jaxnav.deploy.runner import PolicyRunner
+from jaxnav.deploy.runner import PolicyRunner, velocity_from_twist
 
 
 @dataclasses.dataclass
@@ -82,8 +82,7 @@ def replay(
             runner.reset()
             current_goal = g
         goal = odom.pos[-1] if goals is None else goals.xy[g]
-        tw = odom.twist[k]
-        velocity = (tw[0], tw[1]) if holo else (tw[0], tw[2])
+        velocity = velocity_from_twist(runner.kinematics, *odom.twist[k])
         pose = (odom.pos[k, 0], odom.pos[k, 1], odom.yaw[k])
         cmd = runner.step(runner.scan(*scans.fields(i)), pose, velocity, goal)
         j = int(np.searchsorted(cmds.t, t, side="left"))

@@ -19,7 +19,14 @@ from jaxnav.deploy.observation import ObservationBuilder, resample_scan, scan_re
 from jaxnav.deploy.policy import Policy, PolicyFileError, load_policy
 from jaxnav.deploy.rate import RateMonitor
 from jaxnav.deploy.resolve import resolve_policy, shipped_policies
-from jaxnav.deploy.runner import Command, PolicyRunner, limit_acceleration, yaw_of_quaternion
+from jaxnav.deploy.runner import (
+    Command,
+    PolicyRunner,
+    limit_acceleration,
+    twist_from_command,
+    velocity_from_twist,
+    yaw_of_quaternion,
+)
 from jaxnav.deploy.shield import ShieldResult, front_nearest, shield, too_close
 
 __all__ = [
@@ -39,5 +46,7 @@ __all__ = [
     "shield",
     "shipped_policies",
     "too_close",
+    "twist_from_command",
+    "velocity_from_twist",
     "yaw_of_quaternion",
 ]

@@ -82,6 +82,7 @@ class PolicyRunner:
         self.stop_distance = float(stop_distance)
         self.goal_tolerance = float(goal_tolerance)
         self.dt = float(policy.meta["action"]["dt"])
+        self.kinematics = str(policy.meta["action"]["kinematics"])  # "diff" or "holonomic"
 
     def reset(self) -> None:
         self.builder.reset()
@@ -120,8 +121,7 @@ class PolicyRunner:
         v, w = (float(x) for x in self.policy.command(obs))
         self.builder.record_action(self.policy.raw_action(obs))
         if self.acc is not None:
-            kinematics = self.policy.meta["action"]["kinematics"]
-            v, w = limit_acceleration((v, w), velocity, kinematics, self.dt, *self.acc)
+            v, w = limit_acceleration((v, w), velocity, self.kinematics, self.dt, *self.acc)
         r = self.policy.meta["robot"]
         res = shield(
             v,
@@ -134,6 +134,26 @@ class PolicyRunner:
             stop_distance=self.stop_distance,
         )
         return Command(res.v, res.w, False, res.reason, res.stopped)
+
+
+def velocity_from_twist(
+    kinematics: str, linear_x: float, linear_y: float, angular_z: float
+) -> tuple[float, float]:
+    """A measured body twist (m/s, m/s, rad/s; an Odometry's ``twist.twist``) -> the
+    policy's velocity pair: (v m/s, omega rad/s) for diff drive, body (vx, vy) m/s for
+    holonomic robots (which do not turn)."""
+    if kinematics == "diff":
+        return float(linear_x), float(angular_z)
+    return float(linear_x), float(linear_y)
+
+
+def twist_from_command(kinematics: str, v: float, w: float) -> tuple[float, float, float]:
+    """A command pair (:class:`Command`'s ``v``, ``w``) -> the cmd_vel twist
+    (linear.x m/s, linear.y m/s, angular.z rad/s) for ``kinematics`` ("diff" or
+    "holonomic"); the inverse of :func:`velocity_from_twist`."""
+    if kinematics == "diff":
+        return float(v), 0.0, float(w)
+    return float(v), float(w), 0.0
 
 
 def yaw_of_quaternion(x: float, y: float, z: float, w: float) -> float:
