@@ -165,15 +165,14 @@ def test_goal_reached_with_greedy_in_empty_arena(bare_jitted):
     assert goal == 10.0  # paid once, on the step the goal is reached
 
 
-def test_angular_change_is_the_executed_turn_rate_step(bare_jitted):
+def test_angular_change_and_centripetal_read_the_executed_velocity(bare_jitted):
     from jaxnav.sim.reward import TERMS
 
     env, params, reset, step = bare_jitted
     assert env.kind == "diff"
-    k = TERMS.index("angular_change")
-    params = params.replace(
-        reward=params.reward.replace(weights=params.reward.weights.at[k].set(-1.0))
-    )
+    k, c = TERMS.index("angular_change"), TERMS.index("centripetal")
+    weights = params.reward.weights.at[k].set(-1.0).at[c].set(-2.0)
+    params = params.replace(reward=params.reward.replace(weights=weights))
     _, state = reset(jax.random.PRNGKey(0), params)
     w0 = w1 = 0.0
     for t, turn in enumerate([1.0, 1.0, -1.0]):  # full left, full left, full right
@@ -183,9 +182,12 @@ def test_angular_change_is_the_executed_turn_rate_step(bare_jitted):
         )
         if bool(term[0]):
             break
-        w1 = float(state.agents.vel[0, 1])
-        assert float(info["reward_terms"]["angular_change"][0]) == pytest.approx(-abs(w1 - w0))
+        v1, w1 = (float(x) for x in state.agents.vel[0])
+        terms = info["reward_terms"]
+        assert float(terms["angular_change"][0]) == pytest.approx(-abs(w1 - w0))
+        assert float(terms["centripetal"][0]) == pytest.approx(-2.0 * abs(v1 * w1), abs=1e-6)
     assert w1 < w0  # the last step reversed the turn: a change was paid
+    assert v1 > 0.0  # action 0 is a forward speed on this robot: the arc was paid too
 
 
 def test_multi_agent_per_agent_done(multi_env):

@@ -12,6 +12,7 @@ def _terms(
     dist=1.9,
     omega=1.0,
     prev_omega=1.0,
+    speed=0.0,
     gap=1.0,
     active=True,
 ):
@@ -24,6 +25,7 @@ def _terms(
             a(dist),
             a(omega),
             a(prev_omega),
+            a(speed),
             a(gap),
             a(active),
             jnp.float32(0.2),
@@ -70,6 +72,14 @@ def test_angular_change_is_the_turn_rate_step():
     assert _terms(omega=0.3, prev_omega=0.3)[k] == 0.0
     w = preset_weights("progress", {"angular_change": -0.02})
     assert float(np.dot(_terms(omega=-1.5), w)) == pytest.approx(0.05 - 0.02 * 2.5, abs=1e-6)
+
+
+def test_centripetal_is_speed_times_turn_rate():
+    # an arc at 0.2 m/s and -1.5 rad/s: 0.3 m/s^2 sideways; turning in place is free
+    k = TERMS.index("centripetal")
+    assert _terms(omega=-1.5, speed=0.2)[k] == pytest.approx(0.3)
+    assert _terms(omega=2.0, speed=0.0)[k] == 0.0
+    assert _terms(omega=0.0, speed=0.22)[k] == 0.0
 
 
 def test_inactive_agents_get_nothing_and_overrides_apply():

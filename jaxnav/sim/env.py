@@ -381,6 +381,7 @@ class NavEnv:
         diff = self.kind == "diff"
         omega = vel[:, 1] if diff else jnp.zeros_like(vel[:, 0])
         prev_omega = a.vel[:, 1] if diff else jnp.zeros_like(vel[:, 0])
+        speed = vel[:, 0] if diff else jnp.zeros_like(vel[:, 0])  # forward m/s
         terms = reward_terms(
             reached,
             collided,
@@ -388,6 +389,7 @@ class NavEnv:
             norm(agents.goal - agents.pos),
             omega,
             prev_omega,
+            speed,
             gap,
             active,
             params.reward.proximity_threshold,

@@ -14,6 +14,10 @@ Terms (units):
     angular_change  |omega - omega before the step| (rad/s; 0 for holonomic robots) of
                     the executed turn rate: a smoothness term against weaving (at most
                     max_acc_w * dt, as the acceleration limit caps the change)
+    centripetal     |v * omega| (m/s^2; 0 for holonomic robots) of the executed command:
+                    the sideways acceleration of driving an arc. Turning in place and
+                    driving straight cost nothing, so it favours turn-then-drive over
+                    the wide arcs that lengthen paths and count as sharp turns
     proximity       (threshold - gap) / 2 where gap < threshold, else 0 (m); gap is the
                     distance between disc edges to the nearest other robot or pedestrian
                     (CADRL: -0.1 + gap/2 below 0.2 m is weight -1 at threshold 0.2)
@@ -34,6 +38,7 @@ TERMS = (
     "angular",
     "angular_excess",
     "angular_change",
+    "centripetal",
     "proximity",
     "step",
 )
@@ -61,6 +66,7 @@ def reward_terms(
     dist: jax.Array,
     omega: jax.Array,
     prev_omega: jax.Array,
+    speed: jax.Array,
     gap: jax.Array,
     active: jax.Array,
     proximity_threshold: jax.Array,
@@ -76,6 +82,7 @@ def reward_terms(
             aw,
             jnp.where(aw > ANGULAR_EXCESS_THRESHOLD, aw, 0.0),
             jnp.abs(omega - prev_omega),
+            jnp.abs(speed * omega),
             0.5 * jnp.maximum(proximity_threshold - gap, 0.0),
             jnp.ones_like(dist),
         ],
