@@ -3,7 +3,7 @@
 # of the nine single-robot worlds, all open from the start and weighted by how often
 # each still fails (train.curriculum mode success, no entry above a quarter of the
 # draws), with the realism wrappers on (sac_realism.yaml's sensors) so the robustness
-# sweep holds, and a turn-rate smoothness term. Reproduce:
+# sweep holds, and two smoothness terms. Reproduce:
 # scripts/train_pretrained.sh (README "Pretrained policies").
 algo: sac
 env:
@@ -34,8 +34,11 @@ env:
       # moving discs several times the burger's speed: half weight (and the curriculum's
       # cap), so an entry no policy solves cannot take the budget
       - {name: stage4, max_pedestrians: 4, num_pedestrians: [4, 4], weight: 0.5}
-  # angular_change: |delta omega| per step (rad/s) against bang-bang steering
-  reward: {preset: progress, weights: {step: -0.01, collision: -15.0, angular_change: -0.02}}
+  # angular_change: |delta omega| per step (rad/s) against bang-bang steering;
+  # centripetal: |v * omega| (m/s^2), free to turn in place, against wide arcs
+  reward:
+    preset: progress
+    weights: {step: -0.01, collision: -15.0, angular_change: -0.02, centripetal: -0.05}
   sensors:
     range_noise: [0.01, 0.02]
     range_scale: [0.96, 1.0]

@@ -125,6 +125,7 @@ env:
       step: -0.01
       collision: -15.0
       angular_change: -0.02
+      centripetal: -0.05
     proximity_threshold: 0.2
   sensors:
     range_noise:
@@ -293,14 +294,14 @@ train:
   total_steps: 2000000
   seed: 0
   num_seeds: 1
-  run_dir: /work/runs/v2/tb3
+  run_dir: /work/runs/v2/tb3-cent
   resume: false
   updates_per_chunk: 50
   eval_every: 250000
   eval_worlds: 256
   checkpoint_every: 100000
   keep_checkpoints: 3
-  progress: false
+  progress: true
   tensorboard: false
   compile_cache: ~/.cache/jaxnav/xla
   eval_env: {}
