@@ -67,10 +67,14 @@ def replay(
     message applies, as the node resets on each goal. ``limit_acceleration`` as the
     node's parameter of that name (false for a bag recorded with it off)."""
     runner = PolicyRunner(policy, stop_distance, goal_tolerance, limit_acceleration)
-    holo = policy.meta["action"]["kinematics"] != "diff"
-    rec_all = np.concatenate(
-        [cmds.linear[:, :1], cmds.linear[:, 1:] if holo else cmds.angular[:, None]], 1
-    )
+    # the recorded cmd_vel twists as command pairs, by the runner's own conversion
+    rec_all = np.array(
+        [
+            velocity_from_twist(runner.kinematics, lx, ly, az)
+            for (lx, ly), az in zip(cmds.linear, cmds.angular)
+        ],
+        float,
+    ).reshape(-1, 2)
     ts, got, want, idx = [], [], [], []
     current_goal = None
     for i, t in enumerate(scans.t):

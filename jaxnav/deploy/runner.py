@@ -148,9 +148,9 @@ def velocity_from_twist(
 
 
 def twist_from_command(kinematics: str, v: float, w: float) -> tuple[float, float, float]:
-    """A command pair (:class:`Command`'s ``v``, ``w``) -> the cmd_vel twist
-    (linear.x m/s, linear.y m/s, angular.z rad/s) for ``kinematics`` ("diff" or
-    "holonomic"); the inverse of :func:`velocity_from_twist`."""
+    """A command pair (:class:`Command`'s ``v``, ``w``), or a velocity pair of the same
+    form, -> the twist (linear.x m/s, linear.y m/s, angular.z rad/s) for ``kinematics``
+    ("diff" or "holonomic"); the inverse of :func:`velocity_from_twist`."""
     if kinematics == "diff":
         return float(v), 0.0, float(w)
     return float(v), float(w), 0.0
