@@ -192,7 +192,7 @@ def test_policy_file_controller_matches_numpy_deploy(tmp_path):
 
 
 def test_load_controller_errors(tmp_path):
-    with pytest.raises(ConfigError, match="policy: no such file"):
+    with pytest.raises(ConfigError, match="policy: '.*nope.npz': no such file.*or a run directory"):
         load_controller(policy=str(tmp_path / "nope.npz"))
     with pytest.raises(ConfigError, match="baseline: unknown baseline 'rrt'"):
         load_controller(baseline="rrt")

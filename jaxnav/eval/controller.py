@@ -228,25 +228,20 @@ def load_controller(policy: str = "", baseline: str = "", checkpoint: str = "lat
                 "baseline", f"unknown baseline {baseline!r} (known: {sorted(BASELINES)})"
             )
         return Loaded(baseline, BASELINES[baseline], None, None, "baseline")
-    from jaxnav.deploy.resolve import shipped_policies
+    from jaxnav.deploy.policy import PolicyFileError
+    from jaxnav.deploy.resolve import resolve_policy
 
     path = Path(policy).expanduser()
     if path.is_dir() and (path / "config.yaml").exists():
         return _run_dir(path, checkpoint)
-    # then the order of jaxnav.deploy.resolve_policy: a file, an export folder, a name
-    if path.is_dir() and (path / "policy.npz").is_file():
-        path = path / "policy.npz"
-    elif not path.is_file() and policy in shipped_policies():
-        from jaxnav.policies import policy_path
-
-        path = policy_path(policy)
-    elif not path.exists():
-        known = ", ".join(shipped_policies()) or "none"
-        raise ConfigError(
-            "policy", f"no such file or run directory: {path} (shipped names: {known})"
-        )
-    elif path.is_dir():
-        raise ConfigError("policy", f"{path} is not a run directory (no config.yaml)")
+    try:  # then what every policy path takes: a file, an export folder, a shipped name
+        path = resolve_policy(policy)
+    except PolicyFileError as e:
+        if path.is_dir():
+            raise ConfigError("policy", f"{path} is not a run directory (no config.yaml)") from None
+        # resolve_policy's one line already starts "policy 'SPEC': ..."
+        why = str(e).removeprefix("policy ")
+        raise ConfigError("policy", f"{why}, or a run directory") from None
     if path.suffix != ".npz":
         raise ConfigError("policy", f"{path}: expected a run directory or a policy .npz file")
     return _policy_file(path)
