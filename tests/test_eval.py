@@ -268,7 +268,10 @@ def test_failure_bank_draws_failed_cases(tmp_path):
 def test_cli_errors_are_one_line_exit_2(tmp_path):
     for args, msg in (
         (["baseline=straight", "suite=mazes"], "error: suite: unknown suite 'mazes'"),
-        (["policy=/nope/policy.npz", "suite=stage1"], "error: policy: no such file"),
+        (
+            ["policy=/nope/policy.npz", "suite=stage1"],
+            "error: policy: '/nope/policy.npz': no such file",
+        ),
         (["baseline=straight", "suite=stage1", "episodes=0"], "error: episodes: must be >= 1"),
         (
             ["baseline=straight", "suite=stage1", "episodes=ten"],

@@ -3,7 +3,9 @@
 # slots, 2-10 present per world, SARL-style attention over the neighbours) trained with
 # the crossing suites' robots (radius 0.2-0.8 m, top speed 0.5-1.5 m/s drawn per robot),
 # on a mixture of random crossings, circle swaps and crossings among ORCA pedestrians,
-# with the realism wrappers on. Reproduce: scripts/train_pretrained.sh.
+# with the realism wrappers on. Round 2 (benchmarks/RESULTS.md): 6 neighbour slots instead
+# of 3, collision -15 instead of -5, a small time penalty and a crowd entry.
+# Reproduce: scripts/train_pretrained.sh.
 algo: ppo
 env:
   num_agents: 10
@@ -28,12 +30,17 @@ env:
     pedestrian_speed: [0.3, 0.8]
     num_waypoints: 4
     mix:
-      - {name: crossings, weight: 0.6}
+      - {name: crossings, weight: 0.55}
       - {name: circle-swap, arena: [12.0, 12.0], swap_radius: 4.5, weight: 0.2}
       # robots crossing among 3-6 pedestrians
-      - {name: crossings, max_pedestrians: 6, num_pedestrians: [3, 6], weight: 0.2}
-  observation: {num_neighbors: 3}
-  reward: {preset: progress, weights: {proximity: -1.0}}
+      - {name: crossings, max_pedestrians: 6, num_pedestrians: [3, 6], weight: 0.1}
+      # robots among 6-10 pedestrians in the crowd suites' 8 m square; the world's 2-10
+      # robots all come (env.agents_range is per world, not per entry), which makes it
+      # denser than crowd-10: 10-25% success in training
+      - {name: random-obstacles, arena: [8.0, 8.0], min_goal_distance: 4.0, max_pedestrians: 10,
+         num_pedestrians: [6, 10], weight: 0.15}
+  observation: {num_neighbors: 6}
+  reward: {preset: progress, weights: {proximity: -1.0, collision: -15.0, step: -0.01}}
   sensors:
     range_noise: [0.01, 0.02]
     dropout: 0.05
@@ -43,7 +50,7 @@ env:
 network: {hidden: [256, 256], neighbors: attention, neighbor_hidden: [64, 64]}
 ppo: {num_steps: 64, num_epochs: 4, num_minibatches: 4}
 train:
-  total_steps: 2830000  # the shipped run: 2,830,336 steps (80 min wall, 58 of them shared)
+  total_steps: 2500000  # the shipped run: 2,502,656 steps in 76 min, alone on 2 cores
   eval_every: 250000
   checkpoint_every: 100000
   eval_worlds: 128

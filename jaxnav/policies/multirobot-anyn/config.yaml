@@ -82,7 +82,7 @@ env:
     goals: []
     mix:
     - name: crossings
-      weight: 0.6
+      weight: 0.55
     - name: circle-swap
       arena:
       - 12.0
@@ -94,14 +94,26 @@ env:
       num_pedestrians:
       - 3
       - 6
-      weight: 0.2
+      weight: 0.1
+    - name: random-obstacles
+      arena:
+      - 8.0
+      - 8.0
+      min_goal_distance: 4.0
+      max_pedestrians: 10
+      num_pedestrians:
+      - 6
+      - 10
+      weight: 0.15
   observation:
-    num_neighbors: 3
+    num_neighbors: 6
     frame_stack: 1
   reward:
     preset: progress
     weights:
       proximity: -1.0
+      collision: -15.0
+      step: -0.01
     proximity_threshold: 0.2
   sensors:
     range_noise:
@@ -267,17 +279,17 @@ ddpg:
   ou_theta: 0.15
   actor_learning_rate: null
 train:
-  total_steps: 4000000
+  total_steps: 2500000
   seed: 0
   num_seeds: 1
-  run_dir: /work/runs/pre/multirobot_anyn
-  resume: true
+  run_dir: /work/runs/v3/anyn2
+  resume: false
   updates_per_chunk: 4
   eval_every: 250000
   eval_worlds: 128
   checkpoint_every: 100000
   keep_checkpoints: 3
-  progress: false
+  progress: true
   tensorboard: false
   compile_cache: ~/.cache/jaxnav/xla
   eval_env:
@@ -295,6 +307,7 @@ train:
     promote_at: 0.8
     window: 200
     floor: 0.05
+    cap: 1.0
   devices: all
   coordinator: ''
   num_processes: 0
