@@ -142,8 +142,9 @@ class ScenarioConfig:
     # draws one entry at reset, with probability weight / sum of weights
     mix: tuple[dict[str, Any], ...] = ()
 
-    def mix_entries(self) -> tuple[tuple[ScenarioConfig, float], ...]:
-        """The mixture's (scenario, weight) entries, validated (() without a mixture).
+    def mix_entries(self) -> tuple[tuple[ScenarioConfig, float, tuple[int, int] | None], ...]:
+        """The mixture's (scenario, weight, agents_range) entries, validated (() without
+        a mixture).
 
         Raises:
             ConfigError: naming ``mix[i].<key>`` of the first bad entry.
@@ -336,6 +337,13 @@ class EnvConfig:
                 "agents_range",
                 f"must be [lo, hi] with 1 <= lo <= hi <= num_agents={self.num_agents} "
                 "(raise env.num_agents, or unset agents_range for all robots)",
+            )
+        for i, (_, _, entry_range) in enumerate(self.scenario.mix_entries()):
+            _require(
+                entry_range is None or entry_range[1] <= self.num_agents,
+                f"scenario.mix[{i}].agents_range",
+                f"upper bound exceeds num_agents={self.num_agents} (raise env.num_agents "
+                "or lower the entry's range)",
             )
         _require(
             self.dynamics in ROBOT_PRESETS,

@@ -16,6 +16,14 @@ if "JAX_COMPILATION_CACHE_DIR" not in os.environ:
     os.environ["JAX_COMPILATION_CACHE_DIR"] = _cache
     atexit.register(shutil.rmtree, _cache, ignore_errors=True)
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.2")
+# The tests compile far more than they compute: with XLA's backend optimizations off a
+# program compiles ~2.5x faster (the SAC resume test's three programs: 29 s -> 11 s)
+# and the tests' small shapes still run faster in all (tests/test_policies.py, whose
+# evaluations are the heaviest compute here: 34 s -> 21 s). Training, evaluation and the
+# benchmarks keep XLA's default. Subprocesses (CLI tests, scaling workers) inherit it.
+if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
+    _flags = os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0"
+    os.environ["XLA_FLAGS"] = _flags.strip()
 
 import jax  # noqa: E402
 import pytest  # noqa: E402

@@ -67,6 +67,17 @@ def _two_robots(env, params, reset, present1: bool):
         (["env.num_agents=4", "env.agents_range=[0,3]"], "env.agents_range"),
         (["env.num_agents=4", "env.agents_range=[2,5]"], "env.agents_range"),
         (["env.num_agents=4", "env.agents_range=[3,2]"], "env.agents_range"),
+        (
+            ["env.num_agents=4", "env.scenario.mix=[{name: crossings, agents_range: [0, 2]}]"],
+            "env.scenario.mix[0].agents_range",
+        ),
+        (
+            [
+                "env.num_agents=4",
+                "env.scenario.mix=[{name: crossings}, {name: crossings, agents_range: [1, 5]}]",
+            ],
+            "env.scenario.mix[1].agents_range",
+        ),
         (["network.neighbors=attention"], "network.neighbors"),
         (["network.neighbors=gnn", "env.observation.num_neighbors=2"], "network.neighbors"),
         (["network.neighbor_pool=median"], "network.neighbor_pool"),
@@ -136,6 +147,25 @@ def test_counts_are_drawn_uniformly_and_fill_the_first_slots(crossing):
     assert freq[0] == 0
     # uniform over 1..4: 500 each, binomial std 19.4; 4 sigma
     assert np.all(np.abs(freq[1:] - 500) < 78), freq
+
+
+def test_a_mixture_entry_draws_its_own_robot_count():
+    # robots crossing (env.agents_range 3-4), or one robot among pedestrians (its own 1-1)
+    mix = (
+        "env.scenario.mix=[{name: crossings},"
+        "{name: random-obstacles, agents_range: [1, 1], max_pedestrians: 2,"
+        " num_pedestrians: [2, 2]}]"
+    )
+    cfg = jaxnav.load_config(None, [*CROSSINGS, "env.agents_range=[3,4]", mix])
+    env, params = jaxnav.make_env(cfg.env, wrap=False)
+    keys = jax.random.split(jax.random.PRNGKey(5), 400)
+    world, agents, _ = jax.jit(jax.vmap(lambda k: env.generate(k, params)))(keys)
+    entry, count = np.asarray(world.entry), np.asarray(agents.present).sum(1)
+    crowd = entry == 1
+    assert 150 < crowd.sum() < 250  # equal weights
+    np.testing.assert_array_equal(count[crowd], 1)
+    # the crossings entry keeps the env's 3-4, both counts drawn
+    assert set(np.unique(count[~crowd])) == {3, 4}
 
 
 def test_circle_swap_rings_the_robots_present():

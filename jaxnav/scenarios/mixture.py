@@ -6,7 +6,10 @@ draws entry ``e`` with probability ``weights[e] / sum(weights)``, runs that entr
 generator with its own static spec and its own :class:`ScenarioParams`, and pads the
 result to the largest padded sizes over the entries (walls, pillars, boxes,
 pedestrians), so every world of the batch has one shape. ``World.entry`` records ``e``
-(episode statistics split by it).
+(episode statistics split by it). An entry may set its own ``agents_range`` (the number
+of robots present in its worlds, e.g. one or two robots among a crowd of pedestrians
+while the crossings entries hold up to ten); entries without one take
+``env.agents_range``.
 
 Why the weights are in :class:`MixtureParams` (a traced part of ``EnvParams``) and not
 in the program: a curriculum (:mod:`jaxnav.curriculum`) moves them between chunks
@@ -46,15 +49,21 @@ ENV_WIDE = (
 _PICK_TAG = 0x2D1F_0A57
 
 
-def mix_entries(sc: ScenarioConfig) -> tuple[tuple[ScenarioConfig, float], ...]:
-    """The validated (scenario, weight) entries of ``sc.mix``.
+def mix_entries(
+    sc: ScenarioConfig,
+) -> tuple[tuple[ScenarioConfig, float, tuple[int, int] | None], ...]:
+    """The validated (scenario, weight, agents_range) entries of ``sc.mix``.
 
     An entry inherits every field of ``sc`` (but ``mix``) and overrides those it names;
-    ``weight`` (default 1) is its share of the draws.
+    ``weight`` (default 1) is its share of the draws; ``agents_range`` ([lo, hi], default
+    None: ``env.agents_range``) the number of robots present in its worlds (its upper
+    bound against ``env.num_agents`` is checked by ``EnvConfig``).
 
     Raises:
         ConfigError: keyed ``mix[i].<key>`` (the caller prefixes ``env.scenario``).
     """
+    if not sc.mix:
+        return ()
     base = {f.name: getattr(sc, f.name) for f in dataclasses.fields(sc) if f.name != "mix"}
     out = []
     for i, entry in enumerate(sc.mix):
@@ -72,18 +81,35 @@ def mix_entries(sc: ScenarioConfig) -> tuple[tuple[ScenarioConfig, float], ...]:
         weight = entry.pop("weight", 1.0)
         if isinstance(weight, bool) or not isinstance(weight, (int, float)) or weight < 0:
             raise ConfigError(f"{key}.weight", f"expected a number >= 0, got {weight!r}")
+        agents = _agents_range(entry.pop("agents_range", None), f"{key}.agents_range")
         known = {f.name for f in dataclasses.fields(sc)} - {"mix", *ENV_WIDE}
         for k in entry:
             if k not in known:
                 raise ConfigError(
                     f"{key}.{k}",
-                    f"unknown key: a mix entry takes weight and scenario fields "
+                    f"unknown key: a mix entry takes weight, agents_range and scenario fields "
                     f"({', '.join(sorted(known))})",
                 )
-        out.append((from_dict(ScenarioConfig, {**base, **entry}, key), float(weight)))
-    if sum(w for _, w in out) <= 0:
+        scenario_i = from_dict(ScenarioConfig, {**base, **entry}, key)
+        out.append((scenario_i, float(weight), agents))
+    if sum(w for _, w, _ in out) <= 0:
         raise ConfigError("mix", "needs an entry with weight > 0")
     return tuple(out)
+
+
+def _agents_range(value: Any, key: str) -> tuple[int, int] | None:
+    """An entry's ``agents_range``: None, or [lo, hi] of ints with 1 <= lo <= hi."""
+    if value is None:
+        return None
+    ok = (
+        isinstance(value, (list, tuple))
+        and len(value) == 2
+        and all(isinstance(v, int) and not isinstance(v, bool) for v in value)
+        and 1 <= value[0] <= value[1]
+    )
+    if not ok:
+        raise ConfigError(key, f"expected [lo, hi] robots with 1 <= lo <= hi, got {value!r}")
+    return (int(value[0]), int(value[1]))
 
 
 @struct.dataclass
@@ -108,8 +134,8 @@ def set_weights(params: EnvParams, weights: Any) -> EnvParams:
 def entry_params(params: EnvParams, entry: jax.Array | int) -> EnvParams:
     """``params`` with ``scenario`` set to mixture entry ``entry``'s (traceable); entry
     -1 (a world from no entry, e.g. a failure-bank case) keeps the top-level one. The
-    number of robots present is the world's (drawn per world with ``env.agents_range``),
-    never the entry's."""
+    number of robots present stays the world's (drawn at reset from the entry's
+    ``agents_range`` or ``env.agents_range``: ``NavEnv._fresh``)."""
     e = jnp.maximum(entry, 0)
     scenario_e = jax.tree_util.tree_map(
         lambda x, top: jnp.where(entry >= 0, x[e], top), params.mix.scenario, params.scenario
@@ -148,6 +174,9 @@ class Mixture:
 
     Attributes:
         names: (E,) the entries' scenario names. weights: (E,) their configured weights.
+        agents_ranges: (E, 2) int32 [lo, hi] robots present in each entry's worlds (the
+            entry's own ``agents_range``, else ``env.agents_range``, else all N).
+        per_entry_agents: whether some entry sets its own ``agents_range``.
         configs: each entry's env config (``cfg`` with that entry as its scenario).
         spec: the padded sizes every world gets (the largest over the entries).
         grids: the maps of every ``map`` entry in one :class:`GridMaps` (None without).
@@ -155,9 +184,12 @@ class Mixture:
 
     def __init__(self, cfg: EnvConfig, robot_radius: float, max_step: float):
         entries = cfg.scenario.mix_entries()
-        self.names = tuple(sc.name for sc, _ in entries)
-        self.weights = np.asarray([w for _, w in entries], np.float32)
-        self.configs = [dataclasses.replace(cfg, scenario=sc) for sc, _ in entries]
+        self.names = tuple(sc.name for sc, _, _ in entries)
+        self.weights = np.asarray([w for _, w, _ in entries], np.float32)
+        default = cfg.agents_range or (cfg.num_agents, cfg.num_agents)
+        self.agents_ranges = np.asarray([a or default for _, _, a in entries], np.int32)
+        self.per_entry_agents = any(a is not None for _, _, a in entries)
+        self.configs = [dataclasses.replace(cfg, scenario=sc) for sc, _, _ in entries]
         self.specs = [spec_of(c) for c in self.configs]
         self.arenas: list[Any] = [None] * len(entries)  # world files set their own
         self.generators: list[Generator] = []

@@ -148,13 +148,18 @@ class NavEnv:
         return params.replace(bank=bank)
 
     def _fresh(self, key: jax.Array, params: EnvParams) -> tuple[World, Agents, Pedestrians]:
-        """A world from the scenario; with ``env.agents_range``, with its number of
-        present robots drawn first (the generator places the first ``num_present``
-        slots, e.g. a ring of that many) and the other slots marked absent."""
-        if self.cfg.agents_range is None:
+        """A world from the scenario; with ``env.agents_range`` (or a mixture entry's
+        own), with its number of present robots drawn first (the generator places the
+        first ``num_present`` slots, e.g. a ring of that many) and the other slots
+        marked absent."""
+        per_entry = self.mixture is not None and self.mixture.per_entry_agents
+        if self.cfg.agents_range is None and not per_entry:
             return self._generate(key, params, self.spec)
         k_count, key = jax.random.split(key)
-        lo, hi = self.cfg.agents_range
+        if per_entry:  # the entry the mixture will draw from this key, and its range
+            lo, hi = jnp.asarray(self.mixture.agents_ranges)[self.mixture.draw(key, params)]
+        else:
+            lo, hi = self.cfg.agents_range
         count = jax.random.randint(k_count, (), lo, hi + 1)
         params = params.replace(scenario=params.scenario.replace(num_present=count))
         world, agents, peds = self._generate(key, params, self.spec)
