@@ -1,0 +1,61 @@
+# Round 3 of the any-N multi-robot recipe (benchmarks/RESULTS.md, round 5), NOT the
+# shipped one (that is jaxnav/configs/multirobot_anyn.yaml): kept so its figures can be
+# reproduced, `python -m jaxnav.train config=benchmarks/pretrained/multirobot_anyn_round3.yaml`.
+# One shared CADRL-style holonomic policy for 2 to 20 robots. ppo_anyn.yaml's recipe (10 robot
+# slots, 2-10 present per world, SARL-style attention over the neighbours) trained with
+# the crossing suites' robots (radius 0.2-0.8 m, top speed 0.5-1.5 m/s drawn per robot),
+# on a mixture of random crossings, circle swaps and crossings among ORCA pedestrians,
+# with the realism wrappers on. Round 2 (benchmarks/RESULTS.md): 6 neighbour slots instead
+# of 3, collision -15 instead of -5, a small time penalty and a crowd entry. Round 3: the
+# crowd entry holds 1-2 robots (a per-entry agents_range) and a 0.3 share; 2M steps.
+algo: ppo
+env:
+  num_agents: 10
+  agents_range: [2, 10]
+  num_worlds: 16
+  dynamics: cadrl
+  dt: 0.2
+  max_steps: 200
+  robot: {radius: [0.2, 0.8], max_v: [0.5, 1.5]}
+  lidar: {num_beams: 24, max_range: 4.0}
+  scenario:
+    name: crossings
+    arena: [10.0, 10.0]
+    max_circles: 0
+    num_circles: [0, 0]
+    max_segments: 4
+    num_walls: [0, 0]
+    min_goal_distance: 3.0
+    clearance: 0.1
+    # the pedestrians of the third entry avoid everyone with ORCA (as in the crowd suites)
+    pedestrian_motion: policy
+    pedestrian_speed: [0.3, 0.8]
+    num_waypoints: 4
+    mix:
+      - {name: crossings, weight: 0.45}
+      - {name: circle-swap, arena: [12.0, 12.0], swap_radius: 4.5, weight: 0.15}
+      # robots crossing among 3-6 pedestrians
+      - {name: crossings, max_pedestrians: 6, num_pedestrians: [3, 6], weight: 0.1}
+      # one or two robots among 6-10 pedestrians in the crowd suites' 8 m square (the
+      # entry's own agents_range; round 2 put the world's 2-10 robots there)
+      - {name: random-obstacles, arena: [8.0, 8.0], min_goal_distance: 4.0, max_pedestrians: 10,
+         num_pedestrians: [6, 10], agents_range: [1, 2], weight: 0.3}
+  observation: {num_neighbors: 6}
+  reward: {preset: progress, weights: {proximity: -1.0, collision: -15.0, step: -0.01}}
+  sensors:
+    range_noise: [0.01, 0.02]
+    dropout: 0.05
+    dropout_value: max
+    act_latency: [0.0, 0.1]
+    odom_noise: 0.02
+network: {hidden: [256, 256], neighbors: attention, neighbor_hidden: [64, 64]}
+ppo: {num_steps: 64, num_epochs: 4, num_minibatches: 4}
+train:
+  total_steps: 2000000  # 2,002,944 steps in 2760 s, alone on 2 cores
+  eval_every: 250000
+  checkpoint_every: 100000
+  eval_worlds: 128
+  # held-out evaluation (and the best checkpoint): all 10 robots in a 12 m arena; eval_env
+  # merges over the training scenario, so the mixture (pedestrians included) stays
+  eval_env: {num_agents: 10, agents_range: null, max_steps: 200,
+             scenario: {name: crossings, arena: [12.0, 12.0], min_goal_distance: 3.0}}
