@@ -19,8 +19,10 @@ os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.2")
 # The tests compile far more than they compute: with XLA's backend optimizations off a
 # program compiles ~2.5x faster (the SAC resume test's three programs: 29 s -> 11 s)
 # and the tests' small shapes still run faster in all (tests/test_policies.py, whose
-# evaluations are the heaviest compute here: 34 s -> 21 s). Training, evaluation and the
-# benchmarks keep XLA's default. Subprocesses (CLI tests, scaling workers) inherit it.
+# evaluations are the heaviest compute here: 34 s -> 21 s; the whole suite from a fresh
+# clone: 422 s against 589 s, the same hour). Training, evaluation and the benchmarks
+# keep XLA's default; set XLA_FLAGS=--xla_backend_optimization_level=3 to test with it.
+# Subprocesses (CLI tests, scaling workers) inherit it.
 if "xla_backend_optimization_level" not in os.environ.get("XLA_FLAGS", ""):
     _flags = os.environ.get("XLA_FLAGS", "") + " --xla_backend_optimization_level=0"
     os.environ["XLA_FLAGS"] = _flags.strip()
