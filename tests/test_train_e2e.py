@@ -176,6 +176,9 @@ def test_sigint_saves_a_checkpoint_and_resume_continues(tmp_path):
             f"train.run_dir={run}",
             "train.total_steps=100000000",
             "train.checkpoint_every=100000000",
+            # a constant learning rate, as in _cfg: the annealed one bakes total_steps into
+            # the programs, so each run here would compile its own (not the cached ones)
+            "ppo.anneal_lr=false",
         ],
         cwd=tmp_path,
         stdout=subprocess.PIPE,
@@ -205,6 +208,7 @@ def test_sigint_saves_a_checkpoint_and_resume_continues(tmp_path):
         f"train.run_dir={run}",
         "train.resume=true",
         f"train.total_steps={steps[-1] + 256}",
+        "ppo.anneal_lr=false",
         cwd=tmp_path,
     )
     assert again.returncode == 0, again.stdout + again.stderr
