@@ -32,9 +32,9 @@ RTOL, ATOL = 1e-4, 1e-5
 
 def _env(devices: int) -> dict:
     env = dict(os.environ, PYTHONPATH=str(ROOT), JAX_PLATFORMS="cpu", PYTHONUNBUFFERED="1")
-    # tiny runs: compiling dominates, so compile with less optimization (all the runs
-    # compared use the same flags)
-    flags = f"--xla_force_host_platform_device_count={devices} --xla_backend_optimization_level=0"
+    # XLA_FLAGS from tests/conftest.py (backend optimizations off) come along, so all
+    # the runs compared use the same flags
+    flags = f"--xla_force_host_platform_device_count={devices}"
     env["XLA_FLAGS"] = (env.get("XLA_FLAGS", "") + " " + flags).strip()
     return env
 
