@@ -222,6 +222,21 @@ def test_collision_episode_splits_kinds():
     assert m["time_to_goal"][0, 3] == pytest.approx(2.0)
 
 
+def test_timeout_goal_gap_is_the_closest_approach_of_timeouts_only():
+    # three agents drive 0 -> 1 m along x; goals 1.5 m (timeout), 1 m (arrived) and 3 m
+    # (collided) away; tolerance 0.2 m: the timeout came within 0.5 - 0.2 m of the disc
+    path = polyline((0, 0), (1, 0), (0.5, 0))  # out and back: the minimum is mid-path
+    t = make_traj([[path] * 3], success=[[False, True, False]], collision_kind=[[0, 0, KIND_WALL]])
+    t.goal = np.array([[[1.5, 0.0], [1.0, 0.0], [3.0, 0.0]]])
+    t.goal_tolerance = 0.2
+    gap = M.episode_metrics(t, ["timeout_goal_gap"])["timeout_goal_gap"][0]
+    assert gap[0] == pytest.approx(0.3)
+    assert np.isnan(gap[1:]).all()
+    # an agent that never ran (an absent robot slot) has no gap either
+    t.steps = np.array([[0, 20, 20]])
+    assert np.isnan(M.episode_metrics(t, ["timeout_goal_gap"])["timeout_goal_gap"]).all()
+
+
 def test_near_misses_discomfort_and_clearance_count_active_steps_only():
     # 5 active steps, then 3 more steps of the episode after the agent finished
     lidar = [1.0, 0.10, 0.149, 0.15, 0.5, 0.0, 0.0, 0.0]

@@ -197,6 +197,16 @@ def timeout(traj: Trajectories) -> np.ndarray:
     return (~np.asarray(traj.success, bool) & (_kind(traj) == 0)).astype(float)
 
 
+def timeout_goal_gap(traj: Trajectories) -> np.ndarray:
+    """A timed-out agent's closest approach to its goal's tolerance disc over the
+    episode (m; NaN for agents that arrived, collided or never ran). Small values are
+    robots that dithered beside their goal, large ones robots held back far from it."""
+    d = np.linalg.norm(np.asarray(traj.pos, float) - np.asarray(traj.goal, float)[:, None], axis=-1)
+    closest = np.maximum(d.min(axis=1) - traj.goal_tolerance, 0.0)  # (E, N)
+    ran = np.asarray(traj.steps) > 0
+    return np.where((timeout(traj) > 0) & ran, closest, np.nan)
+
+
 # -- time ----------------------------------------------------------------------------------
 
 
@@ -387,6 +397,7 @@ def _register_builtins() -> None:
     reg("timeout", timeout, "fraction", kind="rate")
     stuck_doc = "GA3C-CADRL's 'stuck': a timeout (0/1)."
     reg("stuck", timeout, "fraction", kind="rate", description=stuck_doc)
+    reg("timeout_goal_gap", timeout_goal_gap, "m", kind="time")  # "time" for the percentiles
     reg("time_to_goal", time_to_goal, "s", over="success", kind="time")
     reg("extra_time", extra_time, "s", over="success", kind="time")
     reg("path_length", path_length, "m", over="success")
