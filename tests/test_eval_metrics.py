@@ -223,9 +223,10 @@ def test_collision_episode_splits_kinds():
 
 
 def test_timeout_goal_gap_is_the_closest_approach_of_timeouts_only():
-    # three agents drive 0 -> 1 m along x; goals 1.5 m (timeout), 1 m (arrived) and 3 m
-    # (collided) away; tolerance 0.2 m: the timeout came within 0.5 - 0.2 m of the disc
-    path = polyline((0, 0), (1, 0), (0.5, 0))  # out and back: the minimum is mid-path
+    # three agents drive out to x = 1 m and back to 0.5 m (the minimum is mid-path);
+    # goals at x = 1.5 (timeout), 1 (arrived) and 3 (collided); tolerance 0.2 m: the
+    # timeout came within 0.5 - 0.2 m of its disc
+    path = polyline((0, 0), (1, 0), (0.5, 0))
     t = make_traj([[path] * 3], success=[[False, True, False]], collision_kind=[[0, 0, KIND_WALL]])
     t.goal = np.array([[[1.5, 0.0], [1.0, 0.0], [3.0, 0.0]]])
     t.goal_tolerance = 0.2
