@@ -29,7 +29,7 @@ env:
     num_waypoints: 4
     mix:
       # the crossing suites' arena for each robot count: 8 m for 2-4, 10 m for 5-6, 12 m
-      # for 7-10 (round 2 drew every count in 10 m, and its timeouts gather near walls)
+      # for 7-10 (round 2 draws every count in 10 m); it did not cut round 2's timeouts
       - {name: crossings, arena: [8.0, 8.0], agents_range: [2, 4], weight: 0.25}
       - {name: crossings, arena: [10.0, 10.0], agents_range: [5, 6], weight: 0.15}
       - {name: crossings, arena: [12.0, 12.0], agents_range: [7, 10], weight: 0.15}
