@@ -235,6 +235,7 @@ class RewardConfig:
     preset: str = "progress"
     weights: dict[str, float] = field(default_factory=dict)
     proximity_threshold: float = 0.2  # m of gap under which the proximity term is active
+    approach_radius: float = 1.0  # m from the goal inside which the approach term counts
 
     def __post_init__(self) -> None:
         from jaxnav.sim.reward import REWARD_PRESETS, TERMS
@@ -247,6 +248,7 @@ class RewardConfig:
         for k in self.weights:
             _require(k in TERMS, f"weights.{k}", f"unknown reward term, choose from {list(TERMS)}")
         _require(self.proximity_threshold >= 0, "proximity_threshold", "must be >= 0 m")
+        _require(self.approach_radius > 0, "approach_radius", "must be > 0 m")
 
 
 @dataclass(frozen=True)

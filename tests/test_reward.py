@@ -15,6 +15,7 @@ def _terms(
     speed=0.0,
     gap=1.0,
     active=True,
+    radius=1.0,
 ):
     a = lambda x: jnp.array([x])
     return np.asarray(
@@ -29,6 +30,7 @@ def _terms(
             a(gap),
             a(active),
             jnp.float32(0.2),
+            jnp.float32(radius),
         )
     )[0]
 
@@ -87,3 +89,19 @@ def test_inactive_agents_get_nothing_and_overrides_apply():
     w = preset_weights("progress", {"step": -0.01})
     assert w[TERMS.index("step")] == pytest.approx(-0.01)
     assert set(REWARD_PRESETS) == {"turtlebot3", "progress", "cadrl", "long2018"}
+
+
+def test_approach_is_progress_clipped_to_the_goal_disc():
+    # radius 1 m: 2.0 -> 1.9 m is outside (0); 1.2 -> 0.7 m counts only inside (0.3 m);
+    # 0.9 -> 0.6 m counts whole; moving away inside is negative
+    k = TERMS.index("approach")
+    assert _terms(prev=2.0, dist=1.9)[k] == 0.0
+    assert _terms(prev=1.2, dist=0.7)[k] == pytest.approx(0.3, abs=1e-6)
+    assert _terms(prev=0.9, dist=0.6)[k] == pytest.approx(0.3, abs=1e-6)
+    assert _terms(prev=0.6, dist=0.9)[k] == pytest.approx(-0.3, abs=1e-6)
+    assert _terms(prev=1.2, dist=0.7, radius=2.0)[k] == pytest.approx(0.5, abs=1e-6)
+    # a potential: the terms of a there-and-back path sum to zero
+    path = [2.5, 1.5, 0.5, 1.0, 3.0]
+    assert sum(_terms(prev=a, dist=b)[k] for a, b in zip(path, path[1:])) == pytest.approx(
+        0.0, abs=1e-6
+    )

@@ -398,6 +398,7 @@ class NavEnv:
             gap,
             active,
             params.reward.proximity_threshold,
+            params.reward.approach_radius,
         )
         weighted = terms * params.reward.weights[None, :]
         reward = jnp.sum(weighted, axis=-1)

@@ -22,6 +22,11 @@ Terms (units):
                     distance between disc edges to the nearest other robot or pedestrian
                     (CADRL: -0.1 + gap/2 below 0.2 m is weight -1 at threshold 0.2)
     step            1 on every step (a time penalty with a negative weight)
+    approach        progress made inside ``approach_radius`` of the goal (m):
+                    min(d before, r) - min(d after, r). A second, goal-centred potential
+                    (potential-based shaping keeps the optimal policy) that pulls over
+                    the last metres, where a plain progress weight is too weak to stop
+                    robots dithering beside their goals (benchmarks/RESULTS.md round 6)
 """
 
 from __future__ import annotations
@@ -41,6 +46,7 @@ TERMS = (
     "centripetal",
     "proximity",
     "step",
+    "approach",
 )
 ANGULAR_EXCESS_THRESHOLD = 0.7  # rad/s
 
@@ -70,6 +76,7 @@ def reward_terms(
     gap: jax.Array,
     active: jax.Array,
     proximity_threshold: jax.Array,
+    approach_radius: jax.Array,
 ) -> jax.Array:
     """Raw terms (N, T) in TERMS order; all inputs (N,), zeroed where not ``active``."""
     aw = jnp.abs(omega)
@@ -85,6 +92,7 @@ def reward_terms(
             jnp.abs(speed * omega),
             0.5 * jnp.maximum(proximity_threshold - gap, 0.0),
             jnp.ones_like(dist),
+            jnp.minimum(prev_dist, approach_radius) - jnp.minimum(dist, approach_radius),
         ],
         axis=-1,
     )

@@ -161,6 +161,7 @@ class RewardParams:
 
     weights: jax.Array  # (T,) in jaxnav.sim.reward.TERMS order
     proximity_threshold: jax.Array  # m
+    approach_radius: jax.Array  # m
 
 
 @struct.dataclass
