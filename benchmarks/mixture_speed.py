@@ -15,7 +15,11 @@ Rows, each with compile time apart from the steady state (median of ``--repeats`
 
 Configs: ``sac.yaml`` (random obstacles, padded 8 walls / 8 pillars), ``sac.yaml`` padded
 to the mixture's sizes (16 / 9 / 4 pedestrians: the padding alone), the same without the
-pedestrian slots, ``sac_mix.yaml``.
+pedestrian slots, ``sac_mix.yaml``; ``turtlebot3_generalist.yaml`` with the straight and
+with the geodesic progress term (what its distance fields cost at reset):
+
+    python benchmarks/mixture_speed.py --worlds 32 --configs turtlebot3_generalist.yaml \
+        "turtlebot3_generalist.yaml, geodesic"
 """
 
 from __future__ import annotations
@@ -43,6 +47,12 @@ CONFIGS = {
     "sac.yaml padded like the mix": ("sac.yaml", PADDED),
     "sac.yaml padded, no pedestrian slots": ("sac.yaml", [*PADDED[:2], PADDED[3]]),
     "sac_mix.yaml": ("sac_mix.yaml", []),
+    "turtlebot3_generalist.yaml": ("turtlebot3_generalist.yaml", []),
+    # the geodesic progress term: a distance field per robot at every reset
+    "turtlebot3_generalist.yaml, geodesic": (
+        "turtlebot3_generalist.yaml",
+        ["env.reward.weights.progress=0.0", "env.reward.weights.geodesic=0.5"],
+    ),
 }
 
 

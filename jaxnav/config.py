@@ -236,6 +236,9 @@ class RewardConfig:
     weights: dict[str, float] = field(default_factory=dict)
     proximity_threshold: float = 0.2  # m of gap under which the proximity term is active
     approach_radius: float = 1.0  # m from the goal inside which the approach term counts
+    # cells along the arena's longer side of the geodesic term's distance field (48 on a
+    # 6 m arena: 12.5 cm); computed at reset, only when the term has a weight
+    geodesic_cells: int = 48
 
     def __post_init__(self) -> None:
         from jaxnav.sim.reward import REWARD_PRESETS, TERMS
@@ -249,6 +252,7 @@ class RewardConfig:
             _require(k in TERMS, f"weights.{k}", f"unknown reward term, choose from {list(TERMS)}")
         _require(self.proximity_threshold >= 0, "proximity_threshold", "must be >= 0 m")
         _require(self.approach_radius > 0, "approach_radius", "must be > 0 m")
+        _require(8 <= self.geodesic_cells <= 512, "geodesic_cells", "must be in 8..512")
 
 
 @dataclass(frozen=True)

@@ -33,6 +33,7 @@ from jaxnav.sim.dynamics import (
     robot_limits,
     world_velocity,
 )
+from jaxnav.sim.geodesic import distance_field, lookup
 from jaxnav.sim.geometry import norm, point_segment_distance
 from jaxnav.sim.grid import cast_rays_grid, ray_steps
 from jaxnav.sim.observation import ObsLayout, build_observation, neighbor_features
@@ -105,6 +106,10 @@ class NavEnv:
         self.layout = ObsLayout(
             cfg.lidar.num_beams, cfg.observation.frame_stack, cfg.observation.num_neighbors
         )
+        # the geodesic term's distance fields cost a grid relaxation per robot at reset:
+        # only built when the term counts (weights are static: not in env.randomize)
+        on = cfg.reward.weights.get("geodesic", 0.0) != 0.0
+        self.geodesic_cells = cfg.reward.geodesic_cells if on else 0
 
     def _max_step(self) -> float:
         """m, the farthest a robot moves in one step (holonomic: both axes at top speed)."""
@@ -237,6 +242,17 @@ class NavEnv:
         ranges = jax.vmap(cast)(pos, dx, dy, reach)
         return jnp.where(world.grid >= 0, ranges, jnp.inf)
 
+    def _geodesic(self, state: EnvState, before: jax.Array, after: jax.Array) -> tuple:
+        """(N,) geodesic distances to the goals at ``before`` and ``after`` (N, 2), or
+        () when the term is off (reward_terms then uses the straight ones)."""
+        if not self.geodesic_cells:
+            return ()
+        at = jax.vmap(lookup, (0, None, 0, 0))
+        goal = state.agents.goal
+        return at(state.goal_field, state.world, goal, before), at(
+            state.goal_field, state.world, goal, after
+        )
+
     def observe(self, state: EnvState, params: EnvParams) -> tuple[jax.Array, jax.Array]:
         """(N, obs_dim) observation and (N,) edge gap to the nearest other disc."""
         a, peds = state.agents, state.peds
@@ -315,6 +331,11 @@ class NavEnv:
             prev_action=jnp.zeros((self.num_agents, 2)),
             scans=scans,
         )
+        if self.geodesic_cells:
+            fields = jax.vmap(distance_field, (None, 0, 0, None, None))(
+                world, agents.goal, agents.radius, self.geodesic_cells, params.grids
+            )
+            state = state.replace(goal_field=fields)
         obs, _ = self.observe(state, params)
         return obs, state
 
@@ -399,6 +420,7 @@ class NavEnv:
             active,
             params.reward.proximity_threshold,
             params.reward.approach_radius,
+            *self._geodesic(state, a.pos, agents.pos),
         )
         weighted = terms * params.reward.weights[None, :]
         reward = jnp.sum(weighted, axis=-1)

@@ -27,6 +27,11 @@ Terms (units):
                     (potential-based shaping keeps the optimal policy) that pulls over
                     the last metres, where a plain progress weight is too weak to stop
                     robots dithering beside their goals (benchmarks/RESULTS.md round 6)
+    geodesic        progress along the shortest collision-free way to the goal (m):
+                    geodesic distance before minus after the step, from a distance
+                    field per robot (:mod:`jaxnav.sim.geodesic`, ``geodesic_cells``);
+                    the straight-line progress where the field cuts the robot off.
+                    Unlike ``progress`` it has no local minima behind walls
 """
 
 from __future__ import annotations
@@ -47,6 +52,7 @@ TERMS = (
     "proximity",
     "step",
     "approach",
+    "geodesic",
 )
 ANGULAR_EXCESS_THRESHOLD = 0.7  # rad/s
 
@@ -77,8 +83,15 @@ def reward_terms(
     active: jax.Array,
     proximity_threshold: jax.Array,
     approach_radius: jax.Array,
+    prev_geo: jax.Array | None = None,
+    geo: jax.Array | None = None,
 ) -> jax.Array:
-    """Raw terms (N, T) in TERMS order; all inputs (N,), zeroed where not ``active``."""
+    """Raw terms (N, T) in TERMS order; all inputs (N,), zeroed where not ``active``.
+    ``prev_geo``, ``geo``: geodesic distances to the goal (m, ``inf`` where cut off;
+    default: the straight ones)."""
+    if prev_geo is None or geo is None:
+        prev_geo, geo = prev_dist, dist
+    cut_off = ~(jnp.isfinite(prev_geo) & jnp.isfinite(geo))
     aw = jnp.abs(omega)
     terms = jnp.stack(
         [
@@ -93,6 +106,7 @@ def reward_terms(
             0.5 * jnp.maximum(proximity_threshold - gap, 0.0),
             jnp.ones_like(dist),
             jnp.minimum(prev_dist, approach_radius) - jnp.minimum(dist, approach_radius),
+            jnp.where(cut_off, prev_dist - dist, prev_geo - geo),
         ],
         axis=-1,
     )

@@ -110,6 +110,8 @@ class EnvState:
         prev_action: (N, 2) last normalized command (continuous actions in [-1, 1];
             discrete actions as their table entry).
         scans: (N, F, B) the last F lidar scans in metres, oldest first.
+        goal_field: (N, G, G) m, each robot's geodesic distance field to its goal
+            (:mod:`jaxnav.sim.geodesic`), G = 0 unless the ``geodesic`` reward term is on.
     """
 
     world: World
@@ -118,6 +120,7 @@ class EnvState:
     time: jax.Array
     prev_action: jax.Array
     scans: jax.Array
+    goal_field: jax.Array = struct.field(default_factory=lambda: jnp.zeros((0, 0, 0)))
 
 
 @struct.dataclass
