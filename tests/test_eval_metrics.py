@@ -335,6 +335,11 @@ def test_continuous_interval_and_time_percentiles():
     assert (t["p50"], t["p75"], t["p90"]) == pytest.approx((5.5, 7.75, 9.1))
     empty = M.aggregate({"time_to_goal": np.full((2, 2), np.nan)})["time_to_goal"]
     assert empty["n"] == 0 and np.isnan(empty["mean"]) and np.isnan(empty["p90"])
+    # a distance registered with percentiles gets them too; a rate cannot
+    gap = M.aggregate({"timeout_goal_gap": np.arange(1.0, 11.0)[:, None]})["timeout_goal_gap"]
+    assert M.METRICS["timeout_goal_gap"].kind == "continuous" and gap["p90"] == pytest.approx(9.1)
+    with pytest.raises(ValueError, match="percentiles"):
+        M.register_metric("x_rate", lambda t: None, "fraction", kind="rate", percentiles=True)
 
 
 def test_aggregate_every_builtin_and_summary_line():

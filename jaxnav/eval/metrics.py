@@ -85,8 +85,10 @@ class Metric:
         over: ``"all"`` agents, or ``"success"``: only agents that reached the goal.
         higher_is_better: the direction a report should colour.
         kind: ``"rate"`` (0/1 per agent-episode: Wilson interval), ``"continuous"``
-            (normal interval) or ``"time"`` (normal interval and 50/75/90th percentiles).
+            (normal interval) or ``"time"`` (continuous, with percentiles).
         description: one line for the report.
+        percentiles: also report the 50/75/90th percentiles (a continuous metric whose
+            tail matters, e.g. extra time or a distance; always for ``"time"``).
     """
 
     name: str
@@ -96,6 +98,7 @@ class Metric:
     higher_is_better: bool = False
     kind: Kind = "continuous"
     description: str = ""
+    percentiles: bool = False
 
     def compute(self, traj: Trajectories) -> np.ndarray:
         """(E, N) float values, NaN outside ``over``."""
@@ -120,6 +123,7 @@ def register_metric(
     kind: Kind = "continuous",
     description: str = "",
     replace: bool = False,
+    percentiles: bool = False,
 ) -> Metric:
     """Add a metric to :data:`METRICS` (see :class:`Metric` for the arguments).
 
@@ -133,7 +137,10 @@ def register_metric(
     if name in METRICS and not replace:
         raise ValueError(f"metric {name!r} is already registered (pass replace=True)")
     description = description or " ".join((fn.__doc__ or "").split())
-    metric = Metric(name, fn, unit, over, higher_is_better, kind, description)
+    if percentiles and kind == "rate":
+        raise ValueError("percentiles of a 0/1 rate say nothing: use kind 'continuous'")
+    pct = percentiles or kind == "time"
+    metric = Metric(name, fn, unit, over, higher_is_better, kind, description, pct)
     METRICS[name] = metric
     return metric
 
@@ -397,7 +404,7 @@ def _register_builtins() -> None:
     reg("timeout", timeout, "fraction", kind="rate")
     stuck_doc = "GA3C-CADRL's 'stuck': a timeout (0/1)."
     reg("stuck", timeout, "fraction", kind="rate", description=stuck_doc)
-    reg("timeout_goal_gap", timeout_goal_gap, "m", kind="time")  # "time" for the percentiles
+    reg("timeout_goal_gap", timeout_goal_gap, "m", percentiles=True)
     reg("time_to_goal", time_to_goal, "s", over="success", kind="time")
     reg("extra_time", extra_time, "s", over="success", kind="time")
     reg("path_length", path_length, "m", over="success")
@@ -508,7 +515,8 @@ def aggregate(
     """Mean and 95 % confidence interval of each metric over its non-NaN agent-episodes.
 
     Rates (``kind="rate"``): Wilson score interval; continuous metrics: normal interval
-    of the mean; time metrics also their 50/75/90th percentiles. Intervals are clustered
+    of the mean; time metrics (and others registered with ``percentiles``) also their
+    50/75/90th percentiles. Intervals are clustered
     by episode (see the module docstring). Names not in the registry are treated as
     continuous.
 
@@ -526,11 +534,13 @@ def aggregate(
         v = np.asarray(v, float)
         if traj is not None and v.shape != (traj.num_episodes, traj.num_agents):
             raise ValueError(f"{name}: shape {v.shape} does not match the trajectories")
-        kind = METRICS[name].kind if name in METRICS else "continuous"
-        if kind == "rate":
+        metric = METRICS.get(name)
+        if metric is not None and metric.kind == "rate":
             out[name] = _rate_summary(v)
         else:
-            out[name] = _continuous_summary(v, percentiles=kind == "time")
+            out[name] = _continuous_summary(
+                v, percentiles=metric is not None and metric.percentiles
+            )
     return out
 
 
