@@ -105,9 +105,10 @@ def test_env_geodesic_term():
     cfg = jaxnav.load_config("ppo.yaml", over)
     env, params = jaxnav.make_env(cfg.env, wrap=False)
     assert env.geodesic_cells == 16
-    _, state = env.reset(jax.random.PRNGKey(3), params)
+    _, state = jax.jit(env.reset)(jax.random.PRNGKey(3), params)
     assert state.goal_field.shape == (1, 16, 16)
-    _, _, _, _, _, info = env.step(jax.random.PRNGKey(4), state, jnp.array([[1.0, 0.0]]), params)
+    step = jax.jit(env.step)
+    _, _, _, _, _, info = step(jax.random.PRNGKey(4), state, jnp.array([[1.0, 0.0]]), params)
     geo = float(info["reward_terms"]["geodesic"][0])
     w = float(params.reward.weights[TERMS.index("progress")])
     progress = float(info["reward_terms"]["progress"][0]) / w
