@@ -99,13 +99,13 @@ def lookup(field: jax.Array, world: World, goal: jax.Array, point: jax.Array) ->
     d = _cell_size(world, cells)
     u = (point - world.bounds[0:2]) / d - 0.5  # (col, row) in cell units
     lo = jnp.floor(u).astype(jnp.int32)
-    t = jnp.clip(u - lo, 0.0, 1.0)  # bilinear weights; clipped at the grid's edge
+    t = u - lo  # bilinear weights; past the outer centres both corners are the edge cell
     bilinear, fallback = 0.0, jnp.inf
     for dj, di in ((0, 0), (1, 0), (0, 1), (1, 1)):
         j = jnp.clip(lo[0] + dj, 0, cells - 1)
         i = jnp.clip(lo[1] + di, 0, cells - 1)
         w = (t[0] if dj else 1.0 - t[0]) * (t[1] if di else 1.0 - t[1])
-        bilinear = bilinear + w * field[i, j]  # inf if any corner is blocked
+        bilinear = bilinear + w * field[i, j]  # inf (or nan, 0 * inf) at a blocked corner
         centre = world.bounds[0:2] + (jnp.stack([j, i]).astype(jnp.float32) + 0.5) * d
         fallback = jnp.minimum(fallback, field[i, j] + norm(point - centre))
     best = jnp.where(jnp.isfinite(bilinear), bilinear, fallback)
