@@ -88,7 +88,7 @@ class Metric:
             (normal interval) or ``"time"`` (continuous, with percentiles).
         description: one line for the report.
         percentiles: also report the 50/75/90th percentiles (a continuous metric whose
-            tail matters, e.g. extra time or a distance; always for ``"time"``).
+            tail matters, e.g. a distance; ``"time"`` metrics get them regardless).
     """
 
     name: str
@@ -139,8 +139,7 @@ def register_metric(
     description = description or " ".join((fn.__doc__ or "").split())
     if percentiles and kind == "rate":
         raise ValueError("percentiles of a 0/1 rate say nothing: use kind 'continuous'")
-    pct = percentiles or kind == "time"
-    metric = Metric(name, fn, unit, over, higher_is_better, kind, description, pct)
+    metric = Metric(name, fn, unit, over, higher_is_better, kind, description, percentiles)
     METRICS[name] = metric
     return metric
 
@@ -538,9 +537,8 @@ def aggregate(
         if metric is not None and metric.kind == "rate":
             out[name] = _rate_summary(v)
         else:
-            out[name] = _continuous_summary(
-                v, percentiles=metric is not None and metric.percentiles
-            )
+            pct = metric is not None and (metric.percentiles or metric.kind == "time")
+            out[name] = _continuous_summary(v, percentiles=pct)
     return out
 
 

@@ -57,7 +57,7 @@ def _shift(a: jax.Array, di: int, dj: int, fill) -> jax.Array:
     """out[i, j] = a[i + di, j + dj], ``fill`` outside."""
     h, w = a.shape
     p = jnp.pad(a, 1, constant_values=fill)
-    return jax.lax.dynamic_slice(p, (1 + di, 1 + dj), (h, w))
+    return p[1 + di : 1 + di + h, 1 + dj : 1 + dj + w]
 
 
 def distance_field(

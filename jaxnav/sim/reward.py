@@ -25,8 +25,9 @@ Terms (units):
     approach        progress made inside ``approach_radius`` of the goal (m):
                     min(d before, r) - min(d after, r). A second, goal-centred potential
                     (potential-based shaping keeps the optimal policy) that pulls over
-                    the last metres, where a plain progress weight is too weak to stop
-                    robots dithering beside their goals (benchmarks/RESULTS.md round 6)
+                    the last metres, aimed at robots dithering beside their goals
+                    (benchmarks/RESULTS.md round 6; round 7: it did not cut those
+                    stalls for multirobot-anyn)
     geodesic        progress along the shortest collision-free way to the goal (m):
                     geodesic distance before minus after the step, from a distance
                     field per robot (:mod:`jaxnav.sim.geodesic`, ``geodesic_cells``);
