@@ -445,6 +445,11 @@ class PPOConfig:
     max_grad_norm: float = 0.5
     target_kl: float | None = None  # stop the update's epochs early above this KL
     init_log_std: float = -0.5
+    # how a continuous action sample becomes the env's command: "box" clips each
+    # component to [-1, 1]; "disc" (holonomic robots) scales the (vx, vy) vector into the
+    # unit disc, which keeps its direction (box clipping turns a saturated mean towards
+    # the nearest diagonal). Exported as the ``gaussian_disc`` head.
+    action_bound: str = "box"
     normalize_obs: bool = True
     scale_rewards: bool = False  # divide rewards by a running std of the return
 
@@ -457,9 +462,20 @@ class PPOConfig:
         _require(self.clip_eps > 0, "clip_eps", "must be > 0")
         _require(self.max_grad_norm > 0, "max_grad_norm", "must be > 0")
         _require(self.target_kl is None or self.target_kl > 0, "target_kl", "must be > 0")
+        _require(self.action_bound in ("box", "disc"), "action_bound", "choose box or disc")
 
     def check_run(self, cfg: Config, name: str) -> None:
         """Checks against the rest of the run's config (``name``: this section's key)."""
+        if self.action_bound == "disc":
+            from jaxnav.sim.dynamics import robot_limits
+
+            _require(
+                cfg.env.actions == "continuous"
+                and robot_limits(cfg.env.dynamics, cfg.env.robot).kind == "holonomic",
+                f"{name}.action_bound",
+                "disc needs continuous actions of a holonomic robot (env.dynamics=cadrl or "
+                "holonomic); use box",
+            )
         batch = self.num_steps * cfg.env.num_worlds * cfg.env.num_agents
         _require(
             batch % self.num_minibatches == 0,

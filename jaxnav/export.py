@@ -64,8 +64,9 @@ def policy_metadata(cfg: Config, env, algorithm: str, policy_kind: str, arrays: 
         "format_version": FORMAT_VERSION,
         "algorithm": algorithm,
         "jaxnav_version": jaxnav.__version__,
-        # the action head: gaussian: clip(mean); tanh_gaussian, deterministic_tanh:
-        # tanh(mean); categorical: argmax of the logits (or Q-values); head_rule says it
+        # the action head: gaussian: clip(mean); gaussian_disc: mean / max(1, |mean|);
+        # tanh_gaussian, deterministic_tanh: tanh(mean); categorical: argmax of the
+        # logits (or Q-values); head_rule says it
         "network": {
             **to_dict(cfg.network),
             "policy": policy_kind,

@@ -195,6 +195,11 @@ def to_onnx(policy_path: str | Path, out: str | Path | None = None, opset: int =
             const("amin", np.float32(-1.0))
             const("amax", np.float32(1.0))
             nodes.append(helper.make_node("Clip", [x, "amin", "amax"], ["action"]))
+        elif kind == "gaussian_disc":  # mean / max(1, |mean|)
+            const("one", np.float32(1.0))
+            nodes.append(helper.make_node("ReduceL2", [x], ["mean_norm"], axes=[1], keepdims=1))
+            nodes.append(helper.make_node("Max", ["mean_norm", "one"], ["mean_scale"]))
+            nodes.append(helper.make_node("Div", [x, "mean_scale"], ["action"]))
         else:  # load_policy admits no other head; a new one must be written here
             raise ValueError(f"no ONNX graph for the policy head {kind!r}")
         out_info = helper.make_tensor_value_info("action", TensorProto.FLOAT, ["batch", 2])

@@ -111,6 +111,18 @@ def test_eval_env_merges_onto_env_and_checks_spaces():
             held_out_env(load_config("ppo_circle_swap.yaml", [bad]), env)
 
 
+def test_disc_action_bound_needs_a_holonomic_robot():
+    assert load_config("ppo.yaml", ["env.dynamics=cadrl", "ppo.action_bound=disc"])
+    with pytest.raises(ConfigError, match="ppo.action_bound: disc needs continuous actions"):
+        load_config("ppo.yaml", ["ppo.action_bound=disc"])  # TurtleBot3: differential drive
+    with pytest.raises(ConfigError, match="ppo.action_bound: disc needs"):
+        load_config(
+            "ppo.yaml", ["env.dynamics=cadrl", "env.actions=discrete5", "ppo.action_bound=disc"]
+        )
+    with pytest.raises(ConfigError, match="action_bound: choose box or disc"):
+        load_config("ppo.yaml", ["ppo.action_bound=circle"])
+
+
 def test_empty_assignment_is_the_empty_string():
     # `train.compile_cache=` (or ="" after the shell strips the quotes) disables the cache
     assert load_config("ppo.yaml", ["train.compile_cache="]).train.compile_cache == ""

@@ -24,6 +24,9 @@ def test_deploy_imports_no_jax():
 
 
 DQN = ["algo=dqn", "env.actions=discrete11", "dqn.buffer_size=64"]
+# PPO on a holonomic robot with the direction-keeping bound; its mean layer is scaled up
+# by _export so that most means leave the unit disc (a fresh head's are ~0.01)
+DISC = ["env.dynamics=holonomic", "ppo.action_bound=disc"]
 
 
 def _export(tmp_path, overrides, seed=0):
@@ -32,6 +35,9 @@ def _export(tmp_path, overrides, seed=0):
     algo = make_algorithm(cfg, env, params)
     state = jax.jit(algo.init)(jax.random.PRNGKey(seed))
     actor, stats = algo.policy_params(state)
+    if cfg.ppo.action_bound == "disc":
+        head = jax.tree_util.tree_map(lambda x: x * 300, actor["params"]["mean"])
+        actor = {"params": {**actor["params"], "mean": head}}
     # non-trivial normalizer statistics
     stats = stats.replace(
         mean=jnp.linspace(-0.5, 0.5, env.obs_size), var=jnp.linspace(0.5, 2.0, env.obs_size)
@@ -51,13 +57,17 @@ def _export(tmp_path, overrides, seed=0):
         ["network.lidar_encoder=conv", "env.observation.frame_stack=2"],  # circular conv encoder
         DQN,  # categorical over Q-values (the dueling heads folded)
         ["algo=td3", "td3.buffer_size=64"],  # deterministic tanh (DDPG: the same class)
+        DISC,  # the mean scaled into the unit disc
     ],
-    ids=["ppo", "ppo-discrete", "sac", "ppo-conv", "dqn", "td3"],
+    ids=["ppo", "ppo-discrete", "sac", "ppo-conv", "dqn", "td3", "ppo-disc"],
 )
 def test_numpy_policy_matches_jax(tmp_path, overrides):
     algo, actor, stats, path, env = _export(tmp_path, overrides)
     obs = np.random.default_rng(1).normal(size=(32, env.obs_size)).astype(np.float32) * 2
     want = np.asarray(algo.act(actor, stats, jnp.asarray(obs)))
+    if overrides is DISC:  # the rule bites: most means were outside the disc
+        n = np.linalg.norm(want, axis=-1)
+        assert np.all(n <= 1 + 1e-6) and np.mean(n > 1 - 1e-5) > 0.5
     policy = load_policy(path)
     got = policy.act(obs)
     if env.num_actions is None:
@@ -332,8 +342,9 @@ def test_shield_stops_forward_but_allows_turning():
         (["algo=sac"], True),
         (DQN, False),
         (["algo=td3", "td3.buffer_size=64"], False),
+        (DISC, False),
     ],
-    ids=["ppo", "ppo-discrete", "sac", "silu", "sac-format-1", "dqn", "td3"],
+    ids=["ppo", "ppo-discrete", "sac", "silu", "sac-format-1", "dqn", "td3", "ppo-disc"],
 )
 def test_onnx_parity(tmp_path, overrides, v1):
     ort = pytest.importorskip("onnxruntime")

@@ -110,3 +110,19 @@ def test_probe_one_step_goal_continuous():
         a = ppo.act(state.params["actor"], state.obs_stats, jnp.array([s]))
         assert float(a[0]) == pytest.approx(0.5 * s, abs=0.15)
         assert abs(float(a[1])) < 0.15
+
+
+def test_disc_action_bound_keeps_the_direction():
+    from types import SimpleNamespace
+
+    from jaxnav.networks.distributions import deterministic_action
+
+    a = jnp.array([[3.0, 4.0], [0.3, -0.4], [-6.0, 0.0]])
+    disc = np.array([[0.6, 0.8], [0.3, -0.4], [-1.0, 0.0]])  # |a| > 1 scaled to 1
+    box = np.array([[1.0, 1.0], [0.3, -0.4], [-1.0, 0.0]])  # (3, 4) turned to 45 degrees
+    for bound, want in (("disc", disc), ("box", box)):
+        learner = SimpleNamespace(discrete=False, p=SimpleNamespace(action_bound=bound))
+        np.testing.assert_allclose(PPO._env_action(learner, a), want, rtol=1e-6)
+    out = (a, jnp.zeros(2))
+    np.testing.assert_allclose(deterministic_action("gaussian_disc", out), disc, rtol=1e-6)
+    np.testing.assert_allclose(deterministic_action("gaussian", out), box, rtol=1e-6)

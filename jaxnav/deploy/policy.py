@@ -29,10 +29,12 @@ from jaxnav.deploy.neighbors import (
 )
 
 SUPPORTED_FORMATS = (1, 2)  # jaxnav.export writes the newest
-# network.policy -> the layer whose output is the action: clipped (gaussian),
-# squashed by tanh (tanh_gaussian, deterministic_tanh) or argmax-ed (categorical)
+# network.policy -> the layer whose output is the action: clipped (gaussian), scaled
+# into the unit disc (gaussian_disc), squashed by tanh (tanh_gaussian,
+# deterministic_tanh) or argmax-ed (categorical)
 HEADS = {
     "gaussian": "mean",
+    "gaussian_disc": "mean",
     "tanh_gaussian": "mean",
     "deterministic_tanh": "mean",
     "categorical": "logits",
@@ -41,6 +43,8 @@ HEADS = {
 HEAD_RULES = {
     "categorical": "argmax over the logits layer (PPO logits or DQN Q-values)",
     "gaussian": "the mean layer clipped to [-1, 1] (PPO)",
+    "gaussian_disc": "the mean layer divided by max(1, its norm): scaled into the unit disc, "
+    "direction kept (PPO, ppo.action_bound=disc)",
     "tanh_gaussian": "tanh of the mean layer (SAC; the log-std layer is unused)",
     "deterministic_tanh": "tanh of the mean layer (TD3, DDPG)",
 }
@@ -77,6 +81,8 @@ def head_action(kind: str, out: np.ndarray) -> np.ndarray:
         return np.tanh(out)
     if kind == "gaussian":
         return np.clip(out, -1.0, 1.0)
+    if kind == "gaussian_disc":
+        return out / np.maximum(np.linalg.norm(out, axis=-1, keepdims=True), 1.0)
     raise PolicyFileError(f"network.policy {kind!r} is not a known head (known: {sorted(HEADS)})")
 
 

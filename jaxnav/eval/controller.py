@@ -114,6 +114,7 @@ def _actor_module(kind: str, net_cfg, layout, num_actions: int | None):
         "tanh_gaussian": lambda: TanhGaussianActor(2, enc),
         "deterministic_tanh": lambda: DeterministicActor(2, enc),
         "gaussian": lambda: GaussianActor(2, enc),
+        "gaussian_disc": lambda: GaussianActor(2, enc),
     }
     if kind not in modules:  # load_policy refuses unknown heads first
         raise ConfigError("policy", f"no actor network for the policy head {kind!r}")

@@ -27,6 +27,7 @@ from jaxnav.networks.distributions import (
     deterministic_action,
     gaussian_entropy,
     gaussian_log_prob,
+    unit_disc,
 )
 
 
@@ -97,11 +98,14 @@ class PPO(BaseLearner):
     # -- policy -------------------------------------------------------------------
     @property
     def policy_kind(self) -> str:
-        return "categorical" if self.discrete else "gaussian"
+        if self.discrete:
+            return "categorical"
+        return "gaussian_disc" if self.p.action_bound == "disc" else "gaussian"
 
     def act(self, actor_params, obs_stats: RunningStats, obs: jax.Array) -> jax.Array:
         """Deterministic action for raw observations (..., D): the mean (clipped to
-        [-1, 1]) or the most likely discrete action."""
+        [-1, 1], or scaled into the unit disc with ``action_bound=disc``) or the most
+        likely discrete action."""
         out = self.actor.apply(actor_params, self.normalize(obs_stats, obs))
         return deterministic_action(self.policy_kind, out)
 
@@ -114,6 +118,14 @@ class PPO(BaseLearner):
         mean, log_std = out
         ent = jnp.broadcast_to(gaussian_entropy(log_std), mean.shape[:-1])
         return gaussian_log_prob(action, mean, log_std), ent
+
+    def _env_action(self, action: jax.Array) -> jax.Array:
+        """The command a sample makes (the log-probability stays the raw sample's)."""
+        if self.discrete:
+            return action
+        if self.p.action_bound == "disc":
+            return unit_disc(action)
+        return jnp.clip(action, -1.0, 1.0)
 
     def _sample(self, out, key):
         if self.discrete:
@@ -150,7 +162,7 @@ class PPO(BaseLearner):
             action = self._sample(out, k_act)
             logp, _ = self._log_prob_entropy(out, action)
             value = self.critic.apply(st.params["critic"], obs_n)
-            env_action = action if self.discrete else jnp.clip(action, -1.0, 1.0)
+            env_action = self._env_action(action)
             obs, env_state, reward, term, trunc, info = self.step_worlds(
                 k_env, st.env_state, env_action
             )
