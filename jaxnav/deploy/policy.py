@@ -244,8 +244,14 @@ class Policy:
     def raw_action(self, obs: np.ndarray) -> np.ndarray:
         """Normalized action: (B, 2) in [-1, 1], or (B,) discrete indices."""
         obs = np.asarray(obs, np.float32)
-        single = obs.ndim == 1
-        x = obs[None] if single else obs
+        out = self.head_output(obs[None] if obs.ndim == 1 else obs)
+        a = head_action(self.meta["network"]["policy"], out)
+        return a[0] if obs.ndim == 1 else a
+
+    def head_output(self, obs: np.ndarray) -> np.ndarray:
+        """(B, A) the head layer's output for observations (B, D), before its rule
+        (``network.head_rule``): e.g. a Gaussian policy's unclipped mean."""
+        x = np.asarray(obs, np.float32)
         if not self.accepts(x.shape[-1]):
             want = f"{self._nstart} + 6 K" if self._set else str(self.obs_dim)
             raise ValueError(
@@ -258,9 +264,7 @@ class Policy:
             mean = np.concatenate([mean[: self._nstart], np.zeros(d - self._nstart, np.float32)])
             var = np.concatenate([var[: self._nstart], np.ones(d - self._nstart, np.float32)])
         x = np.clip((x - mean) / np.sqrt(var + self._eps), -self._clip, self._clip)
-        out = self._dense(self._encode(x), self._head)
-        a = head_action(self.meta["network"]["policy"], out)
-        return a[0] if single else a
+        return self._dense(self._encode(x), self._head)
 
     act = raw_action
 

@@ -1,0 +1,64 @@
+"""How far a holonomic Gaussian policy's mean leaves the action box, and how much the
+box clip turns its command (README "Actions", ``ppo.action_bound``).
+
+    python benchmarks/action_saturation.py --policy multirobot-anyn --suites crossing-4,circle-10
+
+Plays each suite (perfect sensors, deterministic policy, ``--episodes`` episodes) and
+reads the policy's unclipped head output (``Policy.head_output``) at every step of every
+robot still driving. Prints, per suite: the fraction of robot-steps with the mean outside
+[-1, 1] in either / both components, the median |mean|, and the angle (degrees) between
+the mean's direction and the per-component clip's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+
+import jax
+import numpy as np
+
+from jaxnav.config import SensorConfig
+from jaxnav.deploy import load_policy
+from jaxnav.deploy.resolve import resolve_policy
+from jaxnav.eval.controller import load_controller
+from jaxnav.eval.rollout import eval_env, make_rollout
+from jaxnav.eval.suites import get_suite, suite_env
+
+
+def _angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(B,) degrees between the directions of (B, 2) vectors."""
+    d = np.abs(np.arctan2(a[:, 1], a[:, 0]) - np.arctan2(b[:, 1], b[:, 0]))
+    return np.degrees(np.minimum(d, 2 * np.pi - d))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--policy", default="multirobot-anyn")
+    ap.add_argument("--suites", default="crossing-4,circle-10")
+    ap.add_argument("--episodes", type=int, default=50)
+    args = ap.parse_args()
+    loaded = load_controller(policy=args.policy)
+    policy = load_policy(resolve_policy(args.policy))
+    for name in args.suites.split(","):
+        suite = get_suite(name)
+        cfg = suite_env(suite, loaded.env, {"dynamics": loaded.env.dynamics})
+        cfg = dataclasses.replace(cfg, sensors=SensorConfig())  # perfect sensors
+        env, params = eval_env(cfg)
+        run = jax.jit(
+            make_rollout(env, params, loaded.make(env.unwrapped), cfg.max_steps, obs_every=1)
+        )
+        rec = jax.device_get(run(suite.keys(args.episodes)))
+        mean = policy.head_output(np.asarray(rec["obs"])[np.asarray(rec["active"])])
+        out = np.abs(mean) > 1.0
+        turn = _angle(mean, np.clip(mean, -1.0, 1.0))
+        print(
+            f"{name}: {len(mean)} robot-steps, mean outside [-1, 1] in either component "
+            f"{out.any(-1).mean():.2f}, in both {out.all(-1).mean():.2f}, median |mean| "
+            f"{np.median(np.linalg.norm(mean, axis=-1)):.2f}; the clip turns the command by "
+            f"a median {np.median(turn):.1f} deg, 90th percentile {np.quantile(turn, 0.9):.1f} deg"
+        )
+
+
+if __name__ == "__main__":
+    main()
