@@ -447,8 +447,8 @@ class PPOConfig:
     init_log_std: float = -0.5
     # how a continuous action sample becomes the env's command: "box" clips each
     # component to [-1, 1]; "disc" (holonomic robots) scales the (vx, vy) vector into the
-    # unit disc, which keeps its direction (box clipping turns a saturated mean towards
-    # the nearest diagonal). Exported as the ``gaussian_disc`` head.
+    # unit disc, which keeps its direction (clipping each component turns a mean outside
+    # the box toward the box's corners). Exported as the ``gaussian_disc`` head.
     action_bound: str = "box"
     normalize_obs: bool = True
     scale_rewards: bool = False  # divide rewards by a running std of the return

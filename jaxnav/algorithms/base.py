@@ -49,9 +49,10 @@ class Learner(Protocol):
     @property
     def policy_kind(self) -> str:
         """How the exported actor's output becomes an action: ``gaussian`` (clip the
-        mean), ``gaussian_disc`` (scale the mean into the unit disc), ``tanh_gaussian`` or ``deterministic_tanh`` (tanh of the mean) or
-        ``categorical`` (argmax of logits or Q-values); the heads every consumer runs
-        are ``jaxnav.deploy.policy.HEADS`` (rules in ``HEAD_RULES``)."""
+        mean), ``gaussian_disc`` (scale the mean into the unit disc), ``tanh_gaussian``
+        or ``deterministic_tanh`` (tanh of the mean) or ``categorical`` (argmax of
+        logits or Q-values); the heads every consumer runs are
+        ``jaxnav.deploy.policy.HEADS`` (rules in ``HEAD_RULES``)."""
         ...
 
     def init(self, key: jax.Array) -> State:
