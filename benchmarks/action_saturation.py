@@ -7,7 +7,8 @@ Plays each suite (perfect sensors, deterministic policy, ``--episodes`` episodes
 reads the policy's unclipped head output (``Policy.head_output``) at every step of every
 robot still driving. Prints, per suite: the fraction of robot-steps with the mean outside
 [-1, 1] in either / both components, the median |mean|, and the angle (degrees) between
-the mean's direction and the per-component clip's.
+the mean's direction and the per-component clip's (what the ``gaussian`` head commands;
+a ``gaussian_disc`` policy commands the mean's own direction).
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ def main() -> None:
     args = ap.parse_args()
     loaded = load_controller(policy=args.policy)
     policy = load_policy(resolve_policy(args.policy))
+    head = policy.meta["network"]["policy"]  # gaussian clips; gaussian_disc keeps direction
     for name in args.suites.split(","):
         suite = get_suite(name)
         cfg = suite_env(suite, loaded.env, {"dynamics": loaded.env.dynamics})
@@ -55,8 +57,9 @@ def main() -> None:
         print(
             f"{name}: {len(mean)} robot-steps, mean outside [-1, 1] in either component "
             f"{out.any(-1).mean():.2f}, in both {out.all(-1).mean():.2f}, median |mean| "
-            f"{np.median(np.linalg.norm(mean, axis=-1)):.2f}; the clip turns the command by "
-            f"a median {np.median(turn):.1f} deg, 90th percentile {np.quantile(turn, 0.9):.1f} deg"
+            f"{np.median(np.linalg.norm(mean, axis=-1)):.2f}; a per-component clip turns "
+            f"the command by a median {np.median(turn):.1f} deg, 90th percentile "
+            f"{np.quantile(turn, 0.9):.1f} deg (this policy's head: {head})"
         )
 
 
