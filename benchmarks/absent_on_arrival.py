@@ -49,8 +49,7 @@ def main() -> None:
     loaded = load_controller(policy=args.policy)
     for name in args.suites.split(","):
         suite = get_suite(name)
-        cfg = suite_env(suite, loaded.env, {"dynamics": loaded.env.dynamics})
-        cfg = dataclasses.replace(cfg, sensors=SensorConfig())  # perfect sensors
+        cfg = dataclasses.replace(suite_env(suite, loaded.env), sensors=SensorConfig())
         for label, wrap in (("as is", None), ("arrived absent", AbsentOnArrival)):
             env, params = eval_env(cfg)
             env = wrap(env) if wrap else env

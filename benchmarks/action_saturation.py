@@ -14,17 +14,15 @@ a ``gaussian_disc`` policy commands the mean's own direction).
 from __future__ import annotations
 
 import argparse
-import dataclasses
 
-import jax
 import numpy as np
 
 from jaxnav.config import SensorConfig
 from jaxnav.deploy import load_policy
 from jaxnav.deploy.resolve import resolve_policy
 from jaxnav.eval.controller import load_controller
-from jaxnav.eval.rollout import eval_env, make_rollout
-from jaxnav.eval.suites import get_suite, suite_env
+from jaxnav.eval.evaluate import evaluate_suite
+from jaxnav.eval.suites import get_suite
 
 
 def _angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -43,15 +41,16 @@ def main() -> None:
     policy = load_policy(resolve_policy(args.policy))
     head = policy.meta["network"]["policy"]  # gaussian clips; gaussian_disc keeps direction
     for name in args.suites.split(","):
-        suite = get_suite(name)
-        cfg = suite_env(suite, loaded.env, {"dynamics": loaded.env.dynamics})
-        cfg = dataclasses.replace(cfg, sensors=SensorConfig())  # perfect sensors
-        env, params = eval_env(cfg)
-        run = jax.jit(
-            make_rollout(env, params, loaded.make(env.unwrapped), cfg.max_steps, obs_every=1)
+        res = evaluate_suite(
+            loaded,
+            get_suite(name),
+            args.episodes,
+            astar=False,
+            keep_paths=0,
+            obs_every=1,
+            sensors=SensorConfig(),  # perfect sensors
         )
-        rec = jax.device_get(run(suite.keys(args.episodes)))
-        mean = policy.head_output(np.asarray(rec["obs"])[np.asarray(rec["active"])])
+        mean = policy.head_output(res.traj.obs[res.traj.active])
         out = np.abs(mean) > 1.0
         turn = _angle(mean, np.clip(mean, -1.0, 1.0))
         print(
