@@ -11,7 +11,9 @@ odometry frame, ``move_base_simple/goal`` as RViz's 2D Nav Goal sends it),
 ``~cmd_topic`` (geometry_msgs/Twist, ``cmd_vel``), ``~stop_distance`` (the in-node
 shield, m, 0.2), ``~goal_tolerance`` (m, 0.2), ``~scan_timeout`` (s, 0.5: older scans
 stop the robot), ``~limit_acceleration`` (true: commands held to the policy's trained
-acceleration limits from the measured velocity). Topic names are relative, so
+acceleration limits), ``~limit_from`` (``odometry``: the limit starts from the measured
+velocity, as in training; ``command``: from the last command sent, for a base whose
+odometry lags). Topic names are relative, so
 namespaces and remapping (``scan:=/scan_raw``) work too. The control timer runs at the
 policy's own rate (``policy.json`` action.dt) on ROS time, so ``/use_sim_time`` (a bag
 played with ``--clock``, a simulator) is honoured; a warning says when the measured rate
@@ -36,6 +38,7 @@ def main() -> int:
     from sensor_msgs.msg import LaserScan
 
     from jaxnav.deploy import (
+        LIMIT_FROM,
         PolicyFileError,
         PolicyRunner,
         RateMonitor,
@@ -48,6 +51,12 @@ def main() -> int:
 
     rospy.init_node("jaxnav_policy")
     spec = str(rospy.get_param("~policy", "turtlebot3-generalist"))  # name or path
+    limit_from = str(rospy.get_param("~limit_from", "odometry"))
+    if limit_from not in LIMIT_FROM:
+        print(
+            f"error: ~limit_from: {limit_from!r}, choose {' or '.join(LIMIT_FROM)}", file=sys.stderr
+        )
+        return 2
     try:
         path = resolve_policy(spec)
         runner = PolicyRunner(
@@ -57,6 +66,7 @@ def main() -> int:
             # a string "false" (a launch file's arg) is false too
             limit_acceleration=str(rospy.get_param("~limit_acceleration", True)).lower()
             not in ("false", "0"),
+            limit_from=limit_from,
         )
     except (PolicyFileError, OSError, ValueError) as e:
         print(f"error: ~policy: {e}".splitlines()[0], file=sys.stderr)

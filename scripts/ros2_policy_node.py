@@ -9,7 +9,9 @@ Parameters: ``policy`` (a policy.npz path or a shipped name; default
 (geometry_msgs/PoseStamped in the odometry frame), ``cmd_topic``, ``stamped`` (publish
 TwistStamped, as newer ROS 2 releases expect, instead of Twist), ``frame_id`` (of the
 stamped command), ``stop_distance`` (safety shield, m), ``goal_tolerance`` (m),
-``limit_acceleration`` (hold commands to the trained acceleration limits). Several
+``limit_acceleration`` (hold commands to the trained acceleration limits),
+``limit_from`` (``odometry``, from the measured velocity, or ``command``, from the last
+command sent, for a base whose odometry lags). Several
 robots share one graph through namespaces. All message-to-observation logic lives in
 ``jaxnav.deploy`` (tested there); rclpy is imported here only.
 """
@@ -50,6 +52,7 @@ def main() -> None:
                     ("stop_distance", 0.2),
                     ("goal_tolerance", 0.2),
                     ("limit_acceleration", True),
+                    ("limit_from", "odometry"),  # or "command", for a lagging odometry
                 )
             }
             self.p = p
@@ -61,6 +64,7 @@ def main() -> None:
                 stop_distance=p["stop_distance"],
                 goal_tolerance=p["goal_tolerance"],
                 limit_acceleration=p["limit_acceleration"],
+                limit_from=p["limit_from"],
             )
             self.dt = self.runner.dt
             self.scan = self.pose = self.vel = self.goal = None

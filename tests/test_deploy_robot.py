@@ -190,3 +190,37 @@ def test_policy_runner_holds_the_turn_rate_to_the_trained_limit(tiny_policy):
         assert abs(limited.w - w0) <= step + 1e-6
         changed |= abs(free.w - w0) > step + 1e-6 and limited.w != free.w
     assert changed
+
+
+def test_policy_runner_can_limit_from_the_last_command(tiny_policy):
+    # a base whose odometry lags reads standstill while the commands go out: limited from
+    # the odometry every command stays one step from zero, limited from the last command
+    # sent they ramp at the trained rate (the measured velocity again after reset)
+    policy = load_policy(tiny_policy)
+    beams = np.full(policy.meta["observation"]["num_beams"], 3.0)
+    # a sluggish base (0.04 m/s and 0.1 rad/s per 0.2 s step), so the limit binds
+    policy.meta["robot"] = {**policy.meta["robot"], "max_acc_v": 0.2, "max_acc_w": 0.5}
+    dt, acc = float(policy.meta["action"]["dt"]), (0.2, 0.5)
+    free = PolicyRunner(policy, limit_acceleration=False)
+    odom, sent = PolicyRunner(policy), PolicyRunner(policy, limit_from="command")
+    pose, still, goal = (0.0, 0.0, 0.0), (0.0, 0.0), (3.0, 0.5)
+    prev = still
+    for k in range(8):
+        if k == 4:
+            sent.reset(), free.reset(), odom.reset()
+            prev = still
+        want = free.step(beams, pose, still, goal)
+        assert want.reason == ""  # an open scan: the shield leaves every command alone
+        got_odom = odom.step(beams, pose, still, goal)
+        got_sent = sent.step(beams, pose, still, goal)
+        assert (got_odom.v, got_odom.w) == pytest.approx(
+            limit_acceleration((want.v, want.w), still, "diff", dt, *acc)
+        )
+        assert (got_sent.v, got_sent.w) == pytest.approx(
+            limit_acceleration((want.v, want.w), prev, "diff", dt, *acc)
+        )
+        prev = (got_sent.v, got_sent.w)
+        # the open-loop ramp passes one step from the second tick on, and starts over at reset
+        assert (got_sent.v > got_odom.v + 0.03) == (k % 4 > 0)
+    with pytest.raises(ValueError, match=r"^limit_from: 'cmd' is not one of odometry, command"):
+        PolicyRunner(policy, limit_from="cmd")

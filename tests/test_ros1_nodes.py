@@ -209,9 +209,16 @@ def test_policy_node_and_monitor_on_a_real_master(roscore, tiny_policy, tmp_path
         assert len(late) >= 2 and not late[:, 2:].any(), topic
 
 
-def test_unknown_policy_name_is_one_line_and_exit_2(roscore):
+@pytest.mark.parametrize(
+    "arg, words",
+    [
+        ("_policy:=no_such_policy", ("~policy", "'no_such_policy'", "policy.npz")),
+        ("_limit_from:=cmd", ("~limit_from", "'cmd'", "odometry or command")),
+    ],
+)
+def test_bad_parameter_is_one_line_and_exit_2(roscore, arg, words):
     proc = subprocess.run(
-        [ROSPY_PYTHON, str(ROOT / "scripts" / "ros1_policy_node.py"), "_policy:=no_such_policy"],
+        [ROSPY_PYTHON, str(ROOT / "scripts" / "ros1_policy_node.py"), arg],
         env=roscore,
         capture_output=True,
         text=True,
@@ -219,4 +226,4 @@ def test_unknown_policy_name_is_one_line_and_exit_2(roscore):
     )
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and "'no_such_policy'" in lines[0] and "policy.npz" in lines[0]
+    assert len(lines) == 1 and all(w in lines[0] for w in words), lines

@@ -48,6 +48,12 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="for a bag recorded with the node's limit_acceleration off",
     )
+    r.add_argument(
+        "--limit-from",
+        choices=("odometry", "command"),
+        default="odometry",
+        help="as the node's limit_from (odometry)",
+    )
     s = sub.add_parser("record-sim", help="a simulated episode as a bag (RViz, rosbag play)")
     s.add_argument("out", help="OUT.bag (ROS 1) or OUT (a ROS 2 bag folder)")
     s.add_argument("--policy", required=True, help="a policy.npz path or a shipped policy name")
@@ -155,6 +161,7 @@ def main(argv: list[str]) -> int:
                 bag.read_twists(args.cmd),
                 stop_distance=args.stop_distance,
                 limit_acceleration=not args.no_limit_acceleration,
+                limit_from=args.limit_from,
             )
             summary = result.summary()
             _print_table(summary)

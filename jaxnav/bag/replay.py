@@ -61,12 +61,13 @@ def replay(
     goal_tolerance: float = 0.2,
     max_lag: float = 0.5,
     limit_acceleration: bool = True,
+    limit_from: str = "odometry",
 ) -> Replay:
     """Run ``policy`` open-loop on the bag (see the module docstring). Without ``goals``
     the goal is the last odometry position. The runner is reset whenever a new goal
-    message applies, as the node resets on each goal. ``limit_acceleration`` as the
-    node's parameter of that name (false for a bag recorded with it off)."""
-    runner = PolicyRunner(policy, stop_distance, goal_tolerance, limit_acceleration)
+    message applies, as the node resets on each goal. ``limit_acceleration`` and
+    ``limit_from`` as the node's parameters of those names."""
+    runner = PolicyRunner(policy, stop_distance, goal_tolerance, limit_acceleration, limit_from)
     # the recorded cmd_vel twists as command pairs, by the runner's own conversion
     rec_all = np.array(
         [

@@ -20,6 +20,7 @@ from jaxnav.deploy.policy import Policy, PolicyFileError, load_policy
 from jaxnav.deploy.rate import RateMonitor
 from jaxnav.deploy.resolve import resolve_policy, shipped_policies
 from jaxnav.deploy.runner import (
+    LIMIT_FROM,
     Command,
     PolicyRunner,
     limit_acceleration,
@@ -30,6 +31,7 @@ from jaxnav.deploy.runner import (
 from jaxnav.deploy.shield import ShieldResult, front_nearest, shield, too_close
 
 __all__ = [
+    "LIMIT_FROM",
     "Command",
     "ObservationBuilder",
     "Policy",

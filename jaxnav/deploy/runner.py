@@ -16,6 +16,10 @@ from jaxnav.deploy.observation import ObservationBuilder
 from jaxnav.deploy.policy import Policy
 from jaxnav.deploy.shield import shield
 
+# where PolicyRunner's acceleration limit starts each tick (nav2's velocity smoother
+# calls the same choice CLOSED_LOOP / OPEN_LOOP feedback)
+LIMIT_FROM = ("odometry", "command")
+
 
 @dataclasses.dataclass(frozen=True)
 class Command:
@@ -57,10 +61,13 @@ class PolicyRunner:
     ``max_acc_w`` in policy.json) has each command rate-limited from the measured
     velocity, so the base never gets a step the simulator could not have made (a trained
     policy's turn rate can flip sign from tick to tick); the shield's stop and the zero
-    command at the goal are not limited. The limit starts from the measured velocity,
-    as the simulator's from its own: on a base whose odometry lags its commands, it is
-    slower to accelerate than in training. ``limit_acceleration=False`` sends the
-    policy's commands as they are.
+    command at the goal are not limited. ``limit_from="odometry"`` (default) starts the
+    limit from the measured velocity, as the simulator's from its own: on a base whose
+    odometry lags its commands, that accelerates slower than in training.
+    ``limit_from="command"`` starts it from the last command sent instead (the measured
+    velocity on the first tick after :meth:`reset`), so the commands ramp at the trained
+    rate whatever the odometry says. ``limit_acceleration=False`` sends the policy's
+    commands as they are.
     """
 
     def __init__(
@@ -69,8 +76,16 @@ class PolicyRunner:
         stop_distance: float = 0.2,
         goal_tolerance: float = 0.2,
         limit_acceleration: bool = True,
+        limit_from: str = "odometry",
     ) -> None:
+        if limit_from not in LIMIT_FROM:
+            raise ValueError(
+                f"limit_from: {limit_from!r} is not one of {', '.join(LIMIT_FROM)} (odometry: "
+                "from the measured velocity; command: from the last command sent)"
+            )
         self.policy = policy
+        self.limit_from = limit_from
+        self._sent: tuple[float, float] | None = None  # the last command, since reset
         r = policy.meta["robot"]
         # exports before the limits were recorded have none: their commands go as they are
         self.acc = (
@@ -86,6 +101,7 @@ class PolicyRunner:
 
     def reset(self) -> None:
         self.builder.reset()
+        self._sent = None
 
     def scan(self, ranges, angle_min, angle_increment, range_min, range_max) -> np.ndarray:
         """A LaserScan's fields -> the policy's beams (B,) m."""
@@ -113,6 +129,7 @@ class PolicyRunner:
         """
         goal = self.builder.goal_in_robot_frame(pose_xy_yaw, goal_xy)
         if math.hypot(*goal) < self.goal_tolerance:
+            self._sent = (0.0, 0.0)
             return Command(0.0, 0.0, True, "")
         slots = None
         if others is not None:
@@ -121,7 +138,10 @@ class PolicyRunner:
         v, w = (float(x) for x in self.policy.command(obs))
         self.builder.record_action(self.policy.raw_action(obs))
         if self.acc is not None:
-            v, w = limit_acceleration((v, w), velocity, self.kinematics, self.dt, *self.acc)
+            start = velocity
+            if self.limit_from == "command" and self._sent is not None:
+                start = self._sent
+            v, w = limit_acceleration((v, w), start, self.kinematics, self.dt, *self.acc)
         r = self.policy.meta["robot"]
         res = shield(
             v,
@@ -133,6 +153,7 @@ class PolicyRunner:
             r["max_w"],
             stop_distance=self.stop_distance,
         )
+        self._sent = (res.v, res.w)
         return Command(res.v, res.w, False, res.reason, res.stopped)
 
 
