@@ -13,7 +13,8 @@ Families (``SUITES`` lists them all; generation rules are in the README):
   ``rooms``, ``corridor``;
 * multi-robot, decentralized: ``circle-N`` (N on a ring, antipodal goals) and
   ``crossing-N`` (GA3C-CADRL-style random interacting cases in open space: radius
-  0.2-0.8 m and top speed 0.5-1.5 m/s drawn per agent, straight paths that come close);
+  0.2-0.8 m and top speed 0.5-1.5 m/s drawn per agent, straight paths that come close;
+  ``crossing-1`` is one robot alone);
 * crowd: ``crowd-N`` (one robot among N pedestrians steered by ORCA, which treat the
   robot as one of them) and ``replay`` (pedestrians from a recorded CSV track).
 """
@@ -214,7 +215,7 @@ for _n, _r in ((4, 2.0), (6, 3.0), (10, 4.0), (20, 6.0)):
             description=f"{_n} robots on a ring of radius {_r:g} m swap to antipodal goals",
         )
     )
-for _n in (2, 3, 4, 5, 6, 8, 10):
+for _n in (1, 2, 3, 4, 5, 6, 8, 10):
     _side = 8.0 if _n <= 4 else 10.0 if _n <= 6 else 12.0
     register_suite(
         Suite(
@@ -230,8 +231,15 @@ for _n in (2, 3, 4, 5, 6, 8, 10):
                 },
             },
             horizon_m=_side,
-            description=f"{_n} robots, GA3C-CADRL-style random crossing cases in a {_side:g} m"
-            " square (radius 0.2-0.8 m, top speed 0.5-1.5 m/s per robot)",
+            description=(
+                f"{_n} robots, GA3C-CADRL-style random crossing cases in a {_side:g} m"
+                " square (radius 0.2-0.8 m, top speed 0.5-1.5 m/s per robot)"
+                if _n > 1
+                # a multi-robot policy with nobody in its neighbour slots, as a robot
+                # whose neighbours' tracks drop out, or the last one still driving
+                else "one robot alone in an open 8 m square (radius 0.2-0.8 m, top speed"
+                " 0.5-1.5 m/s, goal at least 3 m away)"
+            ),
         )
     )
 for _n, _side in ((5, 6.0), (10, 8.0), (20, 10.0)):
