@@ -268,9 +268,18 @@ class SensorConfig:
     obs_latency: tuple[float, float] = (0.0, 0.0)  # s, rounded up to whole steps
     act_latency: tuple[float, float] = (0.0, 0.0)  # s, rounded up to whole steps
     odom_noise: float = 0.0  # std of noise on own velocity (normalized) and goal (m, rad)
+    # neighbour tracks (env.observation.num_neighbors slots), as a fleet's shared odometry
+    # or a people tracker delivers them: each slot's track missing at a step with
+    # probability track_dropout, and all of a robot's tracks missing for a whole episode
+    # with probability tracks_lost (drawn per robot at reset); a missing track is an
+    # empty slot (the padding), the disc stays on the lidar
+    track_dropout: float = 0.0
+    tracks_lost: float = 0.0
 
     def __post_init__(self) -> None:
         _require(min(self.range_noise) >= 0, "range_noise", "must be >= 0")
+        _require(0 <= self.track_dropout < 1, "track_dropout", "must be in [0, 1)")
+        _require(0 <= self.tracks_lost <= 1, "tracks_lost", "must be in [0, 1]")
         _require(
             0 < self.range_scale[0] <= self.range_scale[1],
             "range_scale",
@@ -360,6 +369,13 @@ class EnvConfig:
         _require(self.dt > 0, "dt", "must be > 0 s")
         _require(self.max_steps >= 1, "max_steps", "must be >= 1")
         _require(self.goal_tolerance > 0, "goal_tolerance", "must be > 0 m")
+        tracks = self.sensors.track_dropout > 0 or self.sensors.tracks_lost > 0
+        _require(
+            not tracks or self.observation.num_neighbors > 0,
+            "sensors.track_dropout",
+            "neighbour tracks need neighbour slots: set env.observation.num_neighbors >= 1 "
+            "(or leave track_dropout and tracks_lost at 0)",
+        )
         for k, r in self.randomize.items():
             _require(
                 k in RANDOMIZABLE,

@@ -185,6 +185,48 @@ def test_observation_latency_returns_the_observation_k_steps_old():
         np.testing.assert_allclose(np.asarray(returned[t - 1]), np.asarray(want), atol=1e-6)
 
 
+def test_track_dropout_empties_slots_per_step_and_robots_per_episode():
+    env, params = _env(
+        "env.num_agents=4",
+        "env.observation.num_neighbors=3",
+        "env.sensors.track_dropout=0.3",
+        "env.sensors.tracks_lost=0.5",
+        "env.autoreset=false",
+    )
+    bare = env.unwrapped
+    lo, hi = bare.layout.slices["neighbors"]
+
+    @jax.jit
+    def returned_and_true(key):
+        def episode(k):
+            _, state = env.reset(k, params)
+
+            def body(state, t):
+                act = jnp.zeros((4, 2))
+                obs, state, *_ = env.step(jax.random.fold_in(k, t), state, act, params)
+                return state, (obs, bare.observe(innermost_state(state), params)[0])
+
+            return jax.lax.scan(body, state, jnp.arange(6))[1]
+
+        return jax.vmap(episode)(jax.random.split(key, 64))
+
+    got, want = (
+        np.asarray(x)[..., lo:hi].reshape(64, 6, 4, 3, 6)
+        for x in returned_and_true(jax.random.PRNGKey(0))
+    )
+    real = want[..., 5] > 0.5  # (worlds, steps, robots, slots) a true neighbour there
+    kept = (got == want).all(-1)
+    emptied = (got == 0).all(-1)
+    assert (kept | emptied).all()  # a slot is the true one or the padding, nothing else
+    lost = (emptied | ~real).all(axis=(1, 3))  # (worlds, robots) no track on any step
+    assert 0.4 < lost.mean() < 0.6
+    # the other robots lose each real track on 30% of their steps, independently
+    rate = emptied[~lost[:, None, :, None].repeat(6, 1).repeat(3, 3) & real].mean()
+    assert 0.25 < rate < 0.35
+    with pytest.raises(jaxnav.ConfigError, match="num_neighbors >= 1"):
+        jaxnav.load_config("ppo.yaml", ["env.sensors.tracks_lost=0.5"])
+
+
 def test_shield_stops_forward_motion_in_front_of_a_wall_and_allows_turning():
     env, params = _env("env.safety.shield=true", "env.safety.penalty=-0.5", "env.autoreset=false")
     bare = env.unwrapped

@@ -1,7 +1,7 @@
 """Env wrappers. The stack is assembled in one place, :func:`wrap`, innermost first:
 
-    NavEnv -> SafetyShield -> ActuationLatency -> SensorNoise -> ObservationLatency
-           -> DomainRandomization -> EpisodeStats -> AutoReset
+    NavEnv -> SafetyShield -> ActuationLatency -> SensorNoise -> TrackDropout
+           -> ObservationLatency -> DomainRandomization -> EpisodeStats -> AutoReset
 
 Each realism wrapper is applied only when configured. Why this order: domain
 randomization swaps the params every layer inside it sees, so it wraps all of them (a
@@ -23,6 +23,7 @@ from jaxnav.wrappers.realism import (
     ObservationLatency,
     SafetyShield,
     SensorNoise,
+    TrackDropout,
     max_delay_steps,
 )
 
@@ -38,6 +39,8 @@ def wrap(env, cfg: EnvConfig):
     noisy = max(s.range_noise) > 0 or s.dropout > 0 or s.odom_noise > 0
     if noisy or {"dropout", "odom_noise"} & set(cfg.randomize):
         env = SensorNoise(env, s.dropout_value)
+    if s.track_dropout > 0 or s.tracks_lost > 0:
+        env = TrackDropout(env, s.track_dropout, s.tracks_lost)
     if s.obs_latency[1] > 0:
         env = ObservationLatency(env, max_delay_steps(s.obs_latency, cfg.dt))
     if cfg.randomize:
@@ -54,6 +57,7 @@ __all__ = [
     "ObservationLatency",
     "SafetyShield",
     "SensorNoise",
+    "TrackDropout",
     "AutoReset",
     "EpisodeStats",
     "Wrapper",

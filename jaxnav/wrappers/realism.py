@@ -9,6 +9,8 @@ step key (pure, jittable, vmappable). Their parameters live in ``EnvParams`` so
 * :class:`ActuationLatency`: the command issued at step t is executed at t + k.
 * :class:`SensorNoise`: range noise with std ``a + b * range`` (clipped to the range
   limits), beam dropout, odometry noise on own velocity and goal.
+* :class:`TrackDropout`: neighbour tracks missing, per slot and step or for a robot's
+  whole episode (an empty neighbour slot; the disc stays on the lidar).
 * :class:`ObservationLatency`: the observation returned at step t is that of t - k.
 
 (Range scale drift and the lidar's angular mounting offset are properties of each
@@ -23,6 +25,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from jaxnav.sim.dynamics import speed_to_action
+from jaxnav.sim.observation import NEIGHBOR_FEATURES
 from jaxnav.sim.params import get_path, latency_steps, replace_path
 from jaxnav.sim.raycast import beam_offsets
 from jaxnav.wrappers.base import Wrapper, innermost_state, own_key
@@ -267,6 +270,45 @@ class SensorNoise(Wrapper):
             trunc,
             info,
         )
+
+
+# -- neighbour tracks ------------------------------------------------------------------
+@struct.dataclass
+class TrackState:
+    inner: object
+    lost: jax.Array  # (N,) bool: this robot gets no neighbour tracks this episode
+
+
+class TrackDropout(Wrapper):
+    """Missing neighbour tracks (``sensors.track_dropout``, ``sensors.tracks_lost``): each
+    neighbour slot is emptied (set to the all-zero padding, validity 0) with probability
+    ``slot_p`` at each step, and every slot of a robot for its whole episode with
+    probability ``lost_p`` (drawn per robot at reset). Only the observation changes: the
+    other discs still collide and still show on the lidar, as when a fleet's shared
+    odometry or a people tracker drops out while the robots drive on."""
+
+    def __init__(self, env, slot_p: float, lost_p: float):
+        super().__init__(env)
+        self.slot_p, self.lost_p = float(slot_p), float(lost_p)
+
+    def _apply(self, key, obs, lost):
+        lo, hi = self.unwrapped.layout.slices["neighbors"]
+        n, k = obs.shape[0], (hi - lo) // NEIGHBOR_FEATURES
+        gone = jax.random.bernoulli(key, self.slot_p, (n, k)) | lost[:, None]
+        slots = obs[:, lo:hi].reshape(n, k, NEIGHBOR_FEATURES)
+        slots = jnp.where(gone[..., None], 0.0, slots)
+        return obs.at[:, lo:hi].set(slots.reshape(n, -1))
+
+    def reset(self, key, params):
+        k_lost, k_slot = jax.random.split(own_key(key, "track_dropout"))
+        obs, inner = self._env.reset(key, params)
+        lost = jax.random.bernoulli(k_lost, self.lost_p, (obs.shape[0],))
+        return self._apply(k_slot, obs, lost), TrackState(inner, lost)
+
+    def step(self, key, state, action, params):
+        obs, inner, r, term, trunc, info = self._env.step(key, state.inner, action, params)
+        obs = self._apply(own_key(key, "track_dropout"), obs, state.lost)
+        return obs, state.replace(inner=inner), r, term, trunc, info
 
 
 def max_delay_steps(latency: tuple[float, float], dt: float) -> int:
