@@ -104,6 +104,20 @@ def _record(cfg, steps=12, worlds=3):
     return env, run(jax.random.split(jax.random.PRNGKey(0), worlds))
 
 
+def test_track_columns_join_the_sweep_of_a_policy_with_neighbour_slots():
+    from jaxnav.eval.evaluate import TRACK_PERTURBATIONS, perturbed_sensors, robustness_runs
+
+    single = _cfg().env
+    multi = dataclasses.replace(
+        single, observation=dataclasses.replace(single.observation, num_neighbors=3)
+    )
+    assert not set(TRACK_PERTURBATIONS) & set(robustness_runs(single))
+    runs = robustness_runs(multi)
+    assert list(runs)[0] == "clean" and runs["no-tracks"] == ["no-tracks"]
+    assert perturbed_sensors(["no-tracks"]).tracks_lost == 1.0
+    assert perturbed_sensors(["track-dropout"]).track_dropout == 0.2
+
+
 def test_each_robustness_perturbation_reaches_what_it_should():
     from jaxnav.eval.evaluate import COMBINED, PERTURBATIONS, perturbed_sensors
 

@@ -35,6 +35,12 @@ PERTURBATIONS: dict[str, dict[str, Any]] = {
     "dropout-inf": {"dropout": 0.05, "dropout_value": "inf"},
 }
 COMBINED = tuple(k for k in PERTURBATIONS if k != "dropout-inf")
+# and, for a policy that observes neighbours, its neighbour tracks missing (not combined:
+# a tracking fault, not the sensor realism the columns above model)
+TRACK_PERTURBATIONS: dict[str, dict[str, Any]] = {
+    "track-dropout": {"track_dropout": 0.2},  # each track missing on 20% of the steps
+    "no-tracks": {"tracks_lost": 1.0},  # no tracks at all: the others on the lidar only
+}
 
 
 @dataclasses.dataclass
@@ -242,8 +248,17 @@ def perturbed_sensors(names: list[str]) -> SensorConfig:
     """Perfect sensors with the perturbations ``names`` of :data:`PERTURBATIONS`."""
     data = to_dict(SensorConfig())
     for name in names:
-        data.update(PERTURBATIONS[name])
+        data.update({**PERTURBATIONS, **TRACK_PERTURBATIONS}[name])
     return from_dict(SensorConfig, data, "env.sensors")
+
+
+def robustness_runs(cfg: EnvConfig) -> dict[str, list[str]]:
+    """The robustness sweep's runs in env ``cfg``: {column: perturbation names}, clean
+    first; the track columns only where the observation has neighbour slots."""
+    runs = {"clean": [], **{k: [k] for k in PERTURBATIONS}, "combined": list(COMBINED)}
+    if cfg.observation.num_neighbors > 0:
+        runs.update({k: [k] for k in TRACK_PERTURBATIONS})
+    return runs
 
 
 def paired_delta(clean: np.ndarray, other: np.ndarray) -> dict:
@@ -264,9 +279,10 @@ def robustness(
     overrides: dict | None = None,
 ) -> dict[str, dict]:
     """Success under perfect sensors and under each perturbation alone and all combined
-    (:data:`COMBINED`), on the same worlds. Returns {name: {"success": rate, "delta":
-    paired Δ points}}."""
-    runs = {"clean": [], **{k: [k] for k in PERTURBATIONS}, "combined": list(COMBINED)}
+    (:data:`COMBINED`), on the same worlds, and with missing neighbour tracks
+    (:data:`TRACK_PERTURBATIONS`) for a policy with neighbour slots. Returns {name:
+    {"success": rate, "delta": paired Δ points}}."""
+    runs = robustness_runs(suite_env(suite, loaded.env, overrides))
     out, base = {}, None
     for name, pert in runs.items():
         res = evaluate_suite(
