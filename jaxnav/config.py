@@ -369,10 +369,10 @@ class EnvConfig:
         _require(self.dt > 0, "dt", "must be > 0 s")
         _require(self.max_steps >= 1, "max_steps", "must be >= 1")
         _require(self.goal_tolerance > 0, "goal_tolerance", "must be > 0 m")
-        tracks = self.sensors.track_dropout > 0 or self.sensors.tracks_lost > 0
+        tracks = [k for k in ("track_dropout", "tracks_lost") if getattr(self.sensors, k) > 0]
         _require(
             not tracks or self.observation.num_neighbors > 0,
-            "sensors.track_dropout",
+            f"sensors.{tracks[0] if tracks else ''}",
             "neighbour tracks need neighbour slots: set env.observation.num_neighbors >= 1 "
             "(or leave track_dropout and tracks_lost at 0)",
         )

@@ -223,7 +223,7 @@ def test_track_dropout_empties_slots_per_step_and_robots_per_episode():
     # the other robots lose each real track on 30% of their steps, independently
     rate = emptied[~lost[:, None, :, None].repeat(6, 1).repeat(3, 3) & real].mean()
     assert 0.25 < rate < 0.35
-    with pytest.raises(jaxnav.ConfigError, match="num_neighbors >= 1"):
+    with pytest.raises(jaxnav.ConfigError, match="tracks_lost: .*num_neighbors >= 1"):
         jaxnav.load_config("ppo.yaml", ["env.sensors.tracks_lost=0.5"])
 
 
