@@ -10,11 +10,11 @@ robot present at the start. The arrived robot is removed after the step it arriv
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 
 import jax
 import numpy as np
+from policy_probe import probe_args
 
 from jaxnav.config import SensorConfig
 from jaxnav.eval.controller import load_controller
@@ -41,11 +41,7 @@ class AbsentOnArrival:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--policy", default="multirobot-anyn")
-    ap.add_argument("--suites", default="crossing-2,crossing-4")
-    ap.add_argument("--episodes", type=int, default=100)
-    args = ap.parse_args()
+    args = probe_args(__doc__, "crossing-2,crossing-4", 100)
     loaded = load_controller(policy=args.policy)
     for name in args.suites.split(","):
         suite = get_suite(name)

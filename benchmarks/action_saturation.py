@@ -13,16 +13,8 @@ a ``gaussian_disc`` policy commands the mean's own direction).
 
 from __future__ import annotations
 
-import argparse
-
 import numpy as np
-
-from jaxnav.config import SensorConfig
-from jaxnav.deploy import load_policy
-from jaxnav.deploy.resolve import resolve_policy
-from jaxnav.eval.controller import load_controller
-from jaxnav.eval.evaluate import evaluate_suite
-from jaxnav.eval.suites import get_suite
+from policy_probe import observed_suites, probe_args
 
 
 def _angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -32,24 +24,10 @@ def _angle(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--policy", default="multirobot-anyn")
-    ap.add_argument("--suites", default="crossing-4,circle-10")
-    ap.add_argument("--episodes", type=int, default=50)
-    args = ap.parse_args()
-    loaded = load_controller(policy=args.policy)
-    policy = load_policy(resolve_policy(args.policy))
+    policy, results = observed_suites(probe_args(__doc__, "crossing-4,circle-10", 50))
     head = policy.meta["network"]["policy"]  # gaussian clips; gaussian_disc keeps direction
-    for name in args.suites.split(","):
-        res = evaluate_suite(
-            loaded,
-            get_suite(name),
-            args.episodes,
-            astar=False,
-            keep_paths=0,
-            obs_every=1,
-            sensors=SensorConfig(),  # perfect sensors
-        )
+    for res in results:
+        name = res.suite
         mean = policy.head_output(res.traj.obs[res.traj.active])
         out = np.abs(mean) > 1.0
         turn = _angle(mean, np.clip(mean, -1.0, 1.0))

@@ -21,17 +21,10 @@ never leaves it.
 
 from __future__ import annotations
 
-import argparse
-
 import numpy as np
+from policy_probe import observed_suites, probe_args
 
-from jaxnav.config import SensorConfig
-from jaxnav.deploy import load_policy
-from jaxnav.deploy.resolve import resolve_policy
-from jaxnav.eval.controller import load_controller
-from jaxnav.eval.evaluate import evaluate_suite
-from jaxnav.eval.suites import get_suite
-from jaxnav.networks.neighbors import NEIGHBOR_FEATURES
+from jaxnav.sim.observation import NEIGHBOR_FEATURES
 
 
 def _variants(obs: np.ndarray, slices: dict) -> dict[str, np.ndarray]:
@@ -51,13 +44,8 @@ def _variants(obs: np.ndarray, slices: dict) -> dict[str, np.ndarray]:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--policy", default="multirobot-anyn")
-    ap.add_argument("--suites", default="crossing-1,crossing-2")
-    ap.add_argument("--episodes", type=int, default=100)
-    args = ap.parse_args()
-    loaded = load_controller(policy=args.policy)
-    policy = load_policy(resolve_policy(args.policy))
+    args = probe_args(__doc__, "crossing-1,crossing-2", 100)
+    policy, results = observed_suites(args)
     slices = policy.meta["observation"]["slices"]
     g0 = slices["goal"][0]
     top = float(policy.meta["robot"]["max_v"][1])  # Policy.command scales the action by it
@@ -65,17 +53,8 @@ def main() -> None:
     def unit(obs: np.ndarray) -> np.ndarray:  # (B, 2) holonomic command / top speed
         return policy.command(obs) / top
 
-    for name in args.suites.split(","):
-        res = evaluate_suite(
-            loaded,
-            get_suite(name),
-            args.episodes,
-            astar=False,
-            keep_paths=0,
-            obs_every=1,
-            sensors=SensorConfig(),  # perfect sensors
-        )
-        t = res.traj
+    for res in results:
+        name, t = res.suite, res.traj
         e, n = np.nonzero(~t.success & (t.collision_kind == 0))
         if len(e) == 0:
             print(f"{name}: no timeouts in {args.episodes} episodes")
