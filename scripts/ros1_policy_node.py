@@ -13,7 +13,9 @@ shield, m, 0.2), ``~goal_tolerance`` (m, 0.2), ``~scan_timeout`` (s, 0.5: older 
 stop the robot), ``~limit_acceleration`` (true: commands held to the policy's trained
 acceleration limits), ``~limit_from`` (``odometry``: the limit starts from the measured
 velocity, as in training; ``command``: from the last command sent, for a base whose
-odometry lags). Topic names are relative, so
+odometry lags), ``~progress_radius`` / ``~progress_timeout`` (m, s; 0.5 and 10 as nav2's
+progress checker: a warning when the robot, not at its goal, has not left a disc of that
+radius for that long; timeout 0 turns it off). Topic names are relative, so
 namespaces and remapping (``scan:=/scan_raw``) work too. The control timer runs at the
 policy's own rate (``policy.json`` action.dt) on ROS time, so ``/use_sim_time`` (a bag
 played with ``--clock``, a simulator) is honoured; a warning says when the measured rate
@@ -27,6 +29,7 @@ the interpreter that has rospy (Debian: ``/usr/bin/python3``) and this repositor
 
 from __future__ import annotations
 
+import math
 import sys
 import threading
 
@@ -41,6 +44,7 @@ def main() -> int:
         LIMIT_FROM,
         PolicyFileError,
         PolicyRunner,
+        ProgressChecker,
         RateMonitor,
         load_policy,
         resolve_policy,
@@ -72,6 +76,19 @@ def main() -> int:
         print(f"error: ~policy: {e}".splitlines()[0], file=sys.stderr)
         return 2
     rospy.loginfo("jaxnav policy: %s (~policy %s)", path, spec)  # the default is a name
+    progress_args = {}
+    for name, default in (("radius", 0.5), ("timeout", 10.0)):
+        value = rospy.get_param(f"~progress_{name}", default)
+        try:
+            progress_args[name] = float(value)
+        except (TypeError, ValueError):
+            print(f"error: ~progress_{name}: {value!r} is not a number", file=sys.stderr)
+            return 2
+    try:  # timeout 0 turns the check off
+        progress = ProgressChecker(**progress_args) if progress_args["timeout"] != 0 else None
+    except ValueError as e:  # "radius: must be > 0 m, got -1.0"
+        print(f"error: ~progress_{e}", file=sys.stderr)
+        return 2
     scan_timeout = float(rospy.get_param("~scan_timeout", 0.5))
     lock = threading.Lock()  # callbacks and the timer run on different threads
     latest: dict = {"scan": None, "scan_t": 0.0, "pose": None, "vel": None, "goal": None}
@@ -102,6 +119,8 @@ def main() -> int:
         with lock:
             latest["goal"] = (m.pose.position.x, m.pose.position.y)
             runner.reset()  # a new run: fresh frame stack and previous action
+            if progress is not None:
+                progress.reset()
         frames["goal"] = m.header.frame_id
 
     cmd_topic = rospy.get_param("~cmd_topic", "cmd_vel")
@@ -124,7 +143,12 @@ def main() -> int:
                 rospy.logwarn_throttle(2.0, f"no scan for {now - latest['scan_t']:.2f} s: stop")
                 publish(0.0, 0.0)
                 return
-            cmd = runner.step(latest["scan"], latest["pose"], latest["vel"], latest["goal"])
+            pose, goal = latest["pose"], latest["goal"]
+            cmd = runner.step(latest["scan"], pose, latest["vel"], goal)
+            stuck = progress is not None and progress.check(now, pose[:2], not cmd.at_goal)
+        if stuck:
+            far = math.hypot(goal[0] - pose[0], goal[1] - pose[1])
+            rospy.logwarn_throttle(10.0, progress.message(far))
         if frames["goal"] and frames["odom"] and frames["goal"] != frames["odom"]:
             rospy.logwarn_throttle(
                 10.0,

@@ -11,13 +11,16 @@ TwistStamped, as newer ROS 2 releases expect, instead of Twist), ``frame_id`` (o
 stamped command), ``stop_distance`` (safety shield, m), ``goal_tolerance`` (m),
 ``limit_acceleration`` (hold commands to the trained acceleration limits),
 ``limit_from`` (``odometry``, from the measured velocity, or ``command``, from the last
-command sent, for a base whose odometry lags). Several
+command sent, for a base whose odometry lags), ``progress_radius`` / ``progress_timeout``
+(m, s; 0.5 and 10 as nav2's progress checker: a warning when the robot, not at its goal,
+has not left a disc of that radius for that long; timeout 0 turns it off). Several
 robots share one graph through namespaces. All message-to-observation logic lives in
 ``jaxnav.deploy`` (tested there); rclpy is imported here only.
 """
 
 from __future__ import annotations
 
+import math
 import time
 
 
@@ -30,6 +33,7 @@ def main() -> None:
 
     from jaxnav.deploy import (
         PolicyRunner,
+        ProgressChecker,
         load_policy,
         twist_from_command,
         velocity_from_twist,
@@ -53,6 +57,8 @@ def main() -> None:
                     ("goal_tolerance", 0.2),
                     ("limit_acceleration", True),
                     ("limit_from", "odometry"),  # or "command", for a lagging odometry
+                    ("progress_radius", 0.5),
+                    ("progress_timeout", 10.0),  # 0: no progress check
                 )
             }
             self.p = p
@@ -67,6 +73,9 @@ def main() -> None:
                 limit_from=p["limit_from"],
             )
             self.dt = self.runner.dt
+            self.progress = None
+            if float(p["progress_timeout"]) != 0:
+                self.progress = ProgressChecker(p["progress_radius"], p["progress_timeout"])
             self.scan = self.pose = self.vel = self.goal = None
             self.create_subscription(LaserScan, p["scan_topic"], self.on_scan, 10)
             self.create_subscription(Odometry, p["odom_topic"], self.on_odom, 10)
@@ -93,6 +102,8 @@ def main() -> None:
         def on_goal(self, m):
             self.goal = (m.pose.position.x, m.pose.position.y)
             self.runner.reset()
+            if self.progress is not None:
+                self.progress.reset()
 
         def publish(self, v, w):
             if self.p["stamped"]:
@@ -122,6 +133,10 @@ def main() -> None:
             cmd = self.runner.step(self.scan, self.pose, self.vel, self.goal)
             if cmd.stopped:
                 self.get_logger().warn(cmd.reason)
+            t = self.get_clock().now().nanoseconds * 1e-9  # honours use_sim_time
+            if self.progress is not None and self.progress.check(t, self.pose[:2], not cmd.at_goal):
+                far = math.hypot(self.goal[0] - self.pose[0], self.goal[1] - self.pose[1])
+                self.get_logger().warn(self.progress.message(far), throttle_duration_sec=10.0)
             self.publish(cmd.v, cmd.w)
 
     rclpy.init()

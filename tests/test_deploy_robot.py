@@ -13,6 +13,7 @@ from jaxnav.deploy import (
     ObservationBuilder,
     PolicyFileError,
     PolicyRunner,
+    ProgressChecker,
     RateMonitor,
     front_nearest,
     limit_acceleration,
@@ -79,6 +80,43 @@ def test_rate_monitor():
     for t in (10.0, 10.25, 10.5):
         back.tick(t)
     assert back.tick(0.0) is None  # a clock jump back (a bag replayed again) restarts
+
+
+def test_progress_checker_fires_after_the_timeout_within_the_radius():
+    still = ProgressChecker(radius=0.5, timeout=10.0)
+    # standing still: 10 s is not over the allowance, 10.2 s is
+    assert [bool(still.check(t, (1.0, 2.0))) for t in (0.0, 5.0, 10.0, 10.2)] == [
+        False,
+        False,
+        False,
+        True,
+    ]
+    # dithering 0.4 m back and forth never leaves the 0.5 m disc: it fires too
+    dither = ProgressChecker(0.5, 10.0)
+    fired = [bool(dither.check(0.2 * k, (0.4 * (k % 2), 0.0))) for k in range(52)]
+    assert fired.index(True) == 51  # 10.2 s after the first check
+    # creeping at 0.06 m/s leaves the disc every 8.4 s: each exit starts a new window
+    creep = ProgressChecker(0.5, 10.0)
+    assert not any(creep.check(0.2 * k, (0.012 * k, 0.0)) for k in range(300))
+    # not running (at the goal) restarts the window; so does a clock jump back
+    paused = ProgressChecker(0.5, 10.0)
+    paused.check(0.0, (0.0, 0.0))
+    assert not paused.check(8.0, (0.0, 0.0), running=False)
+    assert not paused.check(16.0, (0.0, 0.0)) and paused.check(18.2, (0.0, 0.0))
+    assert not paused.check(1.0, (0.0, 0.0))  # a bag replayed again
+    paused.reset()
+    assert not paused.check(30.0, (0.0, 0.0))
+    # a batch of robots at once (what the evaluation metric runs)
+    batch = ProgressChecker(0.5, 10.0)
+    batch.check(0.0, np.zeros((2, 3, 2)))
+    moved = np.zeros((2, 3, 2))
+    moved[1, 2] = (0.6, 0.0)
+    np.testing.assert_array_equal(
+        batch.check(10.5, moved, running=[True, True, False]), [[1, 1, 0], [1, 1, 0]]
+    )
+    assert "0.5 m in 10 s, 1.25 m from the goal" in batch.message(1.25)
+    with pytest.raises(ValueError, match="radius: must be > 0 m"):
+        ProgressChecker(radius=0.0)
 
 
 def test_resolve_policy(tmp_path, tiny_policy):

@@ -238,6 +238,26 @@ def test_timeout_goal_gap_is_the_closest_approach_of_timeouts_only():
     assert np.isnan(M.episode_metrics(t, ["timeout_goal_gap"])["timeout_goal_gap"]).all()
 
 
+def test_no_progress_is_the_progress_check_over_driving_steps():
+    # DT 0.1 s; each agent drives 1 m in 2 s at 0.5 m/s, then stands: its last window
+    # starts when it passed x = 0.525 m, at 1.05 s
+    def drive_then_stand(seconds: float) -> np.ndarray:
+        stand = np.tile([1.0, 0.0], (int(seconds / DT), 1))
+        return np.concatenate([polyline((0, 0), (1, 0)), stand])
+
+    paths = [
+        drive_then_stand(11.0),  # times out standing 11.95 s in its window: fires
+        drive_then_stand(8.0),  # times out after 8.95 s: under the 10 s allowance
+        drive_then_stand(11.0),  # the same, but it arrives at the end: fires all the same
+        polyline((0, 0), (1, 0)),  # arrives at 2 s, then stands inactive: no check
+    ]
+    steps = max(len(p) for p in paths) - 1
+    t = make_traj([paths], steps_total=steps, success=[[False, False, True, True]])
+    fired = M.episode_metrics(t, ["no_progress"])["no_progress"][0]
+    np.testing.assert_array_equal(fired, [1, 0, 1, 0])
+    assert M.METRICS["no_progress"].kind == "rate"
+
+
 def test_near_misses_discomfort_and_clearance_count_active_steps_only():
     # 5 active steps, then 3 more steps of the episode after the agent finished
     lidar = [1.0, 0.10, 0.149, 0.15, 0.5, 0.0, 0.0, 0.0]

@@ -154,7 +154,12 @@ def test_policy_node_and_monitor_on_a_real_master(roscore, tiny_policy, tmp_path
     # launch order as on the robot: the monitor first, then the policy
     monitor = _node(roscore, "ros1_safety_monitor.py", "scan:=/scan_raw", log=log)
     policy = _node(
-        roscore, "ros1_policy_node.py", f"_policy:={tiny_policy}", "_scan_topic:=/scan_raw", log=log
+        roscore,
+        "ros1_policy_node.py",
+        f"_policy:={tiny_policy}",
+        "_scan_topic:=/scan_raw",
+        "_progress_timeout:=2.0",  # the driver's odometry never moves
+        log=log,
     )
     try:
         driver = subprocess.run(
@@ -207,6 +212,11 @@ def test_policy_node_and_monitor_on_a_real_master(roscore, tiny_policy, tmp_path
     for topic in ("safe", "cmd"):
         late = between(topic, ph["silent"] + 0.8, ph["end"])
         assert len(late) >= 2 and not late[:, 2:].any(), topic
+    # 5. the odometry stood still for over 2 s of sim time, 2.36 m from the goal
+    assert (
+        "no progress: moved less than 0.5 m in 2 s, 2.36 m from the goal"
+        in (tmp_path / "nodes.log").read_text()
+    )
 
 
 @pytest.mark.parametrize(
@@ -214,11 +224,14 @@ def test_policy_node_and_monitor_on_a_real_master(roscore, tiny_policy, tmp_path
     [
         ("_policy:=no_such_policy", ("~policy", "'no_such_policy'", "policy.npz")),
         ("_limit_from:=cmd", ("~limit_from", "'cmd'", "odometry or command")),
+        ("_progress_radius:=-1", ("~progress_radius", "must be > 0 m", "-1")),
     ],
 )
 def test_bad_parameter_is_one_line_and_exit_2(roscore, arg, words):
+    i = arg.split(":=")[0]
     proc = subprocess.run(
-        [ROSPY_PYTHON, str(ROOT / "scripts" / "ros1_policy_node.py"), arg],
+        # a node name per case: private parameters outlive their node on the master
+        [ROSPY_PYTHON, str(ROOT / "scripts" / "ros1_policy_node.py"), arg, f"__name:=bad{i}"],
         env=roscore,
         capture_output=True,
         text=True,

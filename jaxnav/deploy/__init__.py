@@ -17,6 +17,7 @@ cmd = runner.step(runner.scan(msg.ranges, ...), (x, y, yaw), (v, omega), goal_xy
 
 from jaxnav.deploy.observation import ObservationBuilder, resample_scan, scan_readings
 from jaxnav.deploy.policy import Policy, PolicyFileError, load_policy
+from jaxnav.deploy.progress import ProgressChecker
 from jaxnav.deploy.rate import RateMonitor
 from jaxnav.deploy.resolve import resolve_policy, shipped_policies
 from jaxnav.deploy.runner import (
@@ -37,6 +38,7 @@ __all__ = [
     "Policy",
     "PolicyFileError",
     "PolicyRunner",
+    "ProgressChecker",
     "RateMonitor",
     "ShieldResult",
     "front_nearest",

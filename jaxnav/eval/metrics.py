@@ -49,6 +49,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from jaxnav.deploy.progress import ProgressChecker
 from jaxnav.eval.trajectory import Trajectories
 from jaxnav.sim.collision import KIND_NAMES
 
@@ -211,6 +212,20 @@ def timeout_goal_gap(traj: Trajectories) -> np.ndarray:
     closest = np.maximum(d.min(axis=1) - traj.goal_tolerance, 0.0)  # (E, N)
     ran = np.asarray(traj.steps) > 0
     return np.where((timeout(traj) > 0) & ran, closest, np.nan)
+
+
+def no_progress(traj: Trajectories) -> np.ndarray:
+    """nav2's progress check failed at some point while the agent was driving: it stayed
+    within 0.5 m of one spot for over 10 s (0/1; :class:`jaxnav.deploy.ProgressChecker`,
+    the check the ROS nodes warn with). Among timeouts it tells a robot that settled
+    from one that dithered or was held back on the move."""
+    pos, active = np.asarray(traj.pos, float), _active(traj)
+    # still driving at the final position: the agents that timed out
+    running = np.concatenate([active, (timeout(traj) > 0)[:, None]], axis=1)  # (E, T+1, N)
+    checker, fired = ProgressChecker(), np.zeros(running[:, 0].shape, bool)
+    for k in range(pos.shape[1]):
+        fired |= checker.check(k * float(traj.dt), pos[:, k], running[:, k])
+    return fired.astype(float)
 
 
 # -- time ----------------------------------------------------------------------------------
@@ -404,6 +419,7 @@ def _register_builtins() -> None:
     stuck_doc = "GA3C-CADRL's 'stuck': a timeout (0/1)."
     reg("stuck", timeout, "fraction", kind="rate", description=stuck_doc)
     reg("timeout_goal_gap", timeout_goal_gap, "m", percentiles=True)
+    reg("no_progress", no_progress, "fraction", kind="rate")
     reg("time_to_goal", time_to_goal, "s", over="success", kind="time")
     reg("extra_time", extra_time, "s", over="success", kind="time")
     reg("path_length", path_length, "m", over="success")
