@@ -67,6 +67,6 @@ class ProgressChecker:
         """The one-line warning for a robot that is not making progress."""
         return (
             f"no progress: moved less than {self.radius:g} m in {self.timeout:g} s, "
-            f"{distance_to_goal:.2f} m from the goal (the policy has settled short of it; "
-            "send a new goal or drive it clear)"
+            f"{distance_to_goal:.2f} m from the goal (settled short of it or held back: "
+            "send a new goal, or drive it clear)"
         )

@@ -19,6 +19,7 @@ TABLE = (
     "success",
     "collision",
     "timeout",
+    "no_progress",
     "time_to_goal",
     "extra_time",
     "path_ratio_astar",
