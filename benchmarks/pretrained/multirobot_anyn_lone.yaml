@@ -1,0 +1,63 @@
+# The any-N multi-robot recipe with a lone-robot entry (benchmarks/RESULTS.md, round 10),
+# NOT the shipped one (that is jaxnav/configs/multirobot_anyn.yaml): kept so its figures
+# can be reproduced, `python -m jaxnav.train
+# config=benchmarks/pretrained/multirobot_anyn_lone.yaml`.
+# It differs from the shipped recipe only in the plain crossings entry: 0.25 of its 0.55
+# weight becomes worlds with one robot alone, so that a robot with nobody in its neighbour
+# slots (crossing-1; the last robot still driving) is common in training: 5% of the
+# robots, against 2% with round 9's agents_range [1, 10].
+algo: ppo
+env:
+  num_agents: 10
+  agents_range: [2, 10]
+  num_worlds: 16
+  dynamics: cadrl
+  dt: 0.2
+  max_steps: 200
+  robot: {radius: [0.2, 0.8], max_v: [0.5, 1.5]}
+  lidar: {num_beams: 24, max_range: 4.0}
+  scenario:
+    name: crossings
+    arena: [10.0, 10.0]
+    max_circles: 0
+    num_circles: [0, 0]
+    max_segments: 4
+    num_walls: [0, 0]
+    min_goal_distance: 3.0
+    clearance: 0.1
+    # the pedestrians of the third entry avoid everyone with ORCA (as in the crowd suites)
+    pedestrian_motion: policy
+    pedestrian_speed: [0.3, 0.8]
+    num_waypoints: 4
+    mix:
+      - {name: crossings, weight: 0.3}
+      # one robot alone in the 10 m square
+      - {name: crossings, agents_range: [1, 1], weight: 0.25}
+      - {name: circle-swap, arena: [12.0, 12.0], swap_radius: 4.5, weight: 0.2}
+      # robots crossing among 3-6 pedestrians
+      - {name: crossings, max_pedestrians: 6, num_pedestrians: [3, 6], weight: 0.1}
+      # robots among 6-10 pedestrians in the crowd suites' 8 m square; the world's 2-10
+      # robots all come, which makes it denser than crowd-10: 10-25% success in training.
+      # 1-2 robots (the entry's own agents_range, weight 0.3) did not help crowd-10 and
+      # cost circle-20 (RESULTS round 5; benchmarks/pretrained/multirobot_anyn_round3.yaml)
+      - {name: random-obstacles, arena: [8.0, 8.0], min_goal_distance: 4.0, max_pedestrians: 10,
+         num_pedestrians: [6, 10], weight: 0.15}
+  observation: {num_neighbors: 6}
+  reward: {preset: progress, weights: {proximity: -1.0, collision: -15.0, step: -0.01}}
+  sensors:
+    range_noise: [0.01, 0.02]
+    dropout: 0.05
+    dropout_value: max
+    act_latency: [0.0, 0.1]
+    odom_noise: 0.02
+network: {hidden: [256, 256], neighbors: attention, neighbor_hidden: [64, 64]}
+ppo: {num_steps: 64, num_epochs: 4, num_minibatches: 4}
+train:
+  total_steps: 2500000
+  eval_every: 250000
+  checkpoint_every: 100000
+  eval_worlds: 128
+  # held-out evaluation (and the best checkpoint): all 10 robots in a 12 m arena; eval_env
+  # merges over the training scenario, so the mixture (pedestrians included) stays
+  eval_env: {num_agents: 10, agents_range: null, max_steps: 200,
+             scenario: {name: crossings, arena: [12.0, 12.0], min_goal_distance: 3.0}}
