@@ -4,8 +4,8 @@ A robot makes progress while it leaves, within ``timeout`` s, the disc of ``radi
 around where it stood when the current window began; each time it leaves, the window
 starts again at its new position. nav2's ``SimpleProgressChecker`` (defaults 0.5 m in
 10 s) fails a goal the same way. For a learned policy it catches a robot settled short
-of its goal: a fixed point of the policy's mean command, which no noise moves it out of
-(benchmarks/RESULTS.md round 9). Robots that dither over more than ``radius`` pass.
+of its goal, at a point where the policy's mean command is zero (benchmarks/RESULTS.md
+rounds 9-10). Robots that dither over more than ``radius`` pass.
 
 NumPy only; works on one robot (positions (2,)) or a batch ((..., 2)), so
 :func:`jaxnav.eval.metrics.no_progress` runs this very check over recorded episodes.
