@@ -1,5 +1,5 @@
 """What a multi-robot policy's timed-out robots see, and what would set them moving
-(benchmarks/RESULTS.md, "Pretrained policies", round 9).
+(benchmarks/RESULTS.md, "Pretrained policies", rounds 9 and 10).
 
     python benchmarks/stall_probe.py --policy multirobot-anyn --suites crossing-1,crossing-2
 
@@ -12,7 +12,11 @@ for the observation as it is and edited:
 * ``open lidar``: every beam at max range;
 * ``no neighbours``: every neighbour slot emptied (the padding, validity 0);
 * ``neighbour behind``: the first slot holds a standing robot of radius 0.4 m 5 m behind,
-  opposite the goal (the others emptied).
+  opposite the goal (the others emptied);
+* ``goal turned 90°`` / ``goal turned 180°``: the goal's bearing turned by that much, its
+  distance kept (the progress is then measured toward the turned goal).
+
+It also prints how often the nearest lidar return lies within 45° of the goal bearing.
 
 A robot that stands still in front of its goal with the observation as it is sits at a
 fixed point of the policy: the mean command is zero there, so the deterministic policy
@@ -24,6 +28,7 @@ from __future__ import annotations
 import numpy as np
 from policy_probe import observed_suites, probe_args
 
+from jaxnav.deploy import ObservationBuilder
 from jaxnav.sim.observation import NEIGHBOR_FEATURES
 
 
@@ -40,7 +45,14 @@ def _variants(obs: np.ndarray, slices: dict) -> dict[str, np.ndarray]:
     slot[:, 0:2] = -5.0 * obs[:, g0 + 1 : g0 + 3]  # x, y in the robot frame
     slot[:, 4:6] = (0.4, 1.0)  # radius, valid
     behind[:, nb.start : nb.start + NEIGHBOR_FEATURES] = slot
-    return {"as is": obs, "open lidar": opened, "no neighbours": empty, "neighbour behind": behind}
+    out = {"as is": obs, "open lidar": opened, "no neighbours": empty, "neighbour behind": behind}
+    bearing = np.arctan2(obs[:, g0 + 2], obs[:, g0 + 1])
+    for deg in (90, 180):
+        turned = obs.copy()
+        turned[:, g0 + 1] = np.cos(bearing + np.deg2rad(deg))
+        turned[:, g0 + 2] = np.sin(bearing + np.deg2rad(deg))
+        out[f"goal turned {deg}°"] = turned
+    return out
 
 
 def main() -> None:
@@ -49,6 +61,7 @@ def main() -> None:
     slices = policy.meta["observation"]["slices"]
     g0 = slices["goal"][0]
     top = float(policy.meta["robot"]["max_v"][1])  # Policy.command scales the action by it
+    beams = ObservationBuilder(policy.meta).beam_angles  # (B,) rad, robot frame
 
     def unit(obs: np.ndarray) -> np.ndarray:  # (B, 2) holonomic command / top speed
         return policy.command(obs) / top
@@ -60,17 +73,20 @@ def main() -> None:
             print(f"{name}: no timeouts in {args.episodes} episodes")
             continue
         last = t.obs[e, t.steps[e, n] - 1, n]  # (B, D) at the robot's last step
-        bearing = last[:, g0 + 1 : g0 + 3]
         cells = []
         for label, obs in _variants(last, slices).items():
-            progress = (unit(obs) * bearing).sum(-1)
+            progress = (unit(obs) * obs[:, g0 + 1 : g0 + 3]).sum(-1)  # toward its goal
             cells.append(
                 f"{label} {np.median(progress):+.2f} ({np.mean(progress > 0.5):.0%} > 0.5)"
             )
         still = np.linalg.norm(unit(last), axis=-1) < 0.05
+        scan = last[:, slice(*slices["lidar"])][:, -len(beams) :]  # the newest frame
+        off = beams[np.argmin(scan, axis=-1)] - np.arctan2(last[:, g0 + 2], last[:, g0 + 1])
+        toward = np.abs(np.angle(np.exp(1j * off))) < np.pi / 4
         print(
             f"{name}: {len(e)} timeouts, {still.mean():.0%} standing still at their last "
-            f"step; median progress component of the command (top speed = 1): " + ", ".join(cells)
+            f"step, {toward.mean():.0%} with the nearest return within 45° of the goal "
+            "bearing; median progress component of the command (top speed = 1): " + ", ".join(cells)
         )
 
 
