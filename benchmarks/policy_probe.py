@@ -1,7 +1,7 @@
 """What the policy-probe scripts share (``action_saturation.py``, ``stall_probe.py``,
-``absent_on_arrival.py``): their command line, and suites played with perfect sensors
-and every step's observation kept. Imported from beside them (``python benchmarks/X.py``
-puts this folder on the path)."""
+``absent_on_arrival.py``, ``hide_beyond_goal.py``): their command line, and suites played
+with perfect sensors and every step's observation kept. Imported from beside them
+(``python benchmarks/X.py`` puts this folder on the path)."""
 
 from __future__ import annotations
 
@@ -16,13 +16,16 @@ from jaxnav.eval.evaluate import SuiteResult, evaluate_suite
 from jaxnav.eval.suites import get_suite
 
 
-def probe_args(doc: str, suites: str, episodes: int) -> argparse.Namespace:
+def probe_args(doc: str, suites: str, episodes: int, **floats: float) -> argparse.Namespace:
     """``--policy`` (a path or shipped name), ``--suites`` (comma-separated) and
-    ``--episodes`` per suite, with the script's defaults; ``doc`` its docstring."""
+    ``--episodes`` per suite, with the script's defaults, and a ``--name`` float option
+    for each of ``floats`` (its default); ``doc`` the script's docstring."""
     ap = argparse.ArgumentParser(description=doc.splitlines()[0])
     ap.add_argument("--policy", default="multirobot-anyn")
     ap.add_argument("--suites", default=suites)
     ap.add_argument("--episodes", type=int, default=episodes)
+    for name, default in floats.items():
+        ap.add_argument(f"--{name}", type=float, default=default)
     return ap.parse_args()
 
 

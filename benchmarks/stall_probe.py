@@ -13,6 +13,8 @@ for the observation as it is and edited:
 * ``no neighbours``: every neighbour slot emptied (the padding, validity 0);
 * ``neighbour behind``: the first slot holds a standing robot of radius 0.4 m 5 m behind,
   opposite the goal (the others emptied);
+* ``open toward goal``: the beams within 45° of the goal bearing at max range (every
+  frame), the rest of the scan kept;
 * ``goal turned 90°`` / ``goal turned 180°``: the goal's bearing turned by that much, its
   distance kept (the progress is then measured toward the turned goal).
 
@@ -32,8 +34,9 @@ from jaxnav.deploy import ObservationBuilder
 from jaxnav.sim.observation import NEIGHBOR_FEATURES
 
 
-def _variants(obs: np.ndarray, slices: dict) -> dict[str, np.ndarray]:
-    """The (B, D) last observations as they are and edited (see the module docstring)."""
+def _variants(obs: np.ndarray, slices: dict, beams: np.ndarray) -> dict[str, np.ndarray]:
+    """The (B, D) last observations as they are and edited (see the module docstring);
+    ``beams`` (K,) the beam angles (rad, robot frame)."""
     lidar, nb = slice(*slices["lidar"]), slice(*slices["neighbors"])
     g0 = slices["goal"][0]  # distance, cos(bearing), sin(bearing)
     opened = obs.copy()
@@ -47,6 +50,11 @@ def _variants(obs: np.ndarray, slices: dict) -> dict[str, np.ndarray]:
     behind[:, nb.start : nb.start + NEIGHBOR_FEATURES] = slot
     out = {"as is": obs, "open lidar": opened, "no neighbours": empty, "neighbour behind": behind}
     bearing = np.arctan2(obs[:, g0 + 2], obs[:, g0 + 1])
+    cone = np.abs(np.angle(np.exp(1j * (beams[None] - bearing[:, None])))) < np.pi / 4
+    frames = (lidar.stop - lidar.start) // len(beams)
+    toward = obs.copy()
+    toward[:, lidar] = np.where(np.tile(cone, (1, frames)), 1.0, obs[:, lidar])
+    out["open toward goal"] = toward
     for deg in (90, 180):
         turned = obs.copy()
         turned[:, g0 + 1] = np.cos(bearing + np.deg2rad(deg))
@@ -74,7 +82,7 @@ def main() -> None:
             continue
         last = t.obs[e, t.steps[e, n] - 1, n]  # (B, D) at the robot's last step
         cells = []
-        for label, obs in _variants(last, slices).items():
+        for label, obs in _variants(last, slices, beams).items():
             progress = (unit(obs) * obs[:, g0 + 1 : g0 + 3]).sum(-1)  # toward its goal
             cells.append(
                 f"{label} {np.median(progress):+.2f} ({np.mean(progress > 0.5):.0%} > 0.5)"
