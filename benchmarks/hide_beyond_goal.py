@@ -23,14 +23,11 @@ from __future__ import annotations
 import dataclasses
 
 import jax.numpy as jnp
-from policy_probe import probe_args
+from policy_probe import played_suites, probe_args
 
-from jaxnav.config import SensorConfig
 from jaxnav.deploy import ObservationBuilder, load_policy
 from jaxnav.deploy.resolve import resolve_policy
 from jaxnav.eval.controller import Loaded, load_controller
-from jaxnav.eval.evaluate import evaluate_suite
-from jaxnav.eval.suites import get_suite
 
 COLUMNS = ("success", "collision", "timeout", "no_progress")
 
@@ -67,18 +64,10 @@ def main() -> None:
     meta = load_policy(resolve_policy(args.policy)).meta
     print(f"{'controller':<42} {'suite':<12} " + " ".join(f"{c:>11}" for c in COLUMNS))
     for ctl in (loaded, hiding(loaded, meta, args.cone)):
-        for name in args.suites.split(","):
-            res = evaluate_suite(
-                ctl,
-                get_suite(name),
-                args.episodes,
-                astar=False,
-                keep_paths=0,
-                sensors=SensorConfig(),  # perfect sensors
-            )
+        for res in played_suites(ctl, args):
             a = res.aggregate
             cells = " ".join(f"{a[c]['mean']:>11.3f}" for c in COLUMNS)
-            print(f"{ctl.name:<42} {name:<12} {cells}", flush=True)
+            print(f"{ctl.name:<42} {res.suite:<12} {cells}", flush=True)
 
 
 if __name__ == "__main__":

@@ -11,7 +11,7 @@ from collections.abc import Iterator
 from jaxnav.config import SensorConfig
 from jaxnav.deploy import Policy, load_policy
 from jaxnav.deploy.resolve import resolve_policy
-from jaxnav.eval.controller import load_controller
+from jaxnav.eval.controller import Loaded, load_controller
 from jaxnav.eval.evaluate import SuiteResult, evaluate_suite
 from jaxnav.eval.suites import get_suite
 
@@ -29,21 +29,25 @@ def probe_args(doc: str, suites: str, episodes: int, **floats: float) -> argpars
     return ap.parse_args()
 
 
+def played_suites(
+    loaded: Loaded, args: argparse.Namespace, obs_every: int = 0
+) -> Iterator[SuiteResult]:
+    """Each suite of ``args`` played by ``loaded`` (deterministic, perfect sensors, no
+    A*), the observation of every ``obs_every``-th step kept in ``traj.obs`` (0: none)."""
+    for name in args.suites.split(","):
+        yield evaluate_suite(
+            loaded,
+            get_suite(name),
+            args.episodes,
+            astar=False,
+            keep_paths=0,
+            obs_every=obs_every,
+            sensors=SensorConfig(),  # perfect sensors
+        )
+
+
 def observed_suites(args: argparse.Namespace) -> tuple[Policy, Iterator[SuiteResult]]:
-    """The NumPy policy, and each suite of ``args`` played by it (deterministic, perfect
-    sensors, no A*), the observation of every step kept in ``traj.obs``."""
+    """The NumPy policy, and each suite of ``args`` played by it, the observation of
+    every step kept (:func:`played_suites`)."""
     loaded = load_controller(policy=args.policy)
-
-    def results() -> Iterator[SuiteResult]:
-        for name in args.suites.split(","):
-            yield evaluate_suite(
-                loaded,
-                get_suite(name),
-                args.episodes,
-                astar=False,
-                keep_paths=0,
-                obs_every=1,
-                sensors=SensorConfig(),  # perfect sensors
-            )
-
-    return load_policy(resolve_policy(args.policy)), results()
+    return load_policy(resolve_policy(args.policy)), played_suites(loaded, args, obs_every=1)

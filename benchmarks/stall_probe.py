@@ -34,6 +34,11 @@ from jaxnav.deploy import ObservationBuilder
 from jaxnav.sim.observation import NEIGHBOR_FEATURES
 
 
+def _apart(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """|a - b| of two angles (rad, broadcast), wrapped to [0, pi]."""
+    return np.abs(np.angle(np.exp(1j * (a - b))))
+
+
 def _variants(obs: np.ndarray, slices: dict, beams: np.ndarray) -> dict[str, np.ndarray]:
     """The (B, D) last observations as they are and edited (see the module docstring);
     ``beams`` (K,) the beam angles (rad, robot frame)."""
@@ -50,7 +55,7 @@ def _variants(obs: np.ndarray, slices: dict, beams: np.ndarray) -> dict[str, np.
     behind[:, nb.start : nb.start + NEIGHBOR_FEATURES] = slot
     out = {"as is": obs, "open lidar": opened, "no neighbours": empty, "neighbour behind": behind}
     bearing = np.arctan2(obs[:, g0 + 2], obs[:, g0 + 1])
-    cone = np.abs(np.angle(np.exp(1j * (beams[None] - bearing[:, None])))) < np.pi / 4
+    cone = _apart(beams[None], bearing[:, None]) < np.pi / 4
     frames = (lidar.stop - lidar.start) // len(beams)
     toward = obs.copy()
     toward[:, lidar] = np.where(np.tile(cone, (1, frames)), 1.0, obs[:, lidar])
@@ -89,8 +94,8 @@ def main() -> None:
             )
         still = np.linalg.norm(unit(last), axis=-1) < 0.05
         scan = last[:, slice(*slices["lidar"])][:, -len(beams) :]  # the newest frame
-        off = beams[np.argmin(scan, axis=-1)] - np.arctan2(last[:, g0 + 2], last[:, g0 + 1])
-        toward = np.abs(np.angle(np.exp(1j * off))) < np.pi / 4
+        bearing = np.arctan2(last[:, g0 + 2], last[:, g0 + 1])
+        toward = _apart(beams[np.argmin(scan, axis=-1)], bearing) < np.pi / 4
         print(
             f"{name}: {len(e)} timeouts, {still.mean():.0%} standing still at their last "
             f"step, {toward.mean():.0%} with the nearest return within 45° of the goal "

@@ -52,6 +52,7 @@ def main() -> int:
         velocity_from_twist,
         yaw_of_quaternion,
     )
+    from jaxnav.deploy.progress import PROGRESS_RADIUS, PROGRESS_TIMEOUT
 
     rospy.init_node("jaxnav_policy")
     spec = str(rospy.get_param("~policy", "turtlebot3-generalist"))  # name or path
@@ -77,7 +78,7 @@ def main() -> int:
         return 2
     rospy.loginfo("jaxnav policy: %s (~policy %s)", path, spec)  # the default is a name
     progress_args = {}
-    for name, default in (("radius", 0.5), ("timeout", 10.0)):
+    for name, default in (("radius", PROGRESS_RADIUS), ("timeout", PROGRESS_TIMEOUT)):
         value = rospy.get_param(f"~progress_{name}", default)
         try:
             progress_args[name] = float(value)

@@ -39,6 +39,7 @@ def main() -> None:
         velocity_from_twist,
         yaw_of_quaternion,
     )
+    from jaxnav.deploy.progress import PROGRESS_RADIUS, PROGRESS_TIMEOUT
 
     class PolicyNode(Node):
         def __init__(self):
@@ -57,8 +58,8 @@ def main() -> None:
                     ("goal_tolerance", 0.2),
                     ("limit_acceleration", True),
                     ("limit_from", "odometry"),  # or "command", for a lagging odometry
-                    ("progress_radius", 0.5),
-                    ("progress_timeout", 10.0),  # 0: no progress check
+                    ("progress_radius", PROGRESS_RADIUS),
+                    ("progress_timeout", PROGRESS_TIMEOUT),  # 0: no progress check
                 )
             }
             self.p = p
