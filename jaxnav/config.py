@@ -222,10 +222,19 @@ class ObservationConfig:
 
     num_neighbors: int = 0  # K nearest other discs (robots, pedestrians), CADRL-style
     frame_stack: int = 1  # lidar frames stacked, oldest first (Long et al. 2018 use 3)
+    # degrees either side of the goal bearing within which a lidar return farther than
+    # the goal (distance + own radius) reads max range: what lies beyond the goal cannot
+    # be hit on the way there (jaxnav.sim.observation.hide_beyond_goal); 0 keeps them
+    hide_beyond_goal: float = 0.0
 
     def __post_init__(self) -> None:
         _require(self.num_neighbors >= 0, "num_neighbors", "must be >= 0")
         _require(self.frame_stack >= 1, "frame_stack", "must be >= 1")
+        _require(
+            0.0 <= self.hide_beyond_goal <= 180.0,
+            "hide_beyond_goal",
+            "degrees in [0, 180] (0 keeps every return)",
+        )
 
 
 @dataclass(frozen=True)

@@ -1,8 +1,12 @@
 """Trained policy -> ``policy.npz`` (flat named weights) + ``policy.json`` (metadata).
 
     python -m jaxnav.export run_dir=RUN [checkpoint=best|latest|STEP] [out=DIR] [onnx=true]
+        [hide_beyond_goal=DEGREES]
 
-(also run automatically at the end of training).
+(also run automatically at the end of training). ``hide_beyond_goal`` exports the same
+weights with ``env.observation.hide_beyond_goal`` set (0 turns it off): the evaluation,
+the deploy builder and the ROS nodes then hide the returns beyond the goal for a policy
+trained without (``multirobot-anyn`` ships so; see its model card).
 
 The pair is everything :mod:`jaxnav.deploy` needs to run the policy with NumPy alone:
 
@@ -22,6 +26,7 @@ extends it with more of the same (:mod:`jaxnav.deploy.policy` does).
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import json
 from pathlib import Path
@@ -87,6 +92,10 @@ def policy_metadata(cfg: Config, env, algorithm: str, policy_kind: str, arrays: 
             "lidar_min_range": float(p.lidar.min_range),
             "lidar_max_range": float(p.lidar.max_range),
             "lidar_encoding": "clip(range, min_range, max_range) / max_range",
+            # degrees: each beam this close to the goal bearing that reads farther than
+            # the goal distance + own radius reads 1 (max range); 0 off. Part of
+            # building the observation (ObservationBuilder), before the ONNX graph
+            "hide_beyond_goal": float(cfg.env.observation.hide_beyond_goal),
             "goal_encoding": "distance_m, cos(bearing), sin(bearing) in the robot frame",
             "neighbor_encoding": f"{NEIGHBOR_FEATURES} per slot, nearest first: x, y (m), "
             "vx, vy (m/s, relative) in the robot frame, radius (m), valid (1 real, 0 "
@@ -174,15 +183,28 @@ def main(argv: list[str]) -> int:
     from jaxnav.run_dir import load_run
 
     opts, rest = split_args(
-        argv, {"run_dir": "", "checkpoint": "latest", "out": "", "onnx": "false"}
+        argv,
+        {"run_dir": "", "checkpoint": "latest", "out": "", "onnx": "false", "hide_beyond_goal": ""},
     )
     if rest:
-        raise ConfigError(rest[0].split("=")[0], "unknown option (run_dir, checkpoint, out, onnx)")
+        raise ConfigError(
+            rest[0].split("=")[0],
+            "unknown option (run_dir, checkpoint, out, onnx, hide_beyond_goal)",
+        )
     if opts["onnx"] not in ("true", "false"):
         raise ConfigError("onnx", "expected true or false")
     if not opts["run_dir"]:
         raise ConfigError("run_dir", "give the run directory: run_dir=runs/...")
+    hide = None
+    if opts["hide_beyond_goal"]:
+        try:
+            hide = float(opts["hide_beyond_goal"])
+        except ValueError:
+            raise ConfigError("hide_beyond_goal", "expected degrees, e.g. 45") from None
     cfg, env, algo, state = load_run(opts["run_dir"], opts["checkpoint"])
+    if hide is not None:  # the observation's layout and size are unchanged by it
+        o = dataclasses.replace(cfg.env.observation, hide_beyond_goal=hide)
+        cfg = dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, observation=o))
     out = Path(opts["out"] or opts["run_dir"])
     out.mkdir(parents=True, exist_ok=True)
     name = "policy" if opts["checkpoint"] == "latest" else f"policy_{opts['checkpoint']}"

@@ -5,7 +5,9 @@ returns ``action``: (batch, 2) float32 in [-1, 1], or (batch,) int64 for discret
 policies. It reads only the exported files (no JAX), so any exported policy converts.
 A policy with a set encoder of the neighbours (``network.neighbors``) takes any number
 of neighbour slots: its ``obs`` has a dynamic second dimension too
-(``slices.neighbors[0] + 6 K``, K >= 1).
+(``slices.neighbors[0] + 6 K``, K >= 1). The graph takes the observation as built
+(``jaxnav.deploy.ObservationBuilder``): a policy's ``observation.hide_beyond_goal`` is
+part of building it, not of the graph.
 
     python -m jaxnav.onnx_export policy=runs/.../policy.npz [out=policy.onnx]
 """

@@ -4,7 +4,7 @@ model card from the evaluations (``MODEL_CARD.md`` for people, ``card.json`` for
     python scripts/make_model_card.py name=turtlebot3-generalist run=runs/pre/X \\
         eval=OUT/suites robust=OUT/robust check=random-obstacles:48,stage3:24 \\
         notes=NOTES.md picture=OUT/suites/traj_X_stage4.png [file=policy|policy_best] \\
-        wall_s=SECONDS [dest=DIR] [commit=REV] [command="..."] [title="..."]
+        wall_s=SECONDS [dest=DIR] [commit=REV] [command="..."] [title="..."] [env_steps=N]
 
 ``eval`` and ``robust`` are ``python -m jaxnav.eval`` output folders (``eval.json``;
 the first controller of ``eval`` is the policy, others such as ``baseline=orca`` are
@@ -15,7 +15,9 @@ failure modes (written by a person who looked at the pictures); ``picture`` a PN
 ``wall_s`` the training's wall-clock time (the trainer's last line); ``dest`` where the
 card goes (default: the shipped folder, ``jaxnav/policies/NAME``); ``commit`` the code
 the policy trained on (default: the checkout writing the card); ``command`` how it was
-trained (default: ``bash scripts/train_pretrained.sh``).
+trained (default: ``bash scripts/train_pretrained.sh``); ``env_steps`` the training's
+length (default: the last train row of the run's ``metrics.jsonl``; give it when ``run``
+is a copy of a shipped export without its training log).
 """
 
 from __future__ import annotations
@@ -167,6 +169,7 @@ def main(argv: list[str]) -> int:
             "wall_s": "",
             "dest": "",
             "commit": "",
+            "env_steps": "",
         },
     )
     if rest:
@@ -178,6 +181,8 @@ def main(argv: list[str]) -> int:
         wall_s = float(opts["wall_s"])
     except ValueError:
         raise ConfigError("wall_s", f"expected seconds, got {opts['wall_s']!r}") from None
+    if opts["env_steps"] and not opts["env_steps"].isdigit():
+        raise ConfigError("env_steps", f"expected a whole number, got {opts['env_steps']!r}")
     from jaxnav import policies
     from jaxnav.policies.check import short_check
 
@@ -216,7 +221,7 @@ def main(argv: list[str]) -> int:
         ).stdout.strip()
     )
     training = {
-        "env_steps": _env_steps(run),
+        "env_steps": int(opts["env_steps"]) if opts["env_steps"] else _env_steps(run),
         "wall_s": wall_s,
         "command": opts["command"],
         "config": "config.yaml (beside this card; the run's resolved config)",
@@ -255,7 +260,13 @@ def main(argv: list[str]) -> int:
         f"- Robot: dynamics `{meta['env']['dynamics']}`, "
         + ", ".join(f"{k} {_num(v)}" for k, v in meta["robot"].items())
         + f'; observation of {meta["observation"]["size"]} values (README "Observation '
-        'layout").',
+        'layout")'
+        + (
+            f", the lidar returns beyond the goal hidden within {hide:g} degrees of its "
+            "bearing (`observation.hide_beyond_goal`)."
+            if (hide := meta["observation"].get("hide_beyond_goal", 0))
+            else "."
+        ),
         f"- Command: `{training['command']}` (config: `config.yaml` beside this card).",
         f"- {training['env_steps']:,} env steps in {minutes:.1f} min on {training['machine']} "
         f"(code at commit {commit}); exported: `{opts['file']}.npz`.",

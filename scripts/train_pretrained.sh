@@ -50,6 +50,9 @@ fi
 if [ "$WHICH" = all ] || [ "$WHICH" = multirobot-anyn ]; then
     n=multirobot-anyn
     train $n configs/multirobot_anyn.yaml
+    # the same weights with the lidar returns beyond the goal hidden (the model card's
+    # "Known failure modes" says why): evaluated and shipped so
+    python -m jaxnav.export run_dir="$OUT/$n" hide_beyond_goal=45
     $EVAL policy="$OUT/$n/policy.npz" baseline=orca env.dynamics=cadrl episodes=100 astar=false \
         out="$OUT/$n-suites" \
         suite=crossing-2,crossing-4,crossing-6,crossing-10,circle-4,circle-10,circle-20,crowd-10

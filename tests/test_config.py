@@ -51,6 +51,7 @@ def test_overrides_and_types():
         ("env.scenario.num_circles=[0,20]", "env.scenario.num_circles"),
         ("env.reward.weights={speed: 1}", "env.reward.weights.speed"),
         ("env.lidar.min_range=9", "env.lidar.min_range"),
+        ("env.observation.hide_beyond_goal=200", "env.observation.hide_beyond_goal"),
     ],
 )
 def test_bad_values_name_the_key(override, key):

@@ -157,6 +157,10 @@ def test_unknown_head_and_missing_weights_rejected(tmp_path):
     _rewrite(path, arrays, dict(meta, network=dict(net, activation="gelu")))
     with pytest.raises(PolicyFileError, match="network.activation 'gelu'"):
         load_policy(path)
+    # the deploy side's hide_beyond_goal must be the one the policy trained with
+    _rewrite(path, arrays, dict(meta, observation=dict(meta["observation"], hide_beyond_goal=45)))
+    with pytest.raises(PolicyFileError, match=r"hide_beyond_goal 45 .*equal to env.*\(0.0\)"):
+        load_policy(path)
     del arrays["actor/mean/bias"]
     _rewrite(path, arrays, meta)
     with pytest.raises(PolicyFileError, match=r"missing weights \['actor/mean/bias'\]"):
@@ -234,26 +238,38 @@ def test_laserscan_special_values():
     np.testing.assert_allclose(got, [3.5, 1.0, 0.0, 2.0])
 
 
-def test_observation_builder_reproduces_the_simulator(tmp_path):
-    _, _, _, path, env = _export(tmp_path, ["env.observation.frame_stack=3"])
-    cfg_env = env.cfg
-    bare, params = jaxnav.make_env(cfg_env, wrap=False)
-    obs, state = bare.reset(jax.random.PRNGKey(3), params)
+@pytest.mark.parametrize("hide", [0, 60], ids=["plain", "hide-beyond-goal"])
+def test_observation_builder_reproduces_the_simulator(tmp_path, hide):
+    """The robot-side builder, from the raw scan, goal and velocity, rebuilds the
+    simulator's observation; with ``observation.hide_beyond_goal`` (policy.json) it
+    hides the returns the simulator's HideBeyondGoal wrapper hides."""
+    from jaxnav.wrappers import HideBeyondGoal
+
+    over = ["env.observation.frame_stack=3", f"env.observation.hide_beyond_goal={hide}"]
+    _, _, _, path, env = _export(tmp_path, over)
+    bare, params = jaxnav.make_env(env.cfg, wrap=False)
+    sim = HideBeyondGoal(bare, hide) if hide else bare
+    obs, state = sim.reset(jax.random.PRNGKey(3), params)
+    meta = load_policy(path).meta
+    assert meta["observation"]["hide_beyond_goal"] == hide
     builder = ObservationBuilder(
-        load_policy(path).meta,
-        radius=float(state.agents.radius[0]),
-        max_v=float(state.agents.max_v[0]),
+        meta, radius=float(state.agents.radius[0]), max_v=float(state.agents.max_v[0])
     )
-    step = jax.jit(bare.step)
+    step = jax.jit(sim.step)
+    hidden = 0
     for t in range(4):
         a = state.agents
         pose = (float(a.pos[0, 0]), float(a.pos[0, 1]), float(a.theta[0]))
         goal = builder.goal_in_robot_frame(pose, np.asarray(a.goal[0]))
         built = builder.build(np.asarray(state.scans[0, -1]), goal, np.asarray(a.vel[0]))
         np.testing.assert_allclose(built, np.asarray(obs[0]), atol=1e-5)
+        lo, hi = builder.slices["lidar"]
+        seen = np.clip(np.asarray(state.scans[0]), builder.min_range, builder.max_range)
+        hidden += int(np.sum(~np.isclose(built[lo:hi], seen.reshape(-1) / builder.max_range)))
         action = jnp.array([[0.5, 0.3 * (t - 1)]], jnp.float32)
         builder.record_action(np.asarray(action[0]))
         obs, state, *_ = step(jax.random.PRNGKey(t), state, action, params)
+    assert (hidden > 0) == bool(hide)  # the edit was exercised
 
 
 @pytest.mark.parametrize("m, k", [(5, 3), (2, 4), (0, 2)])

@@ -113,6 +113,20 @@ def test_tampered_policy_rejected(full_run, tmp_path):
         load_policy(tmp_path / "policy.npz")
 
 
+def test_export_can_switch_hide_beyond_goal_on_for_the_same_weights(full_run, tmp_path):
+    from jaxnav.config import ConfigError
+    from jaxnav.export import main as export_main
+
+    assert export_main([f"run_dir={full_run}", f"out={tmp_path}", "hide_beyond_goal=45"]) == 0
+    meta = load_policy(tmp_path / "policy.npz").meta
+    assert meta["observation"]["hide_beyond_goal"] == 45.0
+    assert meta["env"]["observation"]["hide_beyond_goal"] == 45.0
+    assert meta["sha256"] == load_policy(full_run / "policy.npz").meta["sha256"]
+    with pytest.raises(ConfigError) as e:
+        export_main([f"run_dir={full_run}", f"out={tmp_path}", "hide_beyond_goal=200"])
+    assert e.value.key == "hide_beyond_goal"
+
+
 def test_damaged_and_half_written_checkpoints_are_skipped(tmp_path):
     ck = CheckpointDir(tmp_path, keep=5)
     tree = {"a": jnp.arange(3.0), "b": {"c": jnp.ones((2, 2))}}

@@ -7,7 +7,9 @@
   onto the policy's beams, keeping the minimum range per beam sector.
 * :class:`ObservationBuilder`: assembles the full observation (lidar frames, goal,
   velocity, previous action, own size, neighbours) in the layout ``policy.json`` names,
-  keeping the frame-stack and previous-action state between calls.
+  keeping the frame-stack and previous-action state between calls, and hides the
+  returns beyond the goal where the policy was trained so
+  (``observation.hide_beyond_goal``; the ONNX graph takes the built observation).
 """
 
 from __future__ import annotations
@@ -115,6 +117,8 @@ class ObservationBuilder:
             self.num_beams
         )
         self.full_circle = o["lidar_fov"] >= 2 * math.pi - 1e-6
+        # policies exported before the option have none: every return kept
+        self.hide_cone = math.radians(float(o.get("hide_beyond_goal", 0.0)))
         robot = meta["robot"]
         self.radius = float(radius if radius is not None else robot["radius"][1])
         self.max_v = float(max_v if max_v is not None else robot["max_v"][1])
@@ -177,9 +181,13 @@ class ObservationBuilder:
         obs = np.zeros(self.size, np.float32)
         lo, hi = self.slices["lidar"]
         lidar = np.clip(np.stack(self._scans), self.min_range, self.max_range) / self.max_range
-        obs[lo:hi] = lidar.reshape(-1)
         gx, gy = float(goal_robot[0]), float(goal_robot[1])
         bearing = math.atan2(gy, gx)
+        if self.hide_cone > 0:  # policy.json observation.hide_beyond_goal
+            toward = np.abs(_wrap(self.beam_angles - bearing)) < self.hide_cone
+            beyond = lidar * self.max_range > math.hypot(gx, gy) + self.radius
+            lidar = np.where(toward[None] & beyond, 1.0, lidar)
+        obs[lo:hi] = lidar.reshape(-1)
         lo, _ = self.slices["goal"]
         obs[lo : lo + 3] = (math.hypot(gx, gy), math.cos(bearing), math.sin(bearing))
         lo, _ = self.slices["velocity"]

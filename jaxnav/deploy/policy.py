@@ -124,6 +124,14 @@ def check_metadata(meta: dict, where: str = "policy.json") -> None:
         raise PolicyFileError(
             f"{where}: network.neighbor_pool {net.get('neighbor_pool')!r} is not one of {POOLS}"
         )
+    # the builder reads observation.*, the evaluation rebuilds the env from env.*: one value
+    hide = meta.get("observation", {}).get("hide_beyond_goal", 0.0)
+    trained = meta.get("env", {}).get("observation", {}).get("hide_beyond_goal", hide)
+    if not isinstance(hide, (int, float)) or not 0 <= hide <= 180 or trained != hide:
+        raise PolicyFileError(
+            f"{where}: observation.hide_beyond_goal {hide!r} must be degrees in [0, 180], "
+            f"equal to env.observation.hide_beyond_goal ({trained!r})"
+        )
 
 
 def upgrade_weights(

@@ -14,6 +14,11 @@ Layout (in this order; ``ObsLayout.slices`` gives each part's index range):
                     relative position and velocity in the robot frame (m, m/s),
                     radius (m) and a validity flag (1 real, 0 padding)
 
+With ``env.observation.hide_beyond_goal`` set, the lidar part is then edited by
+:func:`hide_beyond_goal` (applied by :class:`jaxnav.wrappers.HideBeyondGoal` after the
+sensor wrappers, on what the robot itself would see; the deploy builder applies the same
+edit).
+
 The neighbour block is always last. Slot k (nearest first) is ``x, y, vx, vy, radius,
 valid`` at ``neighbors[0] + 6k``; a slot with no disc in it (fewer than K other discs
 present: absent robots of ``env.agents_range`` and padded pedestrians are no discs) is
@@ -141,3 +146,38 @@ def build_observation(
         ],
         axis=-1,
     ).astype(jnp.float32)
+
+
+def hide_beyond_goal(
+    obs: jax.Array, layout: ObsLayout, beam_angles: jax.Array, cone: float, max_range: jax.Array
+) -> jax.Array:
+    """The observation with the lidar returns beyond the goal hidden.
+
+    Each beam within ``cone`` rad of the goal bearing (both read from ``obs`` itself:
+    what the robot sensed) that reads farther than the goal distance plus the robot's
+    own radius reads max range instead, in every stacked frame. Nothing beyond the goal
+    can be hit on the way to it; the shipped multi-robot policy stood still in front of
+    goals that lay toward such a return (benchmarks/RESULTS.md, round 10). Invalid
+    readings (NaN) are kept.
+
+    Args:
+        obs: (N, D) observations in ``layout``.
+        beam_angles: (B,) rad, the beams' directions in the robot frame.
+        cone: half-angle (rad), in (0, pi].
+        max_range: the lidar's range limit (m), which the lidar part is divided by.
+
+    Returns:
+        (N, D).
+    """
+    lo, hi = layout.slices["lidar"]
+    g, r = layout.slices["goal"][0], layout.slices["self"][0]
+    n = obs.shape[0]
+    # |beam - bearing| < cone, from the goal's (cos, sin) as the observation has them
+    toward = (
+        jnp.cos(beam_angles)[None] * obs[:, g + 1 : g + 2]
+        + jnp.sin(beam_angles)[None] * obs[:, g + 2 : g + 3]
+    ) > jnp.cos(cone)  # (N, B)
+    lidar = obs[:, lo:hi].reshape(n, layout.frame_stack, layout.num_beams)
+    beyond = lidar * max_range > (obs[:, g] + obs[:, r])[:, None, None]
+    lidar = jnp.where(toward[:, None] & beyond, 1.0, lidar)
+    return obs.at[:, lo:hi].set(lidar.reshape(n, -1))

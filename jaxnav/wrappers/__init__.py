@@ -1,13 +1,15 @@
 """Env wrappers. The stack is assembled in one place, :func:`wrap`, innermost first:
 
     NavEnv -> SafetyShield -> ActuationLatency -> SensorNoise -> TrackDropout
-           -> ObservationLatency -> DomainRandomization -> EpisodeStats -> AutoReset
+           -> ObservationLatency -> HideBeyondGoal -> DomainRandomization
+           -> EpisodeStats -> AutoReset
 
 Each realism wrapper is applied only when configured. Why this order: domain
 randomization swaps the params every layer inside it sees, so it wraps all of them (a
 drawn ``dropout`` or ``shield_distance`` reaches the wrapper that uses it); the shield
 acts on the command the motors finally receive (after the actuation delay); noise
 corrupts what the sensor measures and the observation delay then holds it back;
+the returns beyond the goal are hidden from what finally arrives, as on the robot;
 statistics see what the learner sees, and the autoreset restarts every layer at once.
 """
 
@@ -16,6 +18,7 @@ from __future__ import annotations
 from jaxnav.config import EnvConfig
 from jaxnav.wrappers.autoreset import AutoReset
 from jaxnav.wrappers.base import Wrapper, innermost_state, replace_innermost
+from jaxnav.wrappers.beyond_goal import HideBeyondGoal
 from jaxnav.wrappers.episode_stats import EpisodeStats
 from jaxnav.wrappers.realism import (
     ActuationLatency,
@@ -43,6 +46,8 @@ def wrap(env, cfg: EnvConfig):
         env = TrackDropout(env, s.track_dropout, s.tracks_lost)
     if s.obs_latency[1] > 0:
         env = ObservationLatency(env, max_delay_steps(s.obs_latency, cfg.dt))
+    if cfg.observation.hide_beyond_goal > 0:
+        env = HideBeyondGoal(env, cfg.observation.hide_beyond_goal)
     if cfg.randomize:
         env = DomainRandomization(env, cfg.randomize)
     env = EpisodeStats(env)
@@ -60,6 +65,7 @@ __all__ = [
     "TrackDropout",
     "AutoReset",
     "EpisodeStats",
+    "HideBeyondGoal",
     "Wrapper",
     "innermost_state",
     "replace_innermost",
