@@ -55,7 +55,7 @@ if [ "$WHICH" = all ] || [ "$WHICH" = multirobot-anyn ]; then
     python -m jaxnav.export run_dir="$OUT/$n" hide_beyond_goal=45
     $EVAL policy="$OUT/$n/policy.npz" baseline=orca env.dynamics=cadrl episodes=100 astar=false \
         out="$OUT/$n-suites" \
-        suite=crossing-2,crossing-4,crossing-6,crossing-10,circle-4,circle-10,circle-20,crowd-10
+        suite=crossing-1,crossing-2,crossing-4,crossing-6,crossing-10,circle-4,circle-10,circle-20,crowd-10
     $EVAL policy="$OUT/$n/policy.npz" episodes=100 out="$OUT/$n-robust" robustness=true \
         astar=false suite=crossing-4,circle-10
     card $n crossing-4:16,circle-10:8
