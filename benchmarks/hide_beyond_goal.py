@@ -41,12 +41,12 @@ def hiding(loaded: Loaded, degrees: float) -> Loaded:
 def main() -> None:
     args = probe_args(__doc__, "crossing-1,crossing-2,crossing-4", 100, cone=45.0)
     loaded = load_controller(policy=args.policy)
-    print(f"{'controller':<42} {'suite':<12} " + " ".join(f"{c:>11}" for c in COLUMNS))
+    print(f"{'controller':<52} {'suite':<12} " + " ".join(f"{c:>11}" for c in COLUMNS))
     for ctl in (hiding(loaded, 0.0), hiding(loaded, args.cone)):
         for res in played_suites(ctl, args):
             a = res.aggregate
             cells = " ".join(f"{a[c]['mean']:>11.3f}" for c in COLUMNS)
-            print(f"{ctl.name:<42} {res.suite:<12} {cells}", flush=True)
+            print(f"{ctl.name:<52} {res.suite:<12} {cells}", flush=True)
 
 
 if __name__ == "__main__":
