@@ -182,14 +182,14 @@ class ObservationBuilder:
         lo, hi = self.slices["lidar"]
         lidar = np.clip(np.stack(self._scans), self.min_range, self.max_range) / self.max_range
         gx, gy = float(goal_robot[0]), float(goal_robot[1])
-        bearing = math.atan2(gy, gx)
+        dist, bearing = math.hypot(gx, gy), math.atan2(gy, gx)
         if self.hide_cone > 0:  # policy.json observation.hide_beyond_goal
             toward = np.abs(_wrap(self.beam_angles - bearing)) < self.hide_cone
-            beyond = lidar * self.max_range > math.hypot(gx, gy) + self.radius
+            beyond = lidar * self.max_range > dist + self.radius
             lidar = np.where(toward[None] & beyond, 1.0, lidar)
         obs[lo:hi] = lidar.reshape(-1)
         lo, _ = self.slices["goal"]
-        obs[lo : lo + 3] = (math.hypot(gx, gy), math.cos(bearing), math.sin(bearing))
+        obs[lo : lo + 3] = (dist, math.cos(bearing), math.sin(bearing))
         lo, _ = self.slices["velocity"]
         if self.kind == "diff":
             obs[lo : lo + 2] = (velocity[0] / self.max_v, velocity[1] / self.max_w)
