@@ -20,8 +20,9 @@ def make_env(cfg: EnvConfig, wrap: bool = True, bank_key=None, pedestrian_policy
         pedestrian_policy: for ``scenario.pedestrian_motion=policy``, a pure function
             ``(key, state, params) -> (M, 2)`` desired pedestrian velocities (m/s); see
             :data:`jaxnav.sim.env.PedestrianPolicy`. Default: ORCA pedestrians that
-            treat the robots as pedestrians too (the crowd suites' model), so training,
-            evaluation and the gym see the same crowd.
+            treat the robots as pedestrians too, keeping ``scenario.pedestrian_margin``
+            from them (the crowd suites' model), so training, evaluation and the gym see
+            the same crowd.
 
     Returns:
         (env, params).
@@ -35,7 +36,10 @@ def make_env(cfg: EnvConfig, wrap: bool = True, bank_key=None, pedestrian_policy
         from jaxnav.baselines.orca import orca_pedestrian_policy
         from jaxnav.sim.dynamics import robot_limits
 
-        pedestrian_policy = orca_pedestrian_policy(robot_limits(cfg.dynamics, cfg.robot).kind)
+        pedestrian_policy = orca_pedestrian_policy(
+            robot_limits(cfg.dynamics, cfg.robot).kind,
+            robot_margin=cfg.scenario.pedestrian_margin,
+        )
     env = NavEnv(cfg, pedestrian_policy)
     params = env.default_params()
     if cfg.scenario.bank_size > 0:

@@ -115,6 +115,9 @@ class ScenarioConfig:
     pedestrian_motion: str = "constant"
     num_waypoints: int = 4  # waypoints per pedestrian loop
     pedestrian_file: str = ""  # CSV of t, id, x, y rows for pedestrian_motion=replay
+    # m of personal space the ORCA pedestrians of pedestrian_motion=policy keep from a
+    # robot's disc (0: they graze it, and walk into a robot that stands still)
+    pedestrian_margin: float = 0.1
     grid_fill: float = 0.3  # grid: fraction of cells that are walled blocks
     cell_size: float = 1.0  # grid: cell edge (m)
     grid_primitive: str = "boxes"  # grid blocks as solid boxes, or as 4 wall segments each
@@ -188,6 +191,7 @@ class ScenarioConfig:
             "pedestrian_radius",
             "must be a range 0 < lo <= hi (m)",
         )
+        _require(self.pedestrian_margin >= 0, "pedestrian_margin", "must be >= 0 m")
         _require(0 <= self.grid_fill < 1, "grid_fill", "must be in [0, 1)")
         _require(self.cell_size > 0, "cell_size", "must be > 0 m")
         _require(

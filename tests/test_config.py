@@ -52,6 +52,7 @@ def test_overrides_and_types():
         ("env.reward.weights={speed: 1}", "env.reward.weights.speed"),
         ("env.lidar.min_range=9", "env.lidar.min_range"),
         ("env.observation.hide_beyond_goal=200", "env.observation.hide_beyond_goal"),
+        ("env.scenario.pedestrian_margin=-0.1", "env.scenario.pedestrian_margin"),
     ],
 )
 def test_bad_values_name_the_key(override, key):

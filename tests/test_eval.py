@@ -217,6 +217,35 @@ def test_load_controller_errors(tmp_path):
         load_controller(policy=str(tmp_path))
 
 
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        [],  # TurtleBot3 burger, continuous (a0 = -1 is its reverse limit, not a stop)
+        ["env.dynamics=cadrl"],  # holonomic, continuous
+        ["env.actions=discrete5"],  # a table row
+        ["env.robot.min_v=0.05"],  # a robot that cannot stop: its slowest
+    ],
+)
+def test_stand_baseline_commands_a_standstill(overrides):
+    from jaxnav.sim.dynamics import command_from_action, normalized_action
+
+    cfg = jaxnav.load_config(None, ["env.num_agents=2", *overrides])
+    env, params = jaxnav.make_env(cfg.env, wrap=False)
+    obs, state = env.reset(jax.random.PRNGKey(0), params)
+    act = load_controller(baseline="stand").make(env)(jax.random.PRNGKey(1), obs, state, params)
+    a = state.agents
+    cmd = command_from_action(
+        normalized_action(act, env.actions, env.table),
+        env.kind,
+        env.actions,
+        a.max_v,
+        params.robot.min_v,
+        params.robot.max_w,
+    )
+    want_v = max(cfg.env.robot.min_v or 0.0, 0.0)
+    np.testing.assert_allclose(np.asarray(cmd), [[want_v, 0.0]] * 2, atol=1e-6)
+
+
 def test_failures_round_trip_and_replay_bit_for_bit(tmp_path):
     from jaxnav.eval.evaluate import evaluate_config
 

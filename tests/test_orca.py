@@ -312,6 +312,44 @@ def test_controller_diff_drive_circle_swap():
     assert np.all(collision == KIND_NONE), collision
 
 
+def _robot_and_pedestrians(robot_done: bool, ped_pos, ped_vel, ped_speed, ped_mask) -> EnvState:
+    """One robot of radius 0.2 m standing at (2, 0) in an open 20 m square, and the
+    given pedestrians (radius 0.25 m, no waypoint loops: they keep their heading)."""
+    world = World(
+        segments=jnp.zeros((0, 4)),
+        segment_mask=jnp.zeros((0,), bool),
+        circles=jnp.zeros((0, 3)),
+        circle_mask=jnp.zeros((0,), bool),
+        bounds=jnp.array([-10.0, -10.0, 10.0, 10.0]),
+    )
+    agents = Agents(
+        pos=jnp.array([[2.0, 0.0]]),
+        theta=jnp.zeros(1),
+        vel=jnp.zeros((1, 2)),
+        radius=jnp.full((1,), 0.2),
+        max_v=jnp.ones(1),
+        goal=jnp.zeros((1, 2)),
+        done=jnp.array([robot_done]),
+        success=jnp.zeros(1, bool),
+        collision=jnp.zeros(1, jnp.int32),
+        lidar_offset=jnp.zeros(1),
+        range_scale=jnp.ones(1),
+        present=jnp.ones(1, bool),
+    )
+    m = len(ped_mask)
+    peds = Pedestrians(
+        pos=jnp.asarray(ped_pos, jnp.float32),
+        vel=jnp.asarray(ped_vel, jnp.float32),
+        radius=jnp.full((m,), 0.25),
+        mask=jnp.asarray(ped_mask),
+        waypoints=jnp.zeros((m, 0, 2)),
+        wp_index=jnp.zeros(m, jnp.int32),
+        speed=jnp.asarray(ped_speed, jnp.float32),
+    )
+    return EnvState(world, agents, peds, jnp.zeros((), jnp.int32), jnp.zeros((1, 2)),
+                    jnp.zeros((1, 1, 8)))  # fmt: skip
+
+
 def test_pedestrian_policy_reciprocates_with_robots():
     """Pedestrians treat a running robot as a reciprocal ORCA agent (they take half of
     the avoidance) and a finished one as a static disc (all of it)."""
@@ -319,38 +357,14 @@ def test_pedestrian_policy_reciprocates_with_robots():
     policy = jax.jit(orca_pedestrian_policy("holonomic"), compiler_options=FAST_COMPILE)
 
     def state(robot_done: bool) -> EnvState:
-        world = World(
-            segments=jnp.zeros((0, 4)),
-            segment_mask=jnp.zeros((0,), bool),
-            circles=jnp.zeros((0, 3)),
-            circle_mask=jnp.zeros((0,), bool),
-            bounds=jnp.array([-10.0, -10.0, 10.0, 10.0]),
+        # 0 walks at the robot, 1 walks freely, 2 is padding
+        return _robot_and_pedestrians(
+            robot_done,
+            [[0.0, 0.0], [0.0, 5.0], [1.0, 1.0]],
+            [[1.0, 0.0], [0.0, 0.8], [1.0, 0.0]],
+            [1.0, 0.8, 1.0],
+            [True, True, False],
         )
-        agents = Agents(
-            pos=jnp.array([[2.0, 0.0]]),
-            theta=jnp.zeros(1),
-            vel=jnp.zeros((1, 2)),
-            radius=jnp.full((1,), 0.2),
-            max_v=jnp.ones(1),
-            goal=jnp.zeros((1, 2)),
-            done=jnp.array([robot_done]),
-            success=jnp.zeros(1, bool),
-            collision=jnp.zeros(1, jnp.int32),
-            lidar_offset=jnp.zeros(1),
-            range_scale=jnp.ones(1),
-            present=jnp.ones(1, bool),
-        )
-        peds = Pedestrians(  # 0 walks at the robot, 1 walks freely, 2 is padding
-            pos=jnp.array([[0.0, 0.0], [0.0, 5.0], [1.0, 1.0]]),
-            vel=jnp.array([[1.0, 0.0], [0.0, 0.8], [1.0, 0.0]]),
-            radius=jnp.full((3,), 0.25),
-            mask=jnp.array([True, True, False]),
-            waypoints=jnp.zeros((3, 0, 2)),
-            wp_index=jnp.zeros(3, jnp.int32),
-            speed=jnp.array([1.0, 0.8, 1.0]),
-        )
-        return EnvState(world, agents, peds, jnp.zeros((), jnp.int32), jnp.zeros((1, 2)),
-                        jnp.zeros((1, 1, 8)))  # fmt: skip
 
     key = jax.random.PRNGKey(0)
     shared = np.asarray(policy(key, state(False), params))
@@ -364,6 +378,29 @@ def test_pedestrian_policy_reciprocates_with_robots():
     dev_alone = np.linalg.norm(alone[0] - [1.0, 0.0])
     assert dev_shared > 0.1, shared
     assert abs(dev_alone / dev_shared - 2.0) < 1e-3, (dev_shared, dev_alone)
+
+
+@pytest.mark.parametrize("margin", [0.0, 0.1])
+def test_pedestrian_keeps_its_margin_from_a_standing_robot(margin):
+    """A pedestrian walking (0.8 m/s) just off the centre line of a robot that stands
+    still passes it: with ``robot_margin`` it keeps that much space; without one ORCA's
+    optimum grazes the robot's disc (the crowd suites' collisions with a standing
+    robot)."""
+    _, params = jaxnav.make_env(jaxnav.load_config(None, []).env, wrap=False)
+    policy = jax.jit(
+        orca_pedestrian_policy("holonomic", robot_margin=margin), compiler_options=FAST_COMPILE
+    )
+    state = _robot_and_pedestrians(False, [[0.0, 0.05]], [[0.8, 0.0]], [0.8], [True])
+    key = jax.random.PRNGKey(0)
+    gaps = []
+    for _ in range(30):  # 6 s at dt = 0.2 s: well past the robot
+        vel = policy(key, state, params)
+        peds = state.peds.replace(pos=state.peds.pos + vel * params.dt, vel=vel)
+        state = state.replace(peds=peds)
+        gaps.append(float(jnp.linalg.norm(peds.pos[0] - state.agents.pos[0])) - 0.45)
+    assert float(state.peds.pos[0, 0]) > 3.0  # it got past
+    assert min(gaps) >= 0.9 * margin - 1e-3, min(gaps)
+    assert min(gaps) <= margin + 0.02, min(gaps)  # ORCA passes close: at the margin
 
 
 def test_controller_rejects_unknown_kind():

@@ -743,6 +743,7 @@ def orca_pedestrian_policy(
     neighbor_dist: float = 10.0,
     max_neighbors: int = 10,
     max_obstacles: int | None = None,
+    robot_margin: float = 0.0,
 ) -> PedestrianPolicy:
     """A :data:`jaxnav.sim.pedestrians.PedestrianPolicy` moving pedestrians by ORCA, for
     ``make_env(cfg, pedestrian_policy=...)`` with ``env.scenario.pedestrian_motion=policy``.
@@ -757,6 +758,10 @@ def orca_pedestrian_policy(
     Args:
         kind: the robots' dynamics kind (``env.kind``: "diff" or "holonomic"), to read
             their world velocity from ``state.agents.vel``.
+        robot_margin: m of personal space each pedestrian keeps from a robot's disc (the
+            robot's radius is planned this much larger; ``env.scenario.pedestrian_margin``).
+            ORCA's optimum grazes the other disc, so without a margin a pedestrian walks
+            into a robot that merely stands still (in 93 of crowd-10's first 100 worlds).
 
     Returns:
         ``policy(key, state, params) -> (M, 2)`` desired world velocities, m/s (0 for
@@ -773,7 +778,7 @@ def orca_pedestrian_policy(
         vel_r = jnp.where(a.done[:, None], 0.0, world_velocity(a.vel, a.theta, kind))
         pos = jnp.concatenate([peds.pos, a.pos])
         vel = jnp.concatenate([peds.vel, vel_r])
-        radius = jnp.concatenate([peds.radius, a.radius])
+        radius = jnp.concatenate([peds.radius, a.radius + robot_margin])
         reciprocal = jnp.concatenate([jnp.ones((m,), bool), ~a.done])
         present = jnp.concatenate([peds.mask, a.present])
         mask = peds.mask[:, None] & present[None]

@@ -90,7 +90,30 @@ def _dwa(env) -> Controller:
     return dwa_controller(env)
 
 
-BASELINES: dict[str, ControllerFactory] = {"straight": _straight, "orca": _orca, "dwa": _dwa}
+def _stand(env) -> Controller:
+    """Every robot commands zero speed (a diff-drive robot whose ``min_v`` > 0 its
+    slowest), never turning: what a world does to a robot that does nothing, e.g. how
+    often a crowd walks into it."""
+    from jaxnav.sim.dynamics import speed_to_action
+
+    def act(key, obs, state, params):
+        n = env.num_agents
+        if env.actions != "continuous":  # the table row nearest to a standstill
+            return jnp.full((n,), jnp.argmin(jnp.sum(env.table**2, axis=-1)), jnp.int32)
+        if env.kind != "diff":
+            return jnp.zeros((n, 2))
+        a0 = speed_to_action(jnp.zeros(n), params.robot.min_v, state.agents.max_v)
+        return jnp.stack([jnp.clip(a0, -1.0, 1.0), jnp.zeros(n)], axis=-1)
+
+    return act
+
+
+BASELINES: dict[str, ControllerFactory] = {
+    "straight": _straight,
+    "orca": _orca,
+    "dwa": _dwa,
+    "stand": _stand,
+}
 
 
 def register_baseline(name: str, make: ControllerFactory) -> None:

@@ -42,6 +42,7 @@ ENV_WIDE = (
     "pedestrian_motion",
     "num_waypoints",
     "pedestrian_file",
+    "pedestrian_margin",
 )
 # the entry draw's own key, apart from the key the entry's generator gets (so entry e's
 # world for a key is the plain scenario's world for that key); a large fold-in value,
