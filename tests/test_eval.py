@@ -220,7 +220,7 @@ def test_load_controller_errors(tmp_path):
 @pytest.mark.parametrize(
     "overrides",
     [
-        [],  # TurtleBot3 burger, continuous (a0 = -1 is its reverse limit, not a stop)
+        ["env.robot.min_v=-0.1"],  # diff drive that reverses: a0 = -1 would back up
         ["env.dynamics=cadrl"],  # holonomic, continuous
         ["env.actions=discrete5"],  # a table row
         ["env.robot.min_v=0.05"],  # a robot that cannot stop: its slowest

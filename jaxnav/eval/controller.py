@@ -91,7 +91,7 @@ def _dwa(env) -> Controller:
 
 
 def _stand(env) -> Controller:
-    """Every robot commands zero speed (a diff-drive robot whose ``min_v`` > 0 its
+    """Every robot commands zero speed (a diff-drive robot whose ``min_v`` > 0: its
     slowest), never turning: what a world does to a robot that does nothing, e.g. how
     often a crowd walks into it."""
     from jaxnav.sim.dynamics import speed_to_action
