@@ -36,8 +36,9 @@ env:
       - {name: crossings, max_pedestrians: 6, num_pedestrians: [3, 6], weight: 0.1}
       # robots among 6-10 pedestrians in the crowd suites' 8 m square; the world's 2-10
       # robots all come, which makes it denser than crowd-10: 10-25% success in training.
-      # 1-2 robots (the entry's own agents_range, weight 0.3) did not help crowd-10 and
-      # cost circle-20 (RESULTS round 5; benchmarks/pretrained/multirobot_anyn_round3.yaml)
+      # 1-2 robots (the entry's own agents_range) did not help crowd-10 and cost circle-20,
+      # with the old pedestrians and with their margin (RESULTS rounds 5 and 13;
+      # benchmarks/pretrained/multirobot_anyn_round3.yaml, multirobot_anyn_round13.yaml)
       - {name: random-obstacles, arena: [8.0, 8.0], min_goal_distance: 4.0, max_pedestrians: 10,
          num_pedestrians: [6, 10], weight: 0.15}
   observation: {num_neighbors: 6}
