@@ -230,6 +230,9 @@ class ObservationConfig:
     # the goal (distance + own radius) reads max range: what lies beyond the goal cannot
     # be hit on the way there (jaxnav.sim.observation.hide_beyond_goal); 0 keeps them
     hide_beyond_goal: float = 0.0
+    # a pedestrian's neighbour slot carries flag 2 instead of a robot's 1, so the policy
+    # can tell a disc that gives way (the same policy) from one that may not
+    neighbor_kind: bool = False
 
     def __post_init__(self) -> None:
         _require(self.num_neighbors >= 0, "num_neighbors", "must be >= 0")
@@ -238,6 +241,11 @@ class ObservationConfig:
             0.0 <= self.hide_beyond_goal <= 180.0,
             "hide_beyond_goal",
             "degrees in [0, 180] (0 keeps every return)",
+        )
+        _require(
+            not self.neighbor_kind or self.num_neighbors > 0,
+            "neighbor_kind",
+            "marks pedestrians in the neighbour slots: set env.observation.num_neighbors >= 1",
         )
 
 

@@ -98,8 +98,11 @@ def policy_metadata(cfg: Config, env, algorithm: str, policy_kind: str, arrays: 
             "hide_beyond_goal": float(cfg.env.observation.hide_beyond_goal),
             "goal_encoding": "distance_m, cos(bearing), sin(bearing) in the robot frame",
             "neighbor_encoding": f"{NEIGHBOR_FEATURES} per slot, nearest first: x, y (m), "
-            "vx, vy (m/s, relative) in the robot frame, radius (m), valid (1 real, 0 "
-            "padding: an all-zero slot)",
+            "vx, vy (m/s, relative) in the robot frame, radius (m), flag (1 a robot, or "
+            "any real disc without neighbor_kind; 2 a pedestrian with it; 0 padding: an "
+            "all-zero slot)",
+            # a pedestrian's slot flag is 2 (ObservationBuilder.neighbors_from_tracks)
+            "neighbor_kind": bool(cfg.env.observation.neighbor_kind),
             "normalization": {"clip": CLIP, "eps": 1e-8},
         },
         "action": {

@@ -52,6 +52,8 @@ def test_overrides_and_types():
         ("env.reward.weights={speed: 1}", "env.reward.weights.speed"),
         ("env.lidar.min_range=9", "env.lidar.min_range"),
         ("env.observation.hide_beyond_goal=200", "env.observation.hide_beyond_goal"),
+        ("env.observation.neighbor_kind=true", "env.observation.neighbor_kind"),
+        ("env.observation.neighbor_kind=maybe", "env.observation.neighbor_kind"),
         ("env.scenario.pedestrian_margin=-0.1", "env.scenario.pedestrian_margin"),
     ],
 )

@@ -272,17 +272,20 @@ def test_observation_builder_reproduces_the_simulator(tmp_path, hide):
     assert (hidden > 0) == bool(hide)  # the edit was exercised
 
 
-@pytest.mark.parametrize("m, k", [(5, 3), (2, 4), (0, 2)])
-def test_neighbor_slots_match_the_simulator(m, k):
-    """Tracked discs -> the neighbour block, against jaxnav.sim.observation's own."""
+@pytest.mark.parametrize("m, k, kind", [(5, 3, False), (2, 4, False), (0, 2, False), (6, 4, True)])
+def test_neighbor_slots_match_the_simulator(m, k, kind):
+    """Tracked discs -> the neighbour block, against jaxnav.sim.observation's own; with
+    ``kind`` the tracks carry a person column and the slots flag people 2, robots 1."""
     from jaxnav.deploy.neighbors import neighbor_slots
-    from jaxnav.sim.observation import neighbor_features
+    from jaxnav.sim.observation import PEDESTRIAN_FLAG, ROBOT_FLAG, neighbor_features
 
     rng = np.random.default_rng(m + k)
     pose, vel, radius = (0.3, -0.2, 0.7), np.array([0.4, -0.1]), 0.25
     others = np.concatenate(
         [rng.uniform(-3, 3, (m, 2)), rng.uniform(-1, 1, (m, 2)), rng.uniform(0.2, 0.5, (m, 1))], 1
     )
+    person = np.arange(m) % 2 == 1
+    flag = np.where(person, PEDESTRIAN_FLAG, ROBOT_FLAG) if kind else np.ones(m)
     want, _ = neighbor_features(
         jnp.array([pose[:2]]),
         jnp.array([pose[2]]),
@@ -293,15 +296,32 @@ def test_neighbor_slots_match_the_simulator(m, k):
         jnp.asarray(others[None, :, 4]),
         jnp.ones((1, m), bool),
         k,
+        jnp.asarray(flag[None], jnp.float32),
     )
-    got = neighbor_slots(pose, tuple(vel), radius, others, k)
+    tracks = np.concatenate([others, person[:, None]], 1) if kind else others
+    got = neighbor_slots(pose, tuple(vel), radius, tracks, k, neighbor_kind=kind)
     np.testing.assert_allclose(got.reshape(-1), np.asarray(want[0]), atol=1e-5)
+    if kind:  # both kinds made it into the slots, and the flags are 2 and 1 (not 0/1)
+        assert set(got[:, 5]) == {ROBOT_FLAG, PEDESTRIAN_FLAG}
+        # a policy trained without the kind sees every tracked disc as 1
+        plain = neighbor_slots(pose, tuple(vel), radius, tracks, k)
+        np.testing.assert_array_equal(plain[:, 5], 1.0)
+        np.testing.assert_array_equal(plain[:, :5], got[:, :5])
+
+
+def test_neighbor_slots_reject_a_wrong_track_width():
+    from jaxnav.deploy.neighbors import neighbor_slots
+
+    with pytest.raises(ValueError, match="others has 4 columns"):
+        neighbor_slots((0.0, 0.0, 0.0), (0.0, 0.0), 0.2, np.zeros((3, 4)), 2)
 
 
 @pytest.mark.parametrize(
     ("dynamics", "kind", "scenario"),
     # CADRL radii differ per robot; equal burgers on a ring would tie in gap (the slot
     # order of a tie is float rounding), so they cross at random instead
+    # the diff-drive robots also see two pedestrians, told apart (neighbor_kind): the
+    # tracks then carry a person column
     [("cadrl", "holonomic", "circle-swap"), ("turtlebot3_burger", "diff", "crossings")],
 )
 def test_observation_builder_reproduces_a_multi_robot_observation(
@@ -312,15 +332,38 @@ def test_observation_builder_reproduces_a_multi_robot_observation(
     from jaxnav.sim.dynamics import world_velocity
 
     over = ["env.num_agents=4", f"env.dynamics={dynamics}", "env.observation.num_neighbors=2"]
+    peds = kind == "diff"
+    if peds:
+        over += [
+            "env.scenario.max_pedestrians=2",
+            "env.scenario.num_pedestrians=[2,2]",
+            "env.observation.neighbor_kind=true",
+            "env.observation.num_neighbors=3",
+        ]
     _, _, _, path, env = _export(tmp_path, [*over, f"env.scenario.name={scenario}"])
     bare, params = jaxnav.make_env(env.cfg, wrap=False)
     obs, state = bare.reset(jax.random.PRNGKey(1), params)
     step = jax.jit(bare.step)
     meta = load_policy(path).meta
+    assert meta["observation"]["neighbor_kind"] is peds
+    lo = meta["observation"]["slices"]["neighbors"][0]
+    flags = set()
     for t in range(3):
         a = state.agents
         world_vel = np.asarray(world_velocity(a.vel, a.theta, kind))
         tracks = np.concatenate([np.asarray(a.pos), world_vel, np.asarray(a.radius)[:, None]], 1)
+        if peds:
+            p = state.peds
+            people = np.concatenate(
+                [np.asarray(p.pos), np.asarray(p.vel), np.asarray(p.radius)[:, None]], 1
+            )
+            tracks = np.concatenate(
+                [
+                    np.pad(tracks, ((0, 0), (0, 1))),  # robots: person column 0
+                    np.pad(people, ((0, 0), (0, 1)), constant_values=1.0),
+                ]
+            )
+        flags |= set(np.asarray(obs[:, lo + 5 :: 6]).ravel().tolist())
         for i in range(4):
             builder = ObservationBuilder(meta, radius=float(a.radius[i]), max_v=float(a.max_v[i]))
             builder.prev_action = np.asarray(state.prev_action[i])
@@ -333,6 +376,7 @@ def test_observation_builder_reproduces_a_multi_robot_observation(
             np.testing.assert_allclose(built, np.asarray(obs[i]), atol=1e-4)
         action = jnp.tile(jnp.array([[0.6, 0.2 * t]], jnp.float32), (4, 1))
         obs, state, *_ = step(jax.random.PRNGKey(t), state, action, params)
+    assert flags <= {0.0, 1.0, 2.0} and (2.0 in flags) is peds  # people made it into slots
 
 
 def test_shield_stops_forward_but_allows_turning():

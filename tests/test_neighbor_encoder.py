@@ -19,11 +19,12 @@ KINDS = [("deepsets", "sum"), ("deepsets", "mean"), ("deepsets", "max"), ("atten
 
 
 def _slots(rng, batch: int, k: int, valid_p: float = 0.6) -> np.ndarray:
-    """Random (batch, k, 6) slots; invalid ones all zero (as the simulator pads)."""
+    """Random (batch, k, 6) slots; invalid ones all zero (as the simulator pads); a
+    valid slot's flag is 1 (a robot) or 2 (a pedestrian, ``neighbor_kind``)."""
     s = rng.normal(size=(batch, k, 6)).astype(np.float32) * 2
     valid = rng.random((batch, k)) < valid_p
     valid[0] = False  # a robot with no neighbour at all
-    s[..., 5] = valid
+    s[..., 5] = valid * rng.integers(1, 3, (batch, k))
     s[~valid] = 0.0
     return s
 

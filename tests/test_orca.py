@@ -409,3 +409,29 @@ def test_controller_rejects_unknown_kind():
 
     with pytest.raises(ValueError, match="ackermann"):
         orca_controller(Fake())
+
+
+@pytest.mark.parametrize("kind", [False, True])
+def test_neighbour_slots_flag_pedestrians_with_neighbor_kind(kind):
+    """Hand-placed: pedestrians 1 m ahead and 2 m to the left of a robot facing +x fill
+    the first two slots (x, y, vx, vy, radius, flag) nearest first; a padded pedestrian
+    leaves the third slot all zeros. With ``env.observation.neighbor_kind`` a
+    pedestrian's flag is 2, without it 1 (as every shipped policy was trained)."""
+    over = ["env.lidar.num_beams=8", "env.observation.num_neighbors=3"]
+    over.append(f"env.observation.neighbor_kind={str(kind).lower()}")
+    env, params = jaxnav.make_env(jaxnav.load_config(None, over).env, wrap=False)
+    state = _robot_and_pedestrians(
+        False,
+        [[2.0, 2.0], [3.0, 0.0], [2.5, 0.0]],
+        [[0.0, -0.5], [0.3, 0.0], [0.0, 0.0]],
+        [0.5, 0.3, 0.0],
+        [True, True, False],
+    )
+    obs, gap = env.observe(state, params)
+    lo, hi = env.layout.slices["neighbors"]
+    slots = np.asarray(obs[0, lo:hi]).reshape(3, 6)
+    flag = 2.0 if kind else 1.0
+    np.testing.assert_allclose(slots[0], [1.0, 0.0, 0.3, 0.0, 0.25, flag], atol=1e-6)
+    np.testing.assert_allclose(slots[1], [0.0, 2.0, 0.0, -0.5, 0.25, flag], atol=1e-6)
+    np.testing.assert_array_equal(slots[2], 0.0)
+    np.testing.assert_allclose(float(gap[0]), 1.0 - 0.45, atol=1e-6)

@@ -1,7 +1,8 @@
 """NumPy forward pass of the set encoders of the neighbour slots (``network.neighbors``
 deepsets or attention), the same computation as :mod:`jaxnav.networks.neighbors`.
 
-Slots are (B, K, 6) ``(x, y, vx, vy, radius, valid)`` for any K (0 included); weights
+Slots are (B, K, 6) ``(x, y, vx, vy, radius, flag)`` for any K (0 included), the slot
+a real disc when ``flag > 0.5`` (1 a robot, 2 a pedestrian; 0 padding); weights
 are read as ``actor/encoder/neighbors/<layer>/{kernel,bias}``.
 """
 
@@ -13,6 +14,7 @@ from collections.abc import Callable
 import numpy as np
 
 NEIGHBOR_FEATURES = 6  # jaxnav.sim.observation.NEIGHBOR_FEATURES (deploy imports no JAX)
+ROBOT_FLAG, PEDESTRIAN_FLAG = 1.0, 2.0  # jaxnav.sim.observation's slot flags
 SET_ENCODERS = ("deepsets", "attention")
 POOLS = ("sum", "mean", "max")
 _NEG = np.float32(-1e9)
@@ -66,6 +68,7 @@ def neighbor_slots(
     radius: float,
     others: np.ndarray,
     k: int,
+    neighbor_kind: bool = False,
 ) -> np.ndarray:
     """The observation's neighbour block (K, 6) from tracked discs, as the simulator
     builds it (:func:`jaxnav.sim.observation.neighbor_features`).
@@ -75,15 +78,26 @@ def neighbor_slots(
         velocity_world: the robot's velocity (m/s) in that frame.
         radius: the robot's radius (m).
         others: (M, 5) other robots or people: x, y, vx, vy (m, m/s, that frame), radius
-            (m), not the robot itself (it would take slot 0); M may be 0.
+            (m), not the robot itself (it would take slot 0); or (M, 6) with a 6th
+            column 1 for a person (a tracker's class label) and 0 for a robot; M may be 0.
         k: the number of slots.
+        neighbor_kind: whether the policy tells people from robots (policy.json
+            ``observation.neighbor_kind``): a person's flag is then 2. Without it every
+            disc reads 1, as that policy was trained.
 
     Returns:
         (k, 6): the k nearest by edge gap, nearest first, each ``x, y, vx, vy, radius,
-        valid`` with position and velocity relative to the robot in its own frame;
+        flag`` with position and velocity relative to the robot in its own frame;
         unused slots are all zeros.
     """
-    others = np.asarray(others, np.float64).reshape(-1, 5)
+    others = np.asarray(others, np.float64)
+    cols = others.shape[-1] if others.ndim == 2 else 5
+    if cols not in (5, 6):
+        raise ValueError(
+            f"others has {cols} columns: give x, y, vx, vy, radius and optionally is_person"
+        )
+    others = others.reshape(-1, cols)
+    person = others[:, 5] > 0.5 if cols == 6 else np.zeros(len(others), bool)
     x, y, yaw = pose_xy_yaw
     rel = others[:, :2] - (x, y)
     vel = others[:, 2:4] - np.asarray(velocity_world, np.float64)
@@ -96,5 +110,5 @@ def neighbor_slots(
     out[:n, 0:2] = rel[order] @ rot.T
     out[:n, 2:4] = vel[order] @ rot.T
     out[:n, 4] = others[order, 4]
-    out[:n, 5] = 1.0
+    out[:n, 5] = np.where(person[order] & neighbor_kind, PEDESTRIAN_FLAG, ROBOT_FLAG)
     return out

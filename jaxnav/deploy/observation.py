@@ -119,6 +119,7 @@ class ObservationBuilder:
         self.full_circle = o["lidar_fov"] >= 2 * math.pi - 1e-6
         # policies exported before the option have none: every return kept
         self.hide_cone = math.radians(float(o.get("hide_beyond_goal", 0.0)))
+        self.neighbor_kind = bool(o.get("neighbor_kind", False))  # a person's flag is 2
         robot = meta["robot"]
         self.radius = float(radius if radius is not None else robot["radius"][1])
         self.max_v = float(max_v if max_v is not None else robot["max_v"][1])
@@ -210,7 +211,8 @@ class ObservationBuilder:
         """The policy's (K, 6) neighbour slots from tracked discs ``others`` (M, 5):
         x, y, vx, vy, radius in the odometry frame of ``pose_xy_yaw`` (a fleet's shared
         odometry, a people tracker), the robot itself left out; ``velocity`` as in
-        :meth:`build`."""
+        :meth:`build`. A 6th column (1 a person, 0 a robot) marks the people for a
+        policy trained with ``neighbor_kind`` (see :func:`neighbor_slots`)."""
         c, s = math.cos(pose_xy_yaw[2]), math.sin(pose_xy_yaw[2])
         if self.kind == "diff":
             vel_world = (velocity[0] * c, velocity[0] * s)
@@ -218,7 +220,7 @@ class ObservationBuilder:
             vel_world = (c * velocity[0] - s * velocity[1], s * velocity[0] + c * velocity[1])
         lo, hi = self.slices["neighbors"]
         k = (hi - lo) // NEIGHBOR_FEATURES
-        return neighbor_slots(pose_xy_yaw, vel_world, self.radius, others, k)
+        return neighbor_slots(pose_xy_yaw, vel_world, self.radius, others, k, self.neighbor_kind)
 
     def record_action(self, action: np.ndarray) -> None:
         """Remember the action sent (``policy.raw_action``: a normalized (2,) action or

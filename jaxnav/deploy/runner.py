@@ -125,7 +125,9 @@ class PolicyRunner:
             velocity: measured (v m/s, omega rad/s), or body (vx, vy) m/s (holonomic).
             goal_xy: goal (m) in the odometry frame.
             others: (M, 5) tracked robots or people (x, y, vx, vy, radius in the
-                odometry frame) for a policy that observes neighbours; None: none seen.
+                odometry frame) for a policy that observes neighbours, or (M, 6) with a
+                6th column 1 for a person and 0 for a robot (used by a policy trained
+                with ``neighbor_kind``); None: none seen.
         """
         goal = self.builder.goal_in_robot_frame(pose_xy_yaw, goal_xy)
         if math.hypot(*goal) < self.goal_tolerance:

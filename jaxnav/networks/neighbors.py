@@ -3,9 +3,11 @@
 MLP as plain inputs and never reaches this module).
 
 The neighbour block is the observation's last part (see :mod:`jaxnav.sim.observation`):
-K slots of ``NEIGHBOR_FEATURES`` = 6 values ``(x, y, vx, vy, radius, valid)`` in the
-robot frame (m, m/s, m), ``valid`` 1 for a real disc and 0 for padding (fewer than K
-other discs present; the slot is all zeros then). A set encoder reads K from the input
+K slots of ``NEIGHBOR_FEATURES`` = 6 values ``(x, y, vx, vy, radius, flag)`` in the
+robot frame (m, m/s, m), ``flag`` 1 for a real disc (2 for a pedestrian with
+``env.observation.neighbor_kind``) and 0 for padding (fewer than K other discs present;
+the slot is all zeros then); a slot is valid where ``flag > 0.5``, and the flag is also
+an input feature, which is how the kind reaches the encoder. A set encoder reads K from the input
 size, so a policy trained with K slots runs with any other K (the weights act per slot).
 
 * ``deepsets``: ``phi`` (an MLP, layers ``phi_{i}``) on every slot, then the sum, mean
@@ -16,7 +18,7 @@ size, so a policy trained with K slots runs with any other K (the weights act pe
   slot is valid).
 
 The set encoders see the neighbour block un-normalized (its features are metric and the
-flag must stay 0/1): :func:`raw_neighbors` makes the observation normalizer the
+flag must keep its values 0/1/2): :func:`raw_neighbors` makes the observation normalizer the
 identity there (still clipped to ``[-CLIP, CLIP]``), which also makes the exported
 normalizer K-agnostic.
 """
@@ -33,7 +35,7 @@ import jax.numpy as jnp
 from jaxnav.networks.normalizer import RunningStats
 from jaxnav.sim.observation import NEIGHBOR_FEATURES
 
-VALID = NEIGHBOR_FEATURES - 1  # index of the validity flag within a slot
+VALID = NEIGHBOR_FEATURES - 1  # index of the flag (valid > 0.5; 2 a pedestrian) in a slot
 _NEG = -1e9  # a masked score or max-pool entry (finite: no inf/nan in the gradients)
 
 

@@ -36,7 +36,13 @@ from jaxnav.sim.dynamics import (
 from jaxnav.sim.geodesic import distance_field, lookup
 from jaxnav.sim.geometry import norm, point_segment_distance
 from jaxnav.sim.grid import cast_rays_grid, ray_steps
-from jaxnav.sim.observation import ObsLayout, build_observation, neighbor_features
+from jaxnav.sim.observation import (
+    PEDESTRIAN_FLAG,
+    ROBOT_FLAG,
+    ObsLayout,
+    build_observation,
+    neighbor_features,
+)
 from jaxnav.sim.params import env_params
 from jaxnav.sim.pedestrians import MOTIONS, MotionContext, PedestrianPolicy
 from jaxnav.sim.raycast import beam_offsets, cast_rays_along
@@ -106,6 +112,7 @@ class NavEnv:
         self.layout = ObsLayout(
             cfg.lidar.num_beams, cfg.observation.frame_stack, cfg.observation.num_neighbors
         )
+        self.neighbor_kind = cfg.observation.neighbor_kind
         # the geodesic term's distance fields cost a grid relaxation per robot at reset:
         # only built when the term counts (weights are static: not in env.randomize)
         on = cfg.reward.weights.get("geodesic", 0.0) != 0.0
@@ -264,6 +271,10 @@ class NavEnv:
         other_r = jnp.concatenate([tile(a.radius), tile(peds.radius)], axis=1)
         robots = ~jnp.eye(n, dtype=bool) & a.present[None, :]  # absent robots are no one
         other_mask = jnp.concatenate([robots, jnp.broadcast_to(peds.mask[None], (n, m))], axis=1)
+        other_flag = None
+        if self.neighbor_kind:  # tell pedestrians (who may not give way) from robots
+            kinds = jnp.concatenate([jnp.full(n, ROBOT_FLAG), jnp.full(m, PEDESTRIAN_FLAG)])
+            other_flag = jnp.broadcast_to(kinds[None], (n, n + m))
         neigh, gap = neighbor_features(
             a.pos,
             a.theta,
@@ -274,6 +285,7 @@ class NavEnv:
             other_r,
             other_mask,
             self.layout.num_neighbors,
+            other_flag,
         )
         if self.kind == "diff":
             vel_norm = a.vel / jnp.stack([a.max_v, jnp.broadcast_to(params.robot.max_w, (n,))], -1)

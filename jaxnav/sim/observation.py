@@ -12,7 +12,8 @@ Layout (in this order; ``ObsLayout.slices`` gives each part's index range):
     self       2    own radius (m) and top speed (m/s)
     neighbors  6*K  K nearest other discs (robots and pedestrians) by edge gap, each
                     relative position and velocity in the robot frame (m, m/s),
-                    radius (m) and a validity flag (1 real, 0 padding)
+                    radius (m) and a presence flag (1 real, 0 padding; with
+                    ``env.observation.neighbor_kind`` a pedestrian reads 2)
 
 With ``env.observation.hide_beyond_goal`` set, the lidar part is then edited by
 :func:`hide_beyond_goal` (applied by :class:`jaxnav.wrappers.HideBeyondGoal` after the
@@ -23,7 +24,13 @@ The neighbour block is always last. Slot k (nearest first) is ``x, y, vx, vy, ra
 valid`` at ``neighbors[0] + 6k``; a slot with no disc in it (fewer than K other discs
 present: absent robots of ``env.agents_range`` and padded pedestrians are no discs) is
 all zeros, its flag included. The set encoders of ``network.neighbors`` read the flag
-as the slot's mask and take any K (see :mod:`jaxnav.networks.neighbors`).
+as the slot's mask (> 0.5) and take any K (see :mod:`jaxnav.networks.neighbors`).
+
+The flag also carries what the disc is when ``env.observation.neighbor_kind`` is on:
+1 for a robot (which runs the same policy and gives way), 2 for a pedestrian (which
+may not). Off (the default), every real disc reads 1, as the shipped policies were
+trained. Carrying the kind in the flag keeps the slot at 6 values, so every consumer
+of the slots (the encoders, NumPy deploy, the ONNX graph, track dropout) stays as is.
 """
 
 from __future__ import annotations
@@ -36,6 +43,7 @@ import jax.numpy as jnp
 from jaxnav.sim.geometry import norm, to_frame
 
 NEIGHBOR_FEATURES = 6
+ROBOT_FLAG, PEDESTRIAN_FLAG = 1.0, 2.0  # the slot flag of a real disc, by kind
 
 
 @dataclasses.dataclass(frozen=True)
@@ -77,6 +85,7 @@ def neighbor_features(
     other_radius: jax.Array,
     other_mask: jax.Array,
     k: int,
+    other_flag: jax.Array | None = None,
 ) -> tuple[jax.Array, jax.Array]:
     """K nearest other discs per agent, and the gap to the nearest one.
 
@@ -85,6 +94,8 @@ def neighbor_features(
         other_pos (N, D, 2), other_vel (N, D, 2), other_radius (N, D), other_mask (N, D):
             for each agent, every other disc (padding masked out).
         k: number of neighbours to keep.
+        other_flag (N, D): the flag a real disc's slot carries (:data:`ROBOT_FLAG` or
+            :data:`PEDESTRIAN_FLAG`); None: all :data:`ROBOT_FLAG`.
 
     Returns:
         features (N, 6k) and gap (N,) = edge distance to the nearest other disc
@@ -100,10 +111,11 @@ def neighbor_features(
     _, idx = jax.lax.top_k(-gap, kk)  # (N, kk) nearest first
     take = lambda x: jnp.take_along_axis(x, idx[..., None] if x.ndim == 3 else idx, axis=1)
     valid = take(other_mask)
+    flag = valid.astype(jnp.float32) if other_flag is None else take(other_flag)
     rel_r = to_frame(take(rel), theta[:, None])
     vel_r = to_frame(take(other_vel) - vel_world[:, None, :], theta[:, None])
     feats = jnp.concatenate(
-        [rel_r, vel_r, take(other_radius)[..., None], valid[..., None].astype(jnp.float32)],
+        [rel_r, vel_r, take(other_radius)[..., None], flag[..., None].astype(jnp.float32)],
         axis=-1,
     )
     feats = jnp.where(valid[..., None], feats, 0.0)
