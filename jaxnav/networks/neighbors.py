@@ -6,9 +6,10 @@ The neighbour block is the observation's last part (see :mod:`jaxnav.sim.observa
 K slots of ``NEIGHBOR_FEATURES`` = 6 values ``(x, y, vx, vy, radius, flag)`` in the
 robot frame (m, m/s, m), ``flag`` 1 for a real disc (2 for a pedestrian with
 ``env.observation.neighbor_kind``) and 0 for padding (fewer than K other discs present;
-the slot is all zeros then); a slot is valid where ``flag > 0.5``, and the flag is also
-an input feature, which is how the kind reaches the encoder. A set encoder reads K from the input
-size, so a policy trained with K slots runs with any other K (the weights act per slot).
+the slot is all zeros then). A slot is valid where ``flag > 0.5``; the flag is also an
+input feature, which is how the kind reaches the encoder. A set encoder reads K from
+the input size, so a policy trained with K slots runs with any other K (the weights act
+per slot).
 
 * ``deepsets``: ``phi`` (an MLP, layers ``phi_{i}``) on every slot, then the sum, mean
   or max over the valid slots (0 when there is none).
@@ -18,9 +19,9 @@ size, so a policy trained with K slots runs with any other K (the weights act pe
   slot is valid).
 
 The set encoders see the neighbour block un-normalized (its features are metric and the
-flag must keep its values 0/1/2): :func:`raw_neighbors` makes the observation normalizer the
-identity there (still clipped to ``[-CLIP, CLIP]``), which also makes the exported
-normalizer K-agnostic.
+flag must keep its values 0/1/2): :func:`raw_neighbors` makes the observation
+normalizer the identity there (still clipped to ``[-CLIP, CLIP]``), which also makes the
+exported normalizer K-agnostic.
 """
 
 from __future__ import annotations
