@@ -1,7 +1,9 @@
 # Round 14 of the any-N multi-robot recipe (benchmarks/RESULTS.md): the shipped recipe
 # (configs/multirobot_anyn.yaml) with env.observation.neighbor_kind on, so a pedestrian's
 # neighbour slot reads flag 2 and a robot's 1: the policy can tell a disc that gives way
-# (its own policy) from an ORCA pedestrian that may not.
+# (its own policy) from an ORCA pedestrian that may not. NOT shipped: worse on nine of
+# eleven suites (crowd-10 0.64 against the shipped 0.75), and its crowd success hardly
+# moves when the flag is hidden again.
 # `python -m jaxnav.train config=benchmarks/pretrained/multirobot_anyn_round14.yaml`
 algo: ppo
 env:

@@ -41,6 +41,8 @@ env:
       # benchmarks/pretrained/multirobot_anyn_round3.yaml, multirobot_anyn_round13.yaml)
       - {name: random-obstacles, arena: [8.0, 8.0], min_goal_distance: 4.0, max_pedestrians: 10,
          num_pedestrians: [6, 10], weight: 0.15}
+  # pedestrians marked in the slots (observation.neighbor_kind) did not help either
+  # (RESULTS round 14; benchmarks/pretrained/multirobot_anyn_round14.yaml)
   observation: {num_neighbors: 6}
   reward: {preset: progress, weights: {proximity: -1.0, collision: -15.0, step: -0.01}}
   sensors:
