@@ -112,7 +112,6 @@ class NavEnv:
         self.layout = ObsLayout(
             cfg.lidar.num_beams, cfg.observation.frame_stack, cfg.observation.num_neighbors
         )
-        self.neighbor_kind = cfg.observation.neighbor_kind
         # the geodesic term's distance fields cost a grid relaxation per robot at reset:
         # only built when the term counts (weights are static: not in env.randomize)
         on = cfg.reward.weights.get("geodesic", 0.0) != 0.0
@@ -272,7 +271,7 @@ class NavEnv:
         robots = ~jnp.eye(n, dtype=bool) & a.present[None, :]  # absent robots are no one
         other_mask = jnp.concatenate([robots, jnp.broadcast_to(peds.mask[None], (n, m))], axis=1)
         other_flag = None
-        if self.neighbor_kind:  # tell pedestrians (who may not give way) from robots
+        if self.cfg.observation.neighbor_kind:  # pedestrians may not give way: mark them
             kinds = jnp.concatenate([jnp.full(n, ROBOT_FLAG), jnp.full(m, PEDESTRIAN_FLAG)])
             other_flag = jnp.broadcast_to(kinds[None], (n, n + m))
         neigh, gap = neighbor_features(

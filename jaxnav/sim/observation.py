@@ -21,7 +21,7 @@ sensor wrappers, on what the robot itself would see; the deploy builder applies 
 edit).
 
 The neighbour block is always last. Slot k (nearest first) is ``x, y, vx, vy, radius,
-valid`` at ``neighbors[0] + 6k``; a slot with no disc in it (fewer than K other discs
+flag`` at ``neighbors[0] + 6k``; a slot with no disc in it (fewer than K other discs
 present: absent robots of ``env.agents_range`` and padded pedestrians are no discs) is
 all zeros, its flag included. The set encoders of ``network.neighbors`` read the flag
 as the slot's mask (> 0.5) and take any K (see :mod:`jaxnav.networks.neighbors`).
@@ -111,7 +111,7 @@ def neighbor_features(
     _, idx = jax.lax.top_k(-gap, kk)  # (N, kk) nearest first
     take = lambda x: jnp.take_along_axis(x, idx[..., None] if x.ndim == 3 else idx, axis=1)
     valid = take(other_mask)
-    flag = valid.astype(jnp.float32) if other_flag is None else take(other_flag)
+    flag = valid if other_flag is None else take(other_flag)
     rel_r = to_frame(take(rel), theta[:, None])
     vel_r = to_frame(take(other_vel) - vel_world[:, None, :], theta[:, None])
     feats = jnp.concatenate(
