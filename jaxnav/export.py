@@ -1,12 +1,16 @@
 """Trained policy -> ``policy.npz`` (flat named weights) + ``policy.json`` (metadata).
 
     python -m jaxnav.export run_dir=RUN [checkpoint=best|latest|STEP] [out=DIR] [onnx=true]
-        [hide_beyond_goal=DEGREES]
+        [hide_beyond_goal=DEGREES] [velocity_filter=on|off]
 
-(also run automatically at the end of training). ``hide_beyond_goal`` exports the same
-weights with ``env.observation.hide_beyond_goal`` set (0 turns it off): the evaluation,
-the deploy builder and the ROS nodes then hide the returns beyond the goal for a policy
-trained without (``multirobot-anyn`` ships so; see its model card).
+(also run automatically at the end of training). ``velocity_filter=on`` (holonomic
+policies) writes the default safety filter of :mod:`jaxnav.deploy.velocity_filter` into
+policy.json: the deploy runtime, the ROS nodes and the evaluation then pass the
+network's actions through it (the ONNX graph stays the bare network).
+``hide_beyond_goal`` exports the same weights with ``env.observation.hide_beyond_goal``
+set (0 turns it off): the evaluation, the deploy builder and the ROS nodes then hide the
+returns beyond the goal for a policy trained without (``multirobot-anyn`` ships so; see
+its model card).
 
 The pair is everything :mod:`jaxnav.deploy` needs to run the policy with NumPy alone:
 
@@ -38,7 +42,8 @@ from flax import traverse_util
 
 import jaxnav
 from jaxnav.config import Config, to_dict
-from jaxnav.deploy.policy import HEAD_RULES, weights_sha256  # shared with the loader
+from jaxnav.deploy.policy import HEAD_RULES, check_metadata, weights_sha256  # the loader's
+from jaxnav.deploy.velocity_filter import FilterSpec
 from jaxnav.networks.neighbors import raw_neighbors
 from jaxnav.networks.normalizer import CLIP, RunningStats
 from jaxnav.sim.observation import NEIGHBOR_FEATURES
@@ -141,14 +146,19 @@ def export_policy(
     cfg: Config,
     env,
     algorithm: str,
+    velocity_filter: FilterSpec | None = None,
 ) -> Path:
     """Write ``<out>.npz`` and ``<out>.json``; ``normalize``: whether the policy used
-    ``obs_stats`` (identity normalizer otherwise). Returns the npz path."""
+    ``obs_stats`` (identity normalizer otherwise); ``velocity_filter``: the safety filter
+    policy.json names (None: none). Returns the npz path."""
     out = Path(out)
     if normalize and cfg.network.neighbors != "flat":  # what the learner's normalize did
         obs_stats = raw_neighbors(obs_stats, env.layout.slices["neighbors"])
     arrays = policy_arrays(actor_params, obs_stats, normalize)
     meta = policy_metadata(cfg, env, algorithm, policy_kind, arrays)
+    if velocity_filter is not None:
+        meta["velocity_filter"] = dataclasses.asdict(velocity_filter)
+        check_metadata(meta)  # a diff-drive or discrete policy cannot take it
     buf = io.BytesIO()
     np.savez(buf, **arrays)
     npz = out.with_suffix(".npz")
@@ -157,7 +167,9 @@ def export_policy(
     return npz
 
 
-def export_seeds(out: Path, cfg: Config, env, algo, state: Any) -> list[Path]:
+def export_seeds(
+    out: Path, cfg: Config, env, algo, state: Any, velocity_filter: FilterSpec | None = None
+) -> list[Path]:
     """Export every seed of a (seed-batched) training state: seed ``train.seed`` as
     ``<out>.npz``, the others as ``<out>_seed<N>.npz``."""
     paths = []
@@ -175,6 +187,7 @@ def export_seeds(out: Path, cfg: Config, env, algo, state: Any) -> list[Path]:
                 cfg,
                 env,
                 cfg.algo,
+                velocity_filter,
             )
         )
     return paths
@@ -187,15 +200,23 @@ def main(argv: list[str]) -> int:
 
     opts, rest = split_args(
         argv,
-        {"run_dir": "", "checkpoint": "latest", "out": "", "onnx": "false", "hide_beyond_goal": ""},
+        {
+            "run_dir": "",
+            "checkpoint": "latest",
+            "out": "",
+            "onnx": "false",
+            "hide_beyond_goal": "",
+            "velocity_filter": "off",
+        },
     )
     if rest:
         raise ConfigError(
             rest[0].split("=")[0],
-            "unknown option (run_dir, checkpoint, out, onnx, hide_beyond_goal)",
+            "unknown option (run_dir, checkpoint, out, onnx, hide_beyond_goal, velocity_filter)",
         )
-    if opts["onnx"] not in ("true", "false"):
-        raise ConfigError("onnx", "expected true or false")
+    for key, choices in (("onnx", ("true", "false")), ("velocity_filter", ("on", "off"))):
+        if opts[key] not in choices:
+            raise ConfigError(key, f"expected {' or '.join(choices)}, got {opts[key]!r}")
     if not opts["run_dir"]:
         raise ConfigError("run_dir", "give the run directory: run_dir=runs/...")
     hide = None
@@ -205,13 +226,22 @@ def main(argv: list[str]) -> int:
         except ValueError:
             raise ConfigError("hide_beyond_goal", "expected degrees, e.g. 45") from None
     cfg, env, algo, state = load_run(opts["run_dir"], opts["checkpoint"])
+    spec = None
+    if opts["velocity_filter"] == "on":
+        if env.kind != "holonomic" or env.actions != "continuous":
+            raise ConfigError(
+                "velocity_filter",
+                f"needs a holonomic policy with continuous actions (this run: {env.kind}, "
+                f"{env.actions}): leave it off",
+            )
+        spec = FilterSpec()
     if hide is not None:  # the observation's layout and size are unchanged by it
         o = dataclasses.replace(cfg.env.observation, hide_beyond_goal=hide)
         cfg = dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, observation=o))
     out = Path(opts["out"] or opts["run_dir"])
     out.mkdir(parents=True, exist_ok=True)
     name = "policy" if opts["checkpoint"] == "latest" else f"policy_{opts['checkpoint']}"
-    for path in export_seeds(out / name, cfg, env, algo, state):
+    for path in export_seeds(out / name, cfg, env, algo, state, spec):
         print(f"wrote {path} and {path.with_suffix('.json')}")
         if opts["onnx"] == "true":
             from jaxnav.onnx_export import to_onnx

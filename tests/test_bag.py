@@ -270,7 +270,7 @@ def test_replay_matches_deploy_and_reports_the_recorded_difference(tmp_path, fmt
         beams = builder.scan_from_laserscan(ranges, -math.pi, INC, RMIN, RMAX)
         obs = builder.build(beams, builder.goal_in_robot_frame(pose, goal), vel)
         v, w = policy.command(obs)
-        builder.record_action(policy.raw_action(obs))
+        builder.record_action(policy.act(obs))
         acc = (rob["max_acc_v"], rob["max_acc_w"])
         v, w = limit_acceleration((float(v), float(w)), vel, "diff", 0.2, *acc)
         res = shield(v, w, beams, builder.beam_angles, rob["min_v"], rob["max_v"][1], rob["max_w"])

@@ -202,7 +202,7 @@ def test_policy_runner_is_the_deploy_recipe(tiny_policy):
             vel,
         )
         v, w = policy.command(obs)
-        builder.record_action(policy.raw_action(obs))
+        builder.record_action(policy.act(obs))
         # held to the trained acceleration limits from the measured velocity, then shielded
         acc = (r["max_acc_v"], r["max_acc_w"])
         v, w = limit_acceleration((float(v), float(w)), vel, "diff", runner.dt, *acc)

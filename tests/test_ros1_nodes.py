@@ -129,7 +129,7 @@ def _expected(policy_path, count):
     for _ in range(count):
         obs = builder.build(scan, builder.goal_in_robot_frame(POSE, GOAL), VEL)
         v, w = policy.command(obs)
-        builder.record_action(policy.raw_action(obs))
+        builder.record_action(policy.act(obs))
         res = shield(v, w, scan, builder.beam_angles, r["min_v"], r["max_v"][1], r["max_w"])
         out.append((res.v, res.w))
     return np.asarray(out)

@@ -60,7 +60,7 @@ def simulate(policy: str, seed: int = 0, steps: int = 0, agent: int = 0) -> Epis
     env, params = jaxnav.make_env(loaded.env, wrap=False)
     if not 0 <= agent < env.num_agents:
         raise ConfigError("--agent", f"must be in [0, {env.num_agents}), got {agent}")
-    act = loaded.make(env)
+    act = loaded.controller(env)
     reset, step = jax.jit(env.reset), jax.jit(env.step)
     decide = jax.jit(act)
     key = jax.random.PRNGKey(seed)

@@ -7,9 +7,11 @@ scan = builder.scan_from_laserscan(msg.ranges, msg.angle_min, msg.angle_incremen
                                    msg.range_min, msg.range_max)
 obs = builder.build(scan, builder.goal_in_robot_frame(pose, goal), (v, omega))
 v_cmd, w_cmd = policy.command(obs)
-builder.record_action(policy.raw_action(obs))
+builder.record_action(policy.act(obs))
 
-or, the same step with the acceleration limits and the shield, as the ROS nodes run it::
+(``act`` and ``command`` pass through the policy.json's velocity filter, if it has
+one); or, the same step with the acceleration limits and the shield, as the ROS nodes
+run it::
 
 runner = PolicyRunner(load_policy(resolve_policy("policy.npz")))
 cmd = runner.step(runner.scan(msg.ranges, ...), (x, y, yaw), (v, omega), goal_xy)
@@ -30,10 +32,12 @@ from jaxnav.deploy.runner import (
     yaw_of_quaternion,
 )
 from jaxnav.deploy.shield import ShieldResult, front_nearest, shield, too_close
+from jaxnav.deploy.velocity_filter import FilterSpec, filter_velocity
 
 __all__ = [
     "LIMIT_FROM",
     "Command",
+    "FilterSpec",
     "ObservationBuilder",
     "Policy",
     "PolicyFileError",
@@ -41,6 +45,7 @@ __all__ = [
     "ProgressChecker",
     "RateMonitor",
     "ShieldResult",
+    "filter_velocity",
     "front_nearest",
     "limit_acceleration",
     "load_policy",

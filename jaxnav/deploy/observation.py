@@ -223,7 +223,7 @@ class ObservationBuilder:
         return neighbor_slots(pose_xy_yaw, vel_world, self.radius, others, k, self.neighbor_kind)
 
     def record_action(self, action: np.ndarray) -> None:
-        """Remember the action sent (``policy.raw_action``: a normalized (2,) action or
+        """Remember the action sent (``policy.act``: a normalized (2,) action or
         a discrete index) as the next observation's prev_action."""
         a = np.asarray(action)
         if a.ndim == 0:  # discrete: the simulator records the table row

@@ -27,6 +27,7 @@ from jaxnav.deploy.neighbors import (
     encode_neighbors,
     neighbor_layers,
 )
+from jaxnav.deploy.velocity_filter import FilterSpec, filter_velocity
 
 SUPPORTED_FORMATS = (1, 2)  # jaxnav.export writes the newest
 # network.policy -> the layer whose output is the action: clipped (gaussian), scaled
@@ -132,6 +133,27 @@ def check_metadata(meta: dict, where: str = "policy.json") -> None:
             f"{where}: observation.hide_beyond_goal {hide!r} must be degrees in [0, 180], "
             f"equal to env.observation.hide_beyond_goal ({trained!r})"
         )
+    velocity_filter(meta, where)
+
+
+def velocity_filter(meta: dict, where: str = "policy.json") -> FilterSpec | None:
+    """The ``velocity_filter`` section of ``meta`` (None when absent or null);
+    PolicyFileError for bad values or a policy that is not holonomic and continuous."""
+    data = meta.get("velocity_filter")
+    if data is None:
+        return None
+    action = meta.get("action", {})
+    if action.get("kinematics") != "holonomic" or action.get("type") != "continuous":
+        raise PolicyFileError(
+            f"{where}: velocity_filter needs a holonomic policy with continuous actions "
+            f"(this one: {action.get('kinematics')!r}, {action.get('type')!r})"
+        )
+    if not isinstance(data, dict):
+        raise PolicyFileError(f"{where}: velocity_filter must be a mapping, got {data!r}")
+    try:
+        return FilterSpec.from_dict(data)
+    except (TypeError, ValueError) as e:
+        raise PolicyFileError(f"{where}: {e}") from None
 
 
 def upgrade_weights(
@@ -163,7 +185,9 @@ class Policy:
     """A deterministic policy: ``act(obs)`` for obs (obs_dim,) or (B, obs_dim).
 
     ``w`` holds the weights under format-2 names whatever the file's format; ``source``
-    names the file in error messages."""
+    names the file in error messages. ``velocity_filter`` is policy.json's safety filter
+    (None without one): ``act`` and ``command`` pass the network's action through it,
+    ``raw_action`` does not."""
 
     def __init__(self, arrays: dict[str, np.ndarray], meta: dict, source: str = "policy.npz"):
         check_metadata(meta, str(Path(source).with_suffix(".json")))
@@ -182,6 +206,7 @@ class Policy:
         clip = meta["observation"]["normalization"]
         self._clip, self._eps = float(clip["clip"]), float(clip["eps"])
         self._head = HEADS[net["policy"]]
+        self.velocity_filter = velocity_filter(meta, str(Path(source).with_suffix(".json")))
         self._neighbors = net.get("neighbors", "flat")
         self._set = self._neighbors != "flat"
         if self._set:
@@ -250,7 +275,8 @@ class Policy:
         return x
 
     def raw_action(self, obs: np.ndarray) -> np.ndarray:
-        """Normalized action: (B, 2) in [-1, 1], or (B,) discrete indices."""
+        """The network's normalized action: (B, 2) in [-1, 1], or (B,) discrete indices
+        (before any velocity filter)."""
         obs = np.asarray(obs, np.float32)
         out = self.head_output(obs[None] if obs.ndim == 1 else obs)
         a = head_action(self.meta["network"]["policy"], out)
@@ -274,12 +300,29 @@ class Policy:
         x = np.clip((x - mean) / np.sqrt(var + self._eps), -self._clip, self._clip)
         return self._dense(self._encode(x), self._head)
 
-    act = raw_action
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """The normalized action to send (what :meth:`ObservationBuilder.record_action`
+        takes): the network's, through the velocity filter when the policy has one."""
+        a = self.raw_action(obs)
+        if self.velocity_filter is None:
+            return a
+        o = self.meta["observation"]
+        x = np.asarray(obs, np.float32)
+        angles = o["lidar_angle_min"] + o["lidar_angle_increment"] * np.arange(o["num_beams"])
+        out, _ = filter_velocity(
+            np.atleast_2d(x),
+            np.atleast_2d(a),
+            o["slices"],
+            angles.astype(np.float32),
+            float(o["lidar_max_range"]),
+            self.velocity_filter,
+        )
+        return out[0] if x.ndim == 1 else out
 
     def command(self, obs: np.ndarray) -> np.ndarray:
         """Physical command(s) for observation(s): (v m/s, omega rad/s) for differential
         drive or body (vx, vy) m/s for holonomic robots; (2,) or (B, 2)."""
-        a = self.raw_action(obs)
+        a = self.act(obs)
         if self.discrete:
             table = np.asarray(self.meta["action"]["table"], np.float32)
             a = table[a]

@@ -138,7 +138,7 @@ class PolicyRunner:
             slots = self.builder.neighbors_from_tracks(pose_xy_yaw, velocity, others)
         obs = self.builder.build(scan_m, goal, velocity, slots)
         v, w = (float(x) for x in self.policy.command(obs))
-        self.builder.record_action(self.policy.raw_action(obs))
+        self.builder.record_action(self.policy.act(obs))
         if self.acc is not None:
             start = velocity
             if self.limit_from == "command" and self._sent is not None:

@@ -3,7 +3,8 @@
     python -m jaxnav.eval policy=RUN_DIR|PATH/policy.npz[,...] | baseline=NAME[,...] \\
         suite=NAME[,NAME...] [episodes=N] [seed=S] [out=DIR] [robustness=true] [gif=K] \\
         [embedding=pca|tsne|none] [probe=true] [astar=true] [checkpoint=latest|best|STEP] \\
-        [replay=failures.npz] [sensors=policy|perfect] [env.section.key=value ...]
+        [replay=failures.npz] [sensors=policy|perfect] [velocity_filter=policy|on|off] \\
+        [env.section.key=value ...]
 
 ``policy`` and ``baseline`` may both be given (comma-separated lists): every controller
 runs every suite on the same worlds, side by side. ``env.*`` overrides apply to every
@@ -12,7 +13,10 @@ failed cases of an earlier evaluation instead of suites. ``sensors=perfect`` run
 policy trained with the realism wrappers on perfect sensors (the default, ``policy``,
 keeps the sensors it trained with; ``robustness=true`` always starts from perfect ones).
 ``replay`` runs each failed case in the env it was saved with: ``env.*`` overrides and
-``sensors`` do not apply to it.
+``sensors`` do not apply to it. ``velocity_filter``: ``policy`` (the default) passes a
+policy's actions through the safety filter its policy.json names (as the robot side
+does), ``off`` evaluates the bare network, ``on`` puts the default filter
+(:mod:`jaxnav.deploy.velocity_filter`) behind every controller, baselines included.
 """
 
 from __future__ import annotations
@@ -41,6 +45,7 @@ OPTIONS = {
     "checkpoint": "latest",
     "replay": "",
     "sensors": "policy",
+    "velocity_filter": "policy",
 }
 
 
@@ -67,6 +72,24 @@ def _env_overrides(rest: list[str]) -> dict:
     except OmegaConfBaseException as e:
         raise ConfigError("env", f"cannot parse overrides: {e}".splitlines()[0]) from None
     return data["env"]
+
+
+def with_filter(loaded, choice: str):
+    """``loaded`` with the velocity filter of ``velocity_filter=choice`` (policy|on|off);
+    a changed filter shows in its table label (``+filter``, ``-filter``)."""
+    import dataclasses
+
+    from jaxnav.deploy.velocity_filter import FilterSpec
+
+    if choice not in ("policy", "on", "off"):
+        raise ConfigError("velocity_filter", f"expected policy, on or off, got {choice!r}")
+    if choice == "policy":
+        return loaded
+    spec = FilterSpec() if choice == "on" else None
+    if spec == loaded.velocity_filter:
+        return loaded
+    tag = "+filter" if spec is not None else "-filter"
+    return dataclasses.replace(loaded, name=loaded.name + tag, velocity_filter=spec)
 
 
 def main(argv: list[str]) -> int:
@@ -110,6 +133,7 @@ def main(argv: list[str]) -> int:
     controllers = [
         load_controller(**{kind: name}, checkpoint=opts["checkpoint"]) for kind, name in names
     ]
+    controllers = [with_filter(c, opts["velocity_filter"]) for c in controllers]
     out = Path(opts["out"] or f"evals/{time.strftime('%Y%m%d-%H%M%S')}")
     out.mkdir(parents=True, exist_ok=True)
     command = "python -m jaxnav.eval " + " ".join(shlex.quote(a) for a in argv)

@@ -30,6 +30,7 @@ import jax
 import jax.numpy as jnp
 
 from jaxnav.config import ConfigError, EnvConfig, NetworkConfig, from_dict
+from jaxnav.deploy.velocity_filter import FilterSpec, filter_velocity
 
 Controller = Callable[[jax.Array, jax.Array, Any, Any], jax.Array]
 # make(env) -> Controller for a bare NavEnv (baselines need its kinematics and layout)
@@ -49,6 +50,8 @@ class Loaded:
         source: where it came from (a path, or ``baseline``).
         neighbor_start: for a set encoder of the neighbours (``network.neighbors``), where
             its slots start: it then takes any number of them (None otherwise).
+        velocity_filter: the safety filter its actions pass through (policy.json's
+            ``velocity_filter``, or the CLI's ``velocity_filter=``), None for none.
     """
 
     name: str
@@ -57,6 +60,12 @@ class Loaded:
     obs_size: int | None
     source: str
     neighbor_start: int | None = None
+    velocity_filter: FilterSpec | None = None
+
+    def controller(self, env) -> Controller:
+        """Its controller for the bare ``env``, behind its velocity filter if it has one."""
+        act = self.make(env)
+        return act if self.velocity_filter is None else filtered(act, env, self.velocity_filter)
 
     def expected_size(self, env) -> int | None:
         """The observation size it takes in ``env`` (a bare or wrapped NavEnv)."""
@@ -64,6 +73,33 @@ class Loaded:
         if start is not None and env.layout.slices["neighbors"][0] == start:
             return env.obs_size  # the same observation but for the number of neighbours
         return self.obs_size
+
+
+def filtered(controller: Controller, env, spec: FilterSpec) -> Controller:
+    """``controller`` with its actions passed through the velocity-obstacle filter
+    (:mod:`jaxnav.deploy.velocity_filter`, the robot side's code run with jax.numpy)
+    for the bare ``env``.
+
+    Raises:
+        ConfigError: ``velocity_filter`` for a robot that is not holonomic with
+            continuous actions (the filter picks among body velocities).
+    """
+    from jaxnav.sim.raycast import beam_offsets
+
+    if env.kind != "holonomic" or env.actions != "continuous":
+        raise ConfigError(
+            "velocity_filter",
+            f"needs a holonomic robot with continuous actions (this env: {env.kind}, "
+            f"{env.actions}): set velocity_filter=off",
+        )
+    slices = env.layout.slices
+
+    def act(key, obs, state, params):
+        a = controller(key, obs, state, params)
+        angles = beam_offsets(env.num_beams, params.lidar.fov)
+        return filter_velocity(obs, a, slices, angles, params.lidar.max_range, spec, jnp)[0]
+
+    return act
 
 
 def from_policy_fn(fn: Callable[[jax.Array], jax.Array]) -> Controller:
@@ -209,7 +245,7 @@ def _policy_file(path: Path) -> Loaded:
         return act
 
     name = path.parent.name if path.stem == "policy" and path.parent.name else path.stem
-    return Loaded(name, make, env_cfg, pol.obs_dim, str(path), start)
+    return Loaded(name, make, env_cfg, pol.obs_dim, str(path), start, pol.velocity_filter)
 
 
 def _resized(x: jax.Array, start: int, size: int, fill: float) -> jax.Array:

@@ -77,7 +77,7 @@ def _env_and_controller(loaded: Loaded, cfg: EnvConfig, label: str = ""):
     env, params = eval_env(cfg)
     what = f"{loaded.name} on {label or cfg.scenario.name}"
     check_observation(env, loaded.expected_size(env), what)
-    return env, params, loaded.make(env.unwrapped)
+    return env, params, loaded.controller(env.unwrapped)
 
 
 def reference_paths(

@@ -1,0 +1,161 @@
+"""A velocity-obstacle safety filter between a holonomic policy and its robot.
+
+The policy proposes a velocity. The filter keeps it when, if everything kept its
+current velocity, no disc the robot sees and no lidar return would be touched within a
+time horizon (a velocity obstacle, Fiorini & Shiller 1998). Otherwise it sends the
+candidate velocity nearest the proposal that is safe for the horizon: the proposal
+slowed down, turned by up to 180 degrees, or a standstill. When none is safe, it sends
+the one whose first contact comes last.
+
+The filter is a pure function of the observation the policy itself receives: the
+neighbour slots, the robot's own radius, top speed and velocity, and the latest lidar
+frame. The robot side (:class:`jaxnav.deploy.Policy`, NumPy) and the evaluation
+(:func:`jaxnav.eval.controller.filtered`, JAX) therefore compute the same thing from the
+same vector, through the one implementation here. ``xp`` is ``numpy`` or
+``jax.numpy``.
+
+* Each neighbour slot gives a disc's position, radius and velocity (the slot's relative
+  velocity plus the robot's own). Discs are checked over ``horizon`` s and grown by
+  ``margin`` m.
+* Lidar returns are static points, checked over ``wall_horizon`` s. A return within
+  :data:`POINT_IN_DISC` m of a neighbour's edge belongs to that neighbour, which its slot
+  already describes with its motion. Discs beyond the K slots stay static points.
+* The candidates are the proposal ``u`` itself, then speeds 1, 0.6 and 0.3 times
+  ``max(|u|, max_v / 2)`` in 12 directions 30 degrees apart (starting at ``u``'s
+  direction), then a standstill.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+NEIGHBOR_FEATURES = 6  # x, y, vx, vy, radius, flag (jaxnav.sim.observation)
+SPEEDS = (1.0, 0.6, 0.3)  # candidate speeds, as fractions of the reference speed
+TURNS = tuple(math.radians(30.0 * k) for k in range(12))  # from the proposal's direction
+NUM_CANDIDATES = 2 + len(SPEEDS) * len(TURNS)
+POINT_IN_DISC = 0.15  # m: a lidar return this close to a neighbour's edge is that neighbour
+
+
+@dataclasses.dataclass(frozen=True)
+class FilterSpec:
+    """What the filter checks (``velocity_filter`` in policy.json)."""
+
+    horizon: float = 1.0  # s without touching any neighbour disc
+    margin: float = 0.05  # m added to every neighbour's radius
+    wall_horizon: float = 0.5  # s without touching any lidar return
+    wall_margin: float = 0.02  # m kept from lidar returns
+
+    def __post_init__(self) -> None:
+        for name, positive, unit in (
+            ("horizon", True, "s"),
+            ("wall_horizon", True, "s"),
+            ("margin", False, "m"),
+            ("wall_margin", False, "m"),
+        ):
+            v = getattr(self, name)
+            if not (v > 0 if positive else v >= 0):
+                bound = "> 0" if positive else ">= 0"
+                raise ValueError(f"velocity_filter.{name} must be {bound} {unit}, got {v}")
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> FilterSpec:
+        """A spec from policy.json's ``velocity_filter`` mapping (ValueError naming an
+        unknown or bad key)."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"velocity_filter.{unknown[0]} is not a key (known: {sorted(known)})")
+        return cls(**{k: float(v) for k, v in data.items()})
+
+
+def candidate_velocities(u, max_v, xp=np):
+    """(N, C) x 2 candidate velocities (m/s, robot frame) for proposals ``u`` (N, 2) and
+    top speeds ``max_v`` (N,): ``u`` itself first, a standstill last."""
+    speed = xp.linalg.norm(u, axis=-1)
+    heading = xp.where(speed > 1e-6, xp.arctan2(u[:, 1], u[:, 0]), 0.0)
+    ref = xp.maximum(speed, 0.5 * max_v)
+    ang = heading[:, None] + xp.asarray(TURNS, u.dtype)[None]  # (N, T)
+    unit = xp.stack([xp.cos(ang), xp.sin(ang)], axis=-1)  # (N, T, 2)
+    speeds = ref[:, None] * xp.asarray(SPEEDS, u.dtype)[None]  # (N, S)
+    ring = (speeds[:, :, None, None] * unit[:, None]).reshape(u.shape[0], -1, 2)
+    return xp.concatenate([u[:, None], ring, xp.zeros_like(u[:, None])], axis=1)
+
+
+def time_to_contact(p, w, r, xp=np):
+    """Time (s) until a point at ``p`` moving at ``w`` (..., 2; relative to the robot)
+    first comes within ``r`` (...) of it; inf if never. A point already within: 0 while
+    closing in, inf while moving apart (backing out of a contact is safe)."""
+    a = xp.sum(w * w, axis=-1)
+    b = xp.sum(p * w, axis=-1)
+    c = xp.sum(p * p, axis=-1) - r * r
+    disc = b * b - a * c
+    t = (-b - xp.sqrt(xp.maximum(disc, 0.0))) / xp.maximum(a, 1e-12)
+    t = xp.where((b < 0) & (disc > 0), xp.maximum(t, 0.0), xp.inf)
+    return xp.where(c <= 0, xp.where(b < 0, 0.0, xp.inf), t)
+
+
+def filter_velocity(
+    obs,
+    action,
+    slices: Mapping[str, Sequence[int]],
+    beam_angles,
+    max_range: float,
+    spec: FilterSpec,
+    xp=np,
+):
+    """Filter holonomic actions given the observations they were chosen from.
+
+    Args:
+        obs: (N, D) observations (the layout of ``slices``, any number of neighbour
+            slots after ``slices["neighbors"][0]``).
+        action: (N, 2) normalized actions in [-1, 1]: body velocity over ``max_v``.
+        slices: the observation's index ranges (policy.json ``observation.slices``).
+        beam_angles: (B,) the lidar beams' angles in the robot frame (rad).
+        max_range: the lidar range (m) the observation's ranges are divided by.
+
+    Returns:
+        the filtered actions (N, 2) and whether each one was changed (N,) bool.
+    """
+    n = obs.shape[0]
+    own = slices["self"][0]
+    radius, max_v = obs[:, own], obs[:, own + 1]
+    vel = obs[:, slices["velocity"][0] : slices["velocity"][1]] * max_v[:, None]
+    u = xp.clip(action, -1.0, 1.0) * max_v[:, None]
+    u = u * xp.minimum(1.0, max_v / xp.maximum(xp.linalg.norm(u, axis=-1), 1e-12))[:, None]
+    cand = candidate_velocities(u, max_v, xp)  # (N, C, 2)
+
+    slots = obs[:, slices["neighbors"][0] :].reshape(n, -1, NEIGHBOR_FEATURES)
+    valid = slots[..., 5] > 0.5  # (N, K)
+    pos, rad = slots[..., 0:2], slots[..., 4]
+    moving = slots[..., 2:4] + vel[:, None]  # each disc's own velocity, robot frame
+    reach = radius[:, None] + rad + spec.margin  # (N, K)
+    t_disc = time_to_contact(
+        pos[:, None], moving[:, None] - cand[:, :, None], reach[:, None], xp
+    )  # (N, C, K)
+    t_disc = xp.min(xp.where(valid[:, None], t_disc, xp.inf), axis=-1, initial=xp.inf)
+
+    b = beam_angles.shape[0]
+    end = slices["lidar"][1]
+    ranges = obs[:, end - b : end] * max_range  # the latest frame, metres (N, B)
+    points = ranges[..., None] * xp.stack([xp.cos(beam_angles), xp.sin(beam_angles)], -1)
+    edge = xp.linalg.norm(points[:, :, None] - pos[:, None], axis=-1) - rad[:, None]  # (N,B,K)
+    on_disc = xp.any(valid[:, None] & (edge < POINT_IN_DISC), axis=-1)
+    is_point = (ranges < max_range * (1.0 - 1e-4)) & ~on_disc  # a return, not a neighbour
+    t_wall = time_to_contact(
+        points[:, None], -cand[:, :, None], (radius + spec.wall_margin)[:, None, None], xp
+    )  # (N, C, B)
+    t_wall = xp.min(xp.where(is_point[:, None], t_wall, xp.inf), axis=-1)
+
+    safe = (t_disc >= spec.horizon) & (t_wall >= spec.wall_horizon)
+    dist = xp.sum((cand - u[:, None]) ** 2, axis=-1)
+    # nothing safe: the candidate whose first contact (in horizons) comes last
+    last = xp.minimum(t_disc / spec.horizon, t_wall / spec.wall_horizon) - 1e-3 * dist
+    score = xp.where(xp.any(safe, axis=-1, keepdims=True), xp.where(safe, -dist, -xp.inf), last)
+    pick = xp.argmax(score, axis=-1)
+    out = xp.take_along_axis(cand, pick[:, None, None], axis=1)[:, 0]
+    return out / xp.maximum(max_v, 1e-9)[:, None], pick != 0
