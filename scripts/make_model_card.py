@@ -266,6 +266,13 @@ def main(argv: list[str]) -> int:
             "bearing (`observation.hide_beyond_goal`)."
             if (hide := meta["observation"].get("hide_beyond_goal", 0))
             else "."
+        )
+        + (
+            " Actions pass through the velocity filter (policy.json `velocity_filter`: "
+            + ", ".join(f"{k} {v:g}" for k, v in vf.items())
+            + '; README "Exported policies").'
+            if (vf := meta.get("velocity_filter"))
+            else ""
         ),
         f"- Command: `{training['command']}` (config: `config.yaml` beside this card).",
         f"- {training['env_steps']:,} env steps in {minutes:.1f} min on {training['machine']} "

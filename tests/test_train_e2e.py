@@ -125,6 +125,9 @@ def test_export_can_switch_hide_beyond_goal_on_for_the_same_weights(full_run, tm
     with pytest.raises(ConfigError) as e:
         export_main([f"run_dir={full_run}", f"out={tmp_path}", "hide_beyond_goal=200"])
     assert e.value.key == "hide_beyond_goal"
+    with pytest.raises(ConfigError, match="holonomic") as e:  # a diff-drive run
+        export_main([f"run_dir={full_run}", f"out={tmp_path}", "velocity_filter=on"])
+    assert e.value.key == "velocity_filter"
 
 
 def test_damaged_and_half_written_checkpoints_are_skipped(tmp_path):

@@ -240,3 +240,28 @@ def test_eval_cli_velocity_filter_choices():
     assert with_filter(on, "off").velocity_filter is None
     with pytest.raises(ConfigError, match="expected policy, on or off"):
         with_filter(orca, "yes")
+
+
+def test_export_writes_the_filter_for_a_holonomic_policy(tmp_path):
+    import jax
+
+    import jaxnav
+    from jaxnav.algorithms import make_algorithm
+    from jaxnav.deploy import load_policy
+    from jaxnav.deploy.policy import PolicyFileError
+    from jaxnav.export import export_policy
+
+    def export(dynamics):
+        cfg = jaxnav.load_config(
+            None, [f"env.dynamics={dynamics}", "env.lidar.num_beams=8", "network.hidden=[8]"]
+        )
+        env, params = jaxnav.make_env(cfg.env)
+        algo = make_algorithm(cfg, env, params)
+        actor, stats = algo.policy_params(jax.jit(algo.init)(jax.random.PRNGKey(0)))
+        return export_policy(
+            tmp_path / dynamics, actor, stats, True, algo.policy_kind, cfg, env, cfg.algo, SPEC
+        )
+
+    assert load_policy(export("holonomic")).velocity_filter == SPEC
+    with pytest.raises(PolicyFileError, match="needs a holonomic policy"):
+        export("turtlebot3_burger")
