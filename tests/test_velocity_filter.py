@@ -211,8 +211,10 @@ def test_deploy_policy_applies_its_filter():
     filtered = with_f.act(obs)
     assert not np.allclose(filtered, raw)
     np.testing.assert_allclose(with_f.act(obs[None])[0], filtered, atol=1e-6)
-    cmd = with_f.command(obs)  # the filtered action, in m/s
-    assert np.dot(cmd, filtered) == pytest.approx(np.linalg.norm(cmd) * np.linalg.norm(filtered))
+    # the filtered action in m/s, scaled by this robot's own top speed (1 m/s; the
+    # policy's range tops out at 1.5)
+    assert with_f.meta["robot"]["max_v"][1] == 1.5
+    np.testing.assert_allclose(with_f.command(obs), filtered * 1.0, atol=1e-6)
 
     def bad(meta):
         meta["velocity_filter"] = {"horizon": -1.0}

@@ -321,13 +321,26 @@ class Policy:
 
     def command(self, obs: np.ndarray) -> np.ndarray:
         """Physical command(s) for observation(s): (v m/s, omega rad/s) for differential
-        drive or body (vx, vy) m/s for holonomic robots; (2,) or (B, 2)."""
-        a = self.act(obs)
+        drive or body (vx, vy) m/s for holonomic robots; (2,) or (B, 2). A holonomic
+        robot's speed scale is the top speed its observation states (the ``self``
+        slot), as in the simulator, where each robot scales by its own."""
+        x = np.asarray(obs, np.float32)
+        own = None
+        if self.meta["action"]["kinematics"] == "holonomic":
+            own = x[..., self.meta["observation"]["slices"]["self"][0] + 1]
+        return self.command_of(self.act(x), own)
+
+    def command_of(self, action: np.ndarray, max_v=None) -> np.ndarray:
+        """The physical command(s) of normalized action(s) from :meth:`act` (see
+        :meth:`command`); ``max_v`` (m/s, scalar or (B,)) the robot's top speed, by
+        default the top of policy.json's ``robot.max_v`` range."""
+        a = action
         if self.discrete:
             table = np.asarray(self.meta["action"]["table"], np.float32)
             a = table[a]
         robot = self.meta["robot"]
-        max_v, min_v, max_w = robot["max_v"][1], robot["min_v"], robot["max_w"]
+        min_v, max_w = robot["min_v"], robot["max_w"]
+        max_v = np.asarray(robot["max_v"][1] if max_v is None else max_v, np.float32)
         a = np.asarray(a, np.float32)
         if self.meta["action"]["kinematics"] == "diff":
             if self.discrete:
@@ -335,9 +348,10 @@ class Policy:
             else:
                 v = min_v + 0.5 * (a[..., 0] + 1.0) * (max_v - min_v)
             return np.stack([v, a[..., 1] * max_w], axis=-1)
-        vel = a * max_v
+        top = max_v[..., None]  # per row
+        vel = a * top
         n = np.linalg.norm(vel, axis=-1, keepdims=True)
-        return vel * np.minimum(1.0, max_v / np.maximum(n, 1e-12))
+        return vel * np.minimum(1.0, top / np.maximum(n, 1e-12))
 
 
 def load_policy(path: str | Path) -> Policy:

@@ -67,7 +67,9 @@ class PolicyRunner:
     ``limit_from="command"`` starts it from the last command sent instead (the measured
     velocity on the first tick after :meth:`reset`), so the commands ramp at the trained
     rate whatever the odometry says. ``limit_acceleration=False`` sends the policy's
-    commands as they are.
+    commands as they are. ``radius`` (m) and ``max_v`` (m/s) are this robot's: what its
+    observation states and what its holonomic commands are scaled by (default: the top
+    of policy.json's ranges, as the ROS nodes run).
     """
 
     def __init__(
@@ -77,6 +79,8 @@ class PolicyRunner:
         goal_tolerance: float = 0.2,
         limit_acceleration: bool = True,
         limit_from: str = "odometry",
+        radius: float | None = None,
+        max_v: float | None = None,
     ) -> None:
         if limit_from not in LIMIT_FROM:
             raise ValueError(
@@ -93,7 +97,7 @@ class PolicyRunner:
             if limit_acceleration and None not in (r.get("max_acc_v"), r.get("max_acc_w"))
             else None
         )
-        self.builder = ObservationBuilder(policy.meta)
+        self.builder = ObservationBuilder(policy.meta, radius, max_v)
         self.stop_distance = float(stop_distance)
         self.goal_tolerance = float(goal_tolerance)
         self.dt = float(policy.meta["action"]["dt"])
@@ -137,8 +141,9 @@ class PolicyRunner:
         if others is not None:
             slots = self.builder.neighbors_from_tracks(pose_xy_yaw, velocity, others)
         obs = self.builder.build(scan_m, goal, velocity, slots)
-        v, w = (float(x) for x in self.policy.command(obs))
-        self.builder.record_action(self.policy.act(obs))
+        action = self.policy.act(obs)
+        v, w = (float(x) for x in self.policy.command_of(action, self.builder.max_v))
+        self.builder.record_action(action)
         if self.acc is not None:
             start = velocity
             if self.limit_from == "command" and self._sent is not None:
