@@ -82,17 +82,12 @@ def test_candidates_start_with_the_proposal_and_end_standing():
     np.testing.assert_allclose(np.unique(speeds.round(5)), [0.15, 0.3, 0.5], atol=1e-5)
 
 
-def _filter(obs, action, xp=np):
+def _filter(obs, action):
+    """One robot's filtered action and whether it changed (NumPy)."""
     out, changed = filter_velocity(
-        xp.asarray(np.atleast_2d(obs)),
-        xp.asarray(np.atleast_2d(action), jnp.float32 if xp is jnp else np.float32),
-        SLICES,
-        xp.asarray(ANGLES),
-        MAX_RANGE,
-        SPEC,
-        xp,
+        obs[None], np.asarray(action, np.float32)[None], SLICES, ANGLES, MAX_RANGE, SPEC
     )
-    return np.asarray(out)[0], bool(np.asarray(changed)[0])
+    return out[0], bool(changed[0])
 
 
 def test_a_safe_proposal_passes_unchanged():

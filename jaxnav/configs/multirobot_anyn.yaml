@@ -4,7 +4,8 @@
 # the crossing suites' robots (radius 0.2-0.8 m, top speed 0.5-1.5 m/s drawn per robot),
 # on a mixture of random crossings, circle swaps and crossings among ORCA pedestrians,
 # with the realism wrappers on. Round 2 (benchmarks/RESULTS.md): 6 neighbour slots instead
-# of 3, collision -15 instead of -5, a small time penalty and a crowd entry.
+# of 3, collision -15 instead of -5, a small time penalty and a crowd entry. Round 15:
+# 1.9M steps (55 min), exported behind the velocity filter (velocity_filter=on).
 # Reproduce: scripts/train_pretrained.sh.
 algo: ppo
 env:
@@ -54,7 +55,10 @@ env:
 network: {hidden: [256, 256], neighbors: attention, neighbor_hidden: [64, 64]}
 ppo: {num_steps: 64, num_epochs: 4, num_minibatches: 4}
 train:
-  total_steps: 2500000  # the shipped run: 2,502,656 steps in 76 min, alone on 2 cores
+  # the shipped run (round 15): 1,900,544 steps in 55 min, alone on 2 cores; seed 0 at
+  # 2.5M steps (76 min) shipped until then
+  total_steps: 1900000
+  seed: 1
   eval_every: 250000
   checkpoint_every: 100000
   eval_worlds: 128

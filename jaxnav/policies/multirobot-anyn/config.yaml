@@ -64,6 +64,7 @@ env:
     pedestrian_motion: policy
     num_waypoints: 4
     pedestrian_file: ''
+    pedestrian_margin: 0.1
     grid_fill: 0.3
     cell_size: 1.0
     grid_primitive: boxes
@@ -108,6 +109,8 @@ env:
   observation:
     num_neighbors: 6
     frame_stack: 1
+    hide_beyond_goal: 0.0
+    neighbor_kind: false
   reward:
     preset: progress
     weights:
@@ -115,6 +118,8 @@ env:
       collision: -15.0
       step: -0.01
     proximity_threshold: 0.2
+    approach_radius: 1.0
+    geodesic_cells: 48
   sensors:
     range_noise:
     - 0.01
@@ -134,6 +139,8 @@ env:
     - 0.0
     - 0.1
     odom_noise: 0.02
+    track_dropout: 0.0
+    tracks_lost: 0.0
   safety:
     shield: false
     stop_distance: 0.2
@@ -170,6 +177,7 @@ ppo:
   max_grad_norm: 0.5
   target_kl: null
   init_log_std: -0.5
+  action_bound: box
   normalize_obs: true
   scale_rewards: false
 sac:
@@ -279,17 +287,17 @@ ddpg:
   ou_theta: 0.15
   actor_learning_rate: null
 train:
-  total_steps: 2500000
-  seed: 0
+  total_steps: 1900000
+  seed: 1
   num_seeds: 1
-  run_dir: /work/runs/v3/anyn2
+  run_dir: /work/runs/r15s1
   resume: false
   updates_per_chunk: 4
   eval_every: 250000
   eval_worlds: 128
   checkpoint_every: 100000
   keep_checkpoints: 3
-  progress: true
+  progress: false
   tensorboard: false
   compile_cache: ~/.cache/jaxnav/xla
   eval_env:
