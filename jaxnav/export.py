@@ -43,7 +43,7 @@ from flax import traverse_util
 import jaxnav
 from jaxnav.config import Config, to_dict
 from jaxnav.deploy.policy import HEAD_RULES, check_metadata, weights_sha256  # the loader's
-from jaxnav.deploy.velocity_filter import FilterSpec
+from jaxnav.deploy.velocity_filter import FilterSpec, supports
 from jaxnav.networks.neighbors import raw_neighbors
 from jaxnav.networks.normalizer import CLIP, RunningStats
 from jaxnav.sim.observation import NEIGHBOR_FEATURES
@@ -228,7 +228,7 @@ def main(argv: list[str]) -> int:
     cfg, env, algo, state = load_run(opts["run_dir"], opts["checkpoint"])
     spec = None
     if opts["velocity_filter"] == "on":
-        if env.kind != "holonomic" or env.actions != "continuous":
+        if not supports(env.kind, env.actions):
             raise ConfigError(
                 "velocity_filter",
                 f"needs a holonomic policy with continuous actions (this run: {env.kind}, "

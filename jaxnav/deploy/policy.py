@@ -27,7 +27,7 @@ from jaxnav.deploy.neighbors import (
     encode_neighbors,
     neighbor_layers,
 )
-from jaxnav.deploy.velocity_filter import FilterSpec, filter_velocity
+from jaxnav.deploy.velocity_filter import FilterSpec, filter_velocity, supports
 
 SUPPORTED_FORMATS = (1, 2)  # jaxnav.export writes the newest
 # network.policy -> the layer whose output is the action: clipped (gaussian), scaled
@@ -143,7 +143,7 @@ def velocity_filter(meta: dict, where: str = "policy.json") -> FilterSpec | None
     if data is None:
         return None
     action = meta.get("action", {})
-    if action.get("kinematics") != "holonomic" or action.get("type") != "continuous":
+    if not supports(action.get("kinematics"), action.get("type")):
         raise PolicyFileError(
             f"{where}: velocity_filter needs a holonomic policy with continuous actions "
             f"(this one: {action.get('kinematics')!r}, {action.get('type')!r})"
@@ -207,6 +207,10 @@ class Policy:
         self._clip, self._eps = float(clip["clip"]), float(clip["eps"])
         self._head = HEADS[net["policy"]]
         self.velocity_filter = velocity_filter(meta, str(Path(source).with_suffix(".json")))
+        o = meta["observation"]  # the beams' angles (rad), as ObservationBuilder lays them
+        self._beam_angles = (
+            o["lidar_angle_min"] + o["lidar_angle_increment"] * np.arange(o["num_beams"])
+        ).astype(np.float32)
         self._neighbors = net.get("neighbors", "flat")
         self._set = self._neighbors != "flat"
         if self._set:
@@ -308,12 +312,11 @@ class Policy:
             return a
         o = self.meta["observation"]
         x = np.asarray(obs, np.float32)
-        angles = o["lidar_angle_min"] + o["lidar_angle_increment"] * np.arange(o["num_beams"])
         out, _ = filter_velocity(
             np.atleast_2d(x),
             np.atleast_2d(a),
             o["slices"],
-            angles.astype(np.float32),
+            self._beam_angles,
             float(o["lidar_max_range"]),
             self.velocity_filter,
         )

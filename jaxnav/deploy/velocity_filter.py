@@ -73,6 +73,13 @@ class FilterSpec:
         return cls(**{k: float(v) for k, v in data.items()})
 
 
+def supports(kinematics: str, actions: str) -> bool:
+    """Whether a robot of ``kinematics`` (``diff``/``holonomic``) with ``actions``
+    (``continuous``, ``discrete``, ``discrete5``, ...) can take the filter: it picks
+    among body velocities, so holonomic with continuous actions only."""
+    return kinematics == "holonomic" and actions == "continuous"
+
+
 def candidate_velocities(u, max_v, xp=np):
     """(N, C) x 2 candidate velocities (m/s, robot frame) for proposals ``u`` (N, 2) and
     top speeds ``max_v`` (N,): ``u`` itself first, a standstill last."""

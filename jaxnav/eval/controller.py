@@ -30,7 +30,7 @@ import jax
 import jax.numpy as jnp
 
 from jaxnav.config import ConfigError, EnvConfig, NetworkConfig, from_dict
-from jaxnav.deploy.velocity_filter import FilterSpec, filter_velocity
+from jaxnav.deploy.velocity_filter import FilterSpec, filter_velocity, supports
 
 Controller = Callable[[jax.Array, jax.Array, Any, Any], jax.Array]
 # make(env) -> Controller for a bare NavEnv (baselines need its kinematics and layout)
@@ -86,7 +86,7 @@ def filtered(controller: Controller, env, spec: FilterSpec) -> Controller:
     """
     from jaxnav.sim.raycast import beam_offsets
 
-    if env.kind != "holonomic" or env.actions != "continuous":
+    if not supports(env.kind, env.actions):
         raise ConfigError(
             "velocity_filter",
             f"needs a holonomic robot with continuous actions (this env: {env.kind}, "
