@@ -1,12 +1,16 @@
 """Trained policy -> ``policy.npz`` (flat named weights) + ``policy.json`` (metadata).
 
     python -m jaxnav.export run_dir=RUN [checkpoint=best|latest|STEP] [out=DIR] [onnx=true]
-        [hide_beyond_goal=DEGREES] [velocity_filter=on|off]
+        [hide_beyond_goal=DEGREES] [velocity_filter=on|off] [goal_frame=off|DEGREES]
 
 (also run automatically at the end of training). ``velocity_filter=on`` (holonomic
 policies) writes the default safety filter of :mod:`jaxnav.deploy.velocity_filter` into
 policy.json: the deploy runtime, the ROS nodes and the evaluation then pass the
 network's actions through it (the ONNX graph stays the bare network).
+``goal_frame=DEGREES`` (holonomic policies with a full-circle lidar) records the goal
+frame of :mod:`jaxnav.deploy.goal_frame`: the network then runs on observations turned
+so that the goal lies at that bearing (``python benchmarks/goal_frame.py`` measures
+which bearing suits a policy; the ONNX graph stays the bare network).
 ``hide_beyond_goal`` exports the same weights with ``env.observation.hide_beyond_goal``
 set (0 turns it off): the evaluation, the deploy builder and the ROS nodes then hide the
 returns beyond the goal for a policy trained without (``multirobot-anyn`` ships so; see
@@ -33,6 +37,7 @@ from __future__ import annotations
 import dataclasses
 import io
 import json
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -42,6 +47,7 @@ from flax import traverse_util
 
 import jaxnav
 from jaxnav.config import Config, to_dict
+from jaxnav.deploy import goal_frame
 from jaxnav.deploy.policy import HEAD_RULES, check_metadata, weights_sha256  # the loader's
 from jaxnav.deploy.velocity_filter import FilterSpec, supports
 from jaxnav.networks.neighbors import raw_neighbors
@@ -146,19 +152,20 @@ def export_policy(
     cfg: Config,
     env,
     algorithm: str,
-    velocity_filter: FilterSpec | None = None,
+    deploy: Mapping[str, Any] | None = None,
 ) -> Path:
     """Write ``<out>.npz`` and ``<out>.json``; ``normalize``: whether the policy used
-    ``obs_stats`` (identity normalizer otherwise); ``velocity_filter``: the safety filter
-    policy.json names (None: none). Returns the npz path."""
+    ``obs_stats`` (identity normalizer otherwise); ``deploy``: policy.json's deploy-time
+    sections, ``velocity_filter`` and ``goal_frame`` (:func:`deploy_sections`; None:
+    neither). Returns the npz path."""
     out = Path(out)
     if normalize and cfg.network.neighbors != "flat":  # what the learner's normalize did
         obs_stats = raw_neighbors(obs_stats, env.layout.slices["neighbors"])
     arrays = policy_arrays(actor_params, obs_stats, normalize)
     meta = policy_metadata(cfg, env, algorithm, policy_kind, arrays)
-    if velocity_filter is not None:
-        meta["velocity_filter"] = dataclasses.asdict(velocity_filter)
-        check_metadata(meta)  # a diff-drive or discrete policy cannot take it
+    if deploy:
+        meta.update(deploy)
+        check_metadata(meta)  # a diff-drive or discrete policy cannot take them
     buf = io.BytesIO()
     np.savez(buf, **arrays)
     npz = out.with_suffix(".npz")
@@ -167,8 +174,21 @@ def export_policy(
     return npz
 
 
+def deploy_sections(
+    velocity_filter: FilterSpec | None = None, goal_frame_deg: float | None = None
+) -> dict[str, Any]:
+    """policy.json's deploy-time sections: the velocity filter's settings and the goal
+    frame's bearing (degrees), each left out when None."""
+    out: dict[str, Any] = {}
+    if velocity_filter is not None:
+        out["velocity_filter"] = dataclasses.asdict(velocity_filter)
+    if goal_frame_deg is not None:
+        out["goal_frame"] = {"bearing_deg": float(goal_frame_deg)}
+    return out
+
+
 def export_seeds(
-    out: Path, cfg: Config, env, algo, state: Any, velocity_filter: FilterSpec | None = None
+    out: Path, cfg: Config, env, algo, state: Any, deploy: Mapping[str, Any] | None = None
 ) -> list[Path]:
     """Export every seed of a (seed-batched) training state: seed ``train.seed`` as
     ``<out>.npz``, the others as ``<out>_seed<N>.npz``."""
@@ -187,7 +207,7 @@ def export_seeds(
                 cfg,
                 env,
                 cfg.algo,
-                velocity_filter,
+                deploy,
             )
         )
     return paths
@@ -207,12 +227,14 @@ def main(argv: list[str]) -> int:
             "onnx": "false",
             "hide_beyond_goal": "",
             "velocity_filter": "off",
+            "goal_frame": "off",
         },
     )
     if rest:
         raise ConfigError(
             rest[0].split("=")[0],
-            "unknown option (run_dir, checkpoint, out, onnx, hide_beyond_goal, velocity_filter)",
+            "unknown option (run_dir, checkpoint, out, onnx, hide_beyond_goal, velocity_filter, "
+            "goal_frame)",
         )
     for key, choices in (("onnx", ("true", "false")), ("velocity_filter", ("on", "off"))):
         if opts[key] not in choices:
@@ -235,13 +257,28 @@ def main(argv: list[str]) -> int:
                 f"{env.actions}): leave it off",
             )
         spec = FilterSpec()
+    bearing = None
+    if opts["goal_frame"] != "off":
+        try:
+            bearing = float(opts["goal_frame"])
+        except ValueError:
+            msg = "expected off or a bearing in degrees, e.g. 30"
+            raise ConfigError("goal_frame", msg) from None
+        if not goal_frame.supports(env.kind, env.actions, cfg.env.lidar.fov):
+            raise ConfigError(
+                "goal_frame",
+                "needs a holonomic policy with continuous actions and a full-circle lidar "
+                f"(this run: {env.kind}, {env.actions}, fov {cfg.env.lidar.fov:.3f} rad): "
+                "leave it off",
+            )
     if hide is not None:  # the observation's layout and size are unchanged by it
         o = dataclasses.replace(cfg.env.observation, hide_beyond_goal=hide)
         cfg = dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, observation=o))
     out = Path(opts["out"] or opts["run_dir"])
     out.mkdir(parents=True, exist_ok=True)
     name = "policy" if opts["checkpoint"] == "latest" else f"policy_{opts['checkpoint']}"
-    for path in export_seeds(out / name, cfg, env, algo, state, spec):
+    deploy = deploy_sections(spec, bearing)
+    for path in export_seeds(out / name, cfg, env, algo, state, deploy):
         print(f"wrote {path} and {path.with_suffix('.json')}")
         if opts["onnx"] == "true":
             from jaxnav.onnx_export import to_onnx

@@ -9,9 +9,9 @@ obs = builder.build(scan, builder.goal_in_robot_frame(pose, goal), (v, omega))
 v_cmd, w_cmd = policy.command(obs)
 builder.record_action(policy.act(obs))
 
-(``act`` and ``command`` pass through the policy.json's velocity filter, if it has
-one); or, the same step with the acceleration limits and the shield, as the ROS nodes
-run it::
+(``act`` and ``command`` run the network in policy.json's goal frame and pass its action
+through policy.json's velocity filter, where it has them); or, the same step with the
+acceleration limits and the shield, as the ROS nodes run it::
 
 runner = PolicyRunner(load_policy(resolve_policy("policy.npz")))
 cmd = runner.step(runner.scan(msg.ranges, ...), (x, y, yaw), (v, omega), goal_xy)

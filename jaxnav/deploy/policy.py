@@ -15,11 +15,13 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import re
 from pathlib import Path
 
 import numpy as np
 
+from jaxnav.deploy import goal_frame
 from jaxnav.deploy.neighbors import (
     NEIGHBOR_FEATURES,
     POOLS,
@@ -134,6 +136,30 @@ def check_metadata(meta: dict, where: str = "policy.json") -> None:
             f"equal to env.observation.hide_beyond_goal ({trained!r})"
         )
     velocity_filter(meta, where)
+    goal_frame_bearing(meta, where)
+
+
+def goal_frame_bearing(meta: dict, where: str = "policy.json") -> float | None:
+    """The bearing (rad) of the ``goal_frame`` section of ``meta`` (None when absent or
+    null); PolicyFileError for a bad value or a policy that cannot run in it."""
+    data = meta.get("goal_frame")
+    if data is None:
+        return None
+    action, o = meta.get("action", {}), meta.get("observation", {})
+    if not goal_frame.supports(
+        action.get("kinematics"), action.get("type"), float(o.get("lidar_fov", 0.0))
+    ):
+        raise PolicyFileError(
+            f"{where}: goal_frame needs a holonomic policy with continuous actions and a "
+            f"full-circle lidar (this one: {action.get('kinematics')!r}, {action.get('type')!r}, "
+            f"lidar_fov {o.get('lidar_fov')!r})"
+        )
+    deg = data.get("bearing_deg") if isinstance(data, dict) else None
+    if isinstance(deg, bool) or not isinstance(deg, (int, float)) or not math.isfinite(deg):
+        raise PolicyFileError(
+            f'{where}: goal_frame must be {{"bearing_deg": DEGREES}}, got {data!r}'
+        )
+    return math.radians(float(deg))
 
 
 def velocity_filter(meta: dict, where: str = "policy.json") -> FilterSpec | None:
@@ -187,7 +213,9 @@ class Policy:
     ``w`` holds the weights under format-2 names whatever the file's format; ``source``
     names the file in error messages. ``velocity_filter`` is policy.json's safety filter
     (None without one): ``act`` and ``command`` pass the network's action through it,
-    ``raw_action`` does not."""
+    ``raw_action`` does not. ``goal_frame`` is policy.json's goal-frame bearing (rad; None
+    without one): ``network_action``, ``act`` and ``command`` run the network in that
+    frame (:mod:`jaxnav.deploy.goal_frame`), ``raw_action`` in the observation's own."""
 
     def __init__(self, arrays: dict[str, np.ndarray], meta: dict, source: str = "policy.npz"):
         check_metadata(meta, str(Path(source).with_suffix(".json")))
@@ -207,6 +235,7 @@ class Policy:
         self._clip, self._eps = float(clip["clip"]), float(clip["eps"])
         self._head = HEADS[net["policy"]]
         self.velocity_filter = velocity_filter(meta, str(Path(source).with_suffix(".json")))
+        self.goal_frame = goal_frame_bearing(meta, str(Path(source).with_suffix(".json")))
         o = meta["observation"]  # the beams' angles (rad), as ObservationBuilder lays them
         self._beam_angles = (
             o["lidar_angle_min"] + o["lidar_angle_increment"] * np.arange(o["num_beams"])
@@ -304,10 +333,23 @@ class Policy:
         x = np.clip((x - mean) / np.sqrt(var + self._eps), -self._clip, self._clip)
         return self._dense(self._encode(x), self._head)
 
+    def network_action(self, obs: np.ndarray) -> np.ndarray:
+        """The network's normalized action in the robot frame: :meth:`raw_action`, run in
+        the goal frame when the policy has one (before any velocity filter)."""
+        if self.goal_frame is None:
+            return self.raw_action(obs)
+        x = np.asarray(obs, np.float32)
+        o = self.meta["observation"]
+        a = goal_frame.in_goal_frame(
+            self.raw_action, np.atleast_2d(x), o["slices"], int(o["num_beams"]), self.goal_frame
+        )
+        return a[0] if x.ndim == 1 else a
+
     def act(self, obs: np.ndarray) -> np.ndarray:
         """The normalized action to send (what :meth:`ObservationBuilder.record_action`
-        takes): the network's, through the velocity filter when the policy has one."""
-        a = self.raw_action(obs)
+        takes): :meth:`network_action`, through the velocity filter when the policy has
+        one."""
+        a = self.network_action(obs)
         if self.velocity_filter is None:
             return a
         o = self.meta["observation"]

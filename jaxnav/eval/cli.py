@@ -4,7 +4,7 @@
         suite=NAME[,NAME...] [episodes=N] [seed=S] [out=DIR] [robustness=true] [gif=K] \\
         [embedding=pca|tsne|none] [probe=true] [astar=true] [checkpoint=latest|best|STEP] \\
         [replay=failures.npz] [sensors=policy|perfect] [velocity_filter=policy|on|off] \\
-        [env.section.key=value ...]
+        [goal_frame=policy|off|DEGREES] [env.section.key=value ...]
 
 ``policy`` and ``baseline`` may both be given (comma-separated lists): every controller
 runs every suite on the same worlds, side by side. ``env.*`` overrides apply to every
@@ -17,6 +17,10 @@ keeps the sensors it trained with; ``robustness=true`` always starts from perfec
 policy's actions through the safety filter its policy.json names (as the robot side
 does), ``off`` evaluates the bare network, ``on`` puts the default filter
 (:mod:`jaxnav.deploy.velocity_filter`) behind every controller, baselines included.
+``goal_frame``: ``policy`` (the default) runs a policy's network in the goal frame its
+policy.json names (:mod:`jaxnav.deploy.goal_frame`), ``off`` in the robot's own frame,
+``DEGREES`` in the goal frame of that bearing; it applies to trained policies only (the
+baselines plan in the world frame).
 """
 
 from __future__ import annotations
@@ -46,6 +50,7 @@ OPTIONS = {
     "replay": "",
     "sensors": "policy",
     "velocity_filter": "policy",
+    "goal_frame": "policy",
 }
 
 
@@ -92,6 +97,29 @@ def with_filter(loaded, choice: str):
     return dataclasses.replace(loaded, name=loaded.name + tag, velocity_filter=spec)
 
 
+def with_goal_frame(loaded, choice: str):
+    """``loaded`` with the goal frame of ``goal_frame=choice`` (policy|off|DEGREES), for
+    trained policies (a baseline is returned as it is); a changed frame shows in its
+    table label (``+frame30``, ``-frame``)."""
+    import dataclasses
+    import math
+
+    if choice == "policy" or loaded.source == "baseline":
+        return loaded
+    bearing = None
+    if choice != "off":
+        try:
+            bearing = math.radians(float(choice))
+        except ValueError:
+            raise ConfigError(
+                "goal_frame", f"expected policy, off or a bearing in degrees, got {choice!r}"
+            ) from None
+    if bearing == loaded.goal_frame:
+        return loaded
+    tag = f"+frame{float(choice):g}" if bearing is not None else "-frame"
+    return dataclasses.replace(loaded, name=loaded.name + tag, goal_frame=bearing)
+
+
 def main(argv: list[str]) -> int:
     opts, rest = split_args(argv, OPTIONS)
     overrides = _env_overrides(rest)
@@ -133,7 +161,10 @@ def main(argv: list[str]) -> int:
     controllers = [
         load_controller(**{kind: name}, checkpoint=opts["checkpoint"]) for kind, name in names
     ]
-    controllers = [with_filter(c, opts["velocity_filter"]) for c in controllers]
+    controllers = [
+        with_goal_frame(with_filter(c, opts["velocity_filter"]), opts["goal_frame"])
+        for c in controllers
+    ]
     out = Path(opts["out"] or f"evals/{time.strftime('%Y%m%d-%H%M%S')}")
     out.mkdir(parents=True, exist_ok=True)
     command = "python -m jaxnav.eval " + " ".join(shlex.quote(a) for a in argv)

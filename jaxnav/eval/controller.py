@@ -30,6 +30,7 @@ import jax
 import jax.numpy as jnp
 
 from jaxnav.config import ConfigError, EnvConfig, NetworkConfig, from_dict
+from jaxnav.deploy import goal_frame
 from jaxnav.deploy.velocity_filter import FilterSpec, filter_velocity, supports
 
 Controller = Callable[[jax.Array, jax.Array, Any, Any], jax.Array]
@@ -52,6 +53,9 @@ class Loaded:
             its slots start: it then takes any number of them (None otherwise).
         velocity_filter: the safety filter its actions pass through (policy.json's
             ``velocity_filter``, or the CLI's ``velocity_filter=``), None for none.
+        goal_frame: the goal bearing (rad) of the frame its network runs in
+            (:mod:`jaxnav.deploy.goal_frame`; policy.json's ``goal_frame``, or the CLI's
+            ``goal_frame=``), None for the robot's own frame.
     """
 
     name: str
@@ -61,10 +65,14 @@ class Loaded:
     source: str
     neighbor_start: int | None = None
     velocity_filter: FilterSpec | None = None
+    goal_frame: float | None = None
 
     def controller(self, env) -> Controller:
-        """Its controller for the bare ``env``, behind its velocity filter if it has one."""
+        """Its controller for the bare ``env``: its network in the goal frame if it has
+        one, behind its velocity filter if it has one."""
         act = self.make(env)
+        if self.goal_frame is not None:
+            act = goal_framed(act, env, self.goal_frame)
         return act if self.velocity_filter is None else filtered(act, env, self.velocity_filter)
 
     def expected_size(self, env) -> int | None:
@@ -98,6 +106,31 @@ def filtered(controller: Controller, env, spec: FilterSpec) -> Controller:
         a = controller(key, obs, state, params)
         angles = beam_offsets(env.num_beams, params.lidar.fov)
         return filter_velocity(obs, a, slices, angles, params.lidar.max_range, spec, jnp)[0]
+
+    return act
+
+
+def goal_framed(controller: Controller, env, bearing: float) -> Controller:
+    """``controller`` run on observations turned into the goal frame of ``bearing`` (rad)
+    and its actions turned back (:mod:`jaxnav.deploy.goal_frame`, the robot side's code
+    run with jax.numpy), for the bare ``env``.
+
+    Raises:
+        ConfigError: ``goal_frame`` for a robot that is not holonomic with continuous
+            actions and a full-circle lidar.
+    """
+    if not goal_frame.supports(env.kind, env.actions, env.cfg.lidar.fov):
+        raise ConfigError(
+            "goal_frame",
+            "needs a holonomic robot with continuous actions and a full-circle lidar (this "
+            f"env: {env.kind}, {env.actions}, fov {env.cfg.lidar.fov:.3f} rad): set "
+            "goal_frame=off",
+        )
+    slices, beams = env.layout.slices, env.num_beams
+
+    def act(key, obs, state, params):
+        net = lambda x: controller(key, x, state, params)
+        return goal_frame.in_goal_frame(net, obs, slices, beams, bearing, jnp)
 
     return act
 
@@ -245,7 +278,9 @@ def _policy_file(path: Path) -> Loaded:
         return act
 
     name = path.parent.name if path.stem == "policy" and path.parent.name else path.stem
-    return Loaded(name, make, env_cfg, pol.obs_dim, str(path), start, pol.velocity_filter)
+    return Loaded(
+        name, make, env_cfg, pol.obs_dim, str(path), start, pol.velocity_filter, pol.goal_frame
+    )
 
 
 def _resized(x: jax.Array, start: int, size: int, fill: float) -> jax.Array:
