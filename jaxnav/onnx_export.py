@@ -124,8 +124,9 @@ def _neighbor_nodes(policy, slots: str, const, nodes: list, helper) -> str:
 
 def to_onnx(policy_path: str | Path, out: str | Path | None = None, opset: int = 17) -> Path:
     """Write the ONNX graph of an exported MLP policy; returns its path. The graph is the
-    network alone (``Policy.raw_action``): a policy.json ``velocity_filter`` is applied
-    after it by :func:`jaxnav.deploy.velocity_filter.filter_velocity`, not in the graph."""
+    network alone (``Policy.raw_action``): a policy.json ``goal_frame`` is applied around
+    it by :func:`jaxnav.deploy.goal_frame.in_goal_frame` and a ``velocity_filter`` after
+    it by :func:`jaxnav.deploy.velocity_filter.filter_velocity`, not in the graph."""
     try:
         import onnx
         from onnx import TensorProto, helper, numpy_helper

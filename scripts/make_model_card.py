@@ -268,6 +268,12 @@ def main(argv: list[str]) -> int:
             else "."
         )
         + (
+            f" The network runs in the goal frame of bearing {gf['bearing_deg']:g} degrees "
+            '(policy.json `goal_frame`; README "Exported policies").'
+            if (gf := meta.get("goal_frame"))
+            else ""
+        )
+        + (
             " Actions pass through the velocity filter (policy.json `velocity_filter`: "
             + ", ".join(f"{k} {v:g}" for k, v in vf.items())
             + '; README "Exported policies").'

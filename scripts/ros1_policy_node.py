@@ -15,7 +15,10 @@ acceleration limits), ``~limit_from`` (``odometry``: the limit starts from the m
 velocity, as in training; ``command``: from the last command sent, for a base whose
 odometry lags), ``~progress_radius`` / ``~progress_timeout`` (m, s; 0.5 and 10 as nav2's
 progress checker: a warning when the robot, not at its goal, has not left a disc of that
-radius for that long; timeout 0 turns it off). Topic names are relative, so
+radius for that long; timeout 0 turns it off), ``~radius`` / ``~max_v`` (m, m/s: this
+robot's, for a policy trained on a range of robots such as ``multirobot-anyn``; its
+observation states them and its holonomic commands are scaled by ``max_v``; default the
+top of policy.json's ranges; a value outside them exits with code 2). Topic names are relative, so
 namespaces and remapping (``scan:=/scan_raw``) work too. The control timer runs at the
 policy's own rate (``policy.json`` action.dt) on ROS time, so ``/use_sim_time`` (a bag
 played with ``--clock``, a simulator) is honoured; a warning says when the measured rate
@@ -62,19 +65,33 @@ def main() -> int:
             f"error: ~limit_from: {limit_from!r}, choose {' or '.join(LIMIT_FROM)}", file=sys.stderr
         )
         return 2
+    own = {}  # this robot's radius and top speed (default: the top of the policy's ranges)
+    for name in ("radius", "max_v"):
+        value = rospy.get_param(f"~{name}", None)
+        try:
+            own[name] = None if value is None else float(value)
+        except (TypeError, ValueError):
+            print(f"error: ~{name}: {value!r} is not a number", file=sys.stderr)
+            return 2
     try:
         path = resolve_policy(spec)
+        policy = load_policy(path)
+    except (PolicyFileError, OSError, ValueError) as e:
+        print(f"error: ~policy: {e}".splitlines()[0], file=sys.stderr)
+        return 2
+    try:
         runner = PolicyRunner(
-            load_policy(path),
+            policy,
             stop_distance=float(rospy.get_param("~stop_distance", 0.2)),
             goal_tolerance=float(rospy.get_param("~goal_tolerance", 0.2)),
             # a string "false" (a launch file's arg) is false too
             limit_acceleration=str(rospy.get_param("~limit_acceleration", True)).lower()
             not in ("false", "0"),
             limit_from=limit_from,
+            **own,
         )
-    except (PolicyFileError, OSError, ValueError) as e:
-        print(f"error: ~policy: {e}".splitlines()[0], file=sys.stderr)
+    except ValueError as e:  # "max_v: 2.0 m/s is outside the range the policy trained on..."
+        print(f"error: ~{e}".splitlines()[0], file=sys.stderr)
         return 2
     rospy.loginfo("jaxnav policy: %s (~policy %s)", path, spec)  # the default is a name
     progress_args = {}

@@ -13,7 +13,10 @@ stamped command), ``stop_distance`` (safety shield, m), ``goal_tolerance`` (m),
 ``limit_from`` (``odometry``, from the measured velocity, or ``command``, from the last
 command sent, for a base whose odometry lags), ``progress_radius`` / ``progress_timeout``
 (m, s; 0.5 and 10 as nav2's progress checker: a warning when the robot, not at its goal,
-has not left a disc of that radius for that long; timeout 0 turns it off). Several
+has not left a disc of that radius for that long; timeout 0 turns it off), ``radius`` /
+``max_v`` (m, m/s: this robot's, for a policy trained on a range of robots such as
+``multirobot-anyn``; 0, the default, takes the top of policy.json's ranges; a value
+outside them is refused). Several
 robots share one graph through namespaces. All message-to-observation logic lives in
 ``jaxnav.deploy`` (tested there); rclpy is imported here only.
 """
@@ -60,6 +63,10 @@ def main() -> None:
                     ("limit_from", "odometry"),  # or "command", for a lagging odometry
                     ("progress_radius", PROGRESS_RADIUS),
                     ("progress_timeout", PROGRESS_TIMEOUT),  # 0: no progress check
+                    # this robot's radius (m) and top speed (m/s); <= 0: the top of the
+                    # policy's ranges (a ROS 2 parameter's type is fixed by its default)
+                    ("radius", 0.0),
+                    ("max_v", 0.0),
                 )
             }
             self.p = p
@@ -72,6 +79,8 @@ def main() -> None:
                 goal_tolerance=p["goal_tolerance"],
                 limit_acceleration=p["limit_acceleration"],
                 limit_from=p["limit_from"],
+                radius=p["radius"] if p["radius"] > 0 else None,
+                max_v=p["max_v"] if p["max_v"] > 0 else None,
             )
             self.dt = self.runner.dt
             self.progress = None

@@ -316,6 +316,19 @@ def test_neighbor_slots_reject_a_wrong_track_width():
         neighbor_slots((0.0, 0.0, 0.0), (0.0, 0.0), 0.2, np.zeros((3, 4)), 2)
 
 
+def test_observation_builder_refuses_a_robot_outside_the_trained_range():
+    from jaxnav.deploy import load_policy
+
+    meta = load_policy("multirobot-anyn").meta  # radius 0.2-0.8 m, top speed 0.5-1.5 m/s
+    b = ObservationBuilder(meta, radius=0.3, max_v=0.5)
+    assert (b.radius, b.max_v) == (0.3, 0.5)
+    assert ObservationBuilder(meta).max_v == 1.5  # unset: the top of the range
+    with pytest.raises(ValueError, match=r"max_v: 2.0 m/s is outside .* \[0.5, 1.5\] m/s"):
+        ObservationBuilder(meta, max_v=2.0)
+    with pytest.raises(ValueError, match="radius: 0.0 m is outside"):
+        ObservationBuilder(meta, radius=0.0)
+
+
 @pytest.mark.parametrize(
     ("dynamics", "kind", "scenario"),
     # CADRL radii differ per robot; equal burgers on a ring would tie in gap (the slot

@@ -121,6 +121,14 @@ class ObservationBuilder:
         self.hide_cone = math.radians(float(o.get("hide_beyond_goal", 0.0)))
         self.neighbor_kind = bool(o.get("neighbor_kind", False))  # a person's flag is 2
         robot = meta["robot"]
+        for name, value, unit in (("radius", radius, "m"), ("max_v", max_v, "m/s")):
+            lo, hi = (float(x) for x in robot[name])
+            if value is not None and not (value > 0 and lo - 1e-6 <= value <= hi + 1e-6):
+                raise ValueError(
+                    f"{name}: {value!r} {unit} is outside the range the policy trained on, "
+                    f"[{lo:g}, {hi:g}] {unit} (policy.json robot.{name}): leave it unset for "
+                    f"{hi:g}, or retrain with env.robot.{name} covering it"
+                )
         self.radius = float(radius if radius is not None else robot["radius"][1])
         self.max_v = float(max_v if max_v is not None else robot["max_v"][1])
         self.max_w = float(robot["max_w"])
