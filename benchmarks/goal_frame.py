@@ -15,7 +15,10 @@ The sweep evaluates the policy, behind its own velocity filter, in each frame on
 suite, with ``--seed 1`` by default: other worlds than the frozen ones its model card
 reports, so that the bearing is not chosen on the worlds it is judged on. It prints a
 Markdown table of success / collision / 90th-percentile extra time (s) per robot-episode
-(perfect sensors, ``env.dynamics=cadrl``), and the seconds each row took.
+(perfect sensors, ``env.dynamics=cadrl``), and the seconds each row took. Then the frame
+it chooses, by a rule fixed before any sweep ran: the highest mean success over the
+suites; among the frames within one point of it, the lowest mean 90th-percentile extra
+time. ``python -m jaxnav.export ... goal_frame=B`` records the choice.
 """
 
 from __future__ import annotations
@@ -25,8 +28,9 @@ import dataclasses
 import math
 import time
 
-SUITES = "crossing-1,crossing-4,crossing-10,circle-20,crowd-10"
+SUITES = "crossing-4,crossing-10,circle-20,crowd-10"
 BEARINGS = "none,-150,-120,-90,-60,-30,0,30,60,90,120,150,180"
+TIE = 0.01  # success within one point of the best is a tie, broken by extra time
 
 
 def _bearing(text: str) -> float | None:
@@ -64,7 +68,18 @@ def probe(policy: str, bearings: list[str]) -> None:
         print(f"| {text} | {np.mean(err):+.1f} | {np.max(np.abs(err)):.1f} |")
 
 
-def sweep(policy: str, suites: list[str], bearings: list[str], episodes: int, seed: int) -> None:
+def choose(rows: dict[str, list[tuple[float, float]]]) -> str:
+    """The chosen frame of ``rows`` {frame: [(success, p90 extra time s) per suite]}: the
+    highest mean success, ties (within :data:`TIE`) to the lowest mean extra time."""
+    import numpy as np
+
+    success = {b: float(np.mean([r[0] for r in v])) for b, v in rows.items()}
+    best = max(success.values())
+    tied = [b for b in rows if success[b] >= best - TIE]
+    return min(tied, key=lambda b: float(np.nanmean([r[1] for r in rows[b]])))
+
+
+def sweep(policy: str, suites: list[str], bearings: list[str], episodes: int, seed: int) -> str:
     import numpy as np
 
     from jaxnav.config import SensorConfig
@@ -75,9 +90,11 @@ def sweep(policy: str, suites: list[str], bearings: list[str], episodes: int, se
     base = load_controller(policy=policy)
     print(f"| frame (deg) | {' | '.join(suites)} | s |")
     print(f"| --- |{' ---: |' * (len(suites) + 1)}")
+    rows: dict[str, list[tuple[float, float]]] = {}
     for text in bearings:
         loaded = dataclasses.replace(base, goal_frame=_bearing(text))
         cells, t0 = [], time.perf_counter()
+        rows[text] = []
         for name in suites:
             res = evaluate_suite(
                 loaded,
@@ -93,7 +110,11 @@ def sweep(policy: str, suites: list[str], bearings: list[str], episodes: int, se
             extra = extra[np.isfinite(extra)]
             p90 = float(np.percentile(extra, 90)) if extra.size else float("nan")
             cells.append(f"{a['success']['mean']:.3f} / {a['collision']['mean']:.3f} / {p90:.1f}")
+            rows[text].append((a["success"]["mean"], p90))
         print(f"| {text} | {' | '.join(cells)} | {time.perf_counter() - t0:.0f} |", flush=True)
+    chosen = choose(rows)
+    print(f"\nchosen: {chosen}")
+    return chosen
 
 
 def main() -> None:
@@ -101,7 +122,7 @@ def main() -> None:
     p.add_argument("--policy", default="multirobot-anyn")
     p.add_argument("--suites", default=SUITES)
     p.add_argument("--bearings", default=BEARINGS, help="degrees, or none (the robot's frame)")
-    p.add_argument("--episodes", type=int, default=100)
+    p.add_argument("--episodes", type=int, default=50)
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--probe-only", action="store_true")
     args = p.parse_args()

@@ -56,7 +56,8 @@ network: {hidden: [256, 256], neighbors: attention, neighbor_hidden: [64, 64]}
 ppo: {num_steps: 64, num_epochs: 4, num_minibatches: 4}
 train:
   # the shipped run (round 15): 1,900,544 steps in 55 min, alone on 2 cores; seed 0 at
-  # 2.5M steps (76 min) shipped until then
+  # 2.5M steps (76 min) shipped until then; train.seed=2 (round 16): 59 min, shared,
+  # crossing-4 / crossing-10 failures 3.0 / 5.5% behind the filter (seed 1: 1.7 / 3.5%)
   total_steps: 1900000
   seed: 1
   eval_every: 250000
