@@ -37,6 +37,7 @@ from __future__ import annotations
 import dataclasses
 import io
 import json
+import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -262,8 +263,10 @@ def main(argv: list[str]) -> int:
         try:
             bearing = float(opts["goal_frame"])
         except ValueError:
-            msg = "expected off or a bearing in degrees, e.g. 30"
-            raise ConfigError("goal_frame", msg) from None
+            bearing = math.nan
+        if not math.isfinite(bearing):
+            msg = f"expected off or a bearing in degrees, e.g. 30, got {opts['goal_frame']!r}"
+            raise ConfigError("goal_frame", msg)
         if not goal_frame.supports(env.kind, env.actions, cfg.env.lidar.fov):
             raise ConfigError(
                 "goal_frame",

@@ -198,8 +198,9 @@ def test_eval_cli_goal_frame_choices():
     on = with_goal_frame(shipped, "30")
     assert on.goal_frame == pytest.approx(math.radians(30)) and on.name.endswith("+frame30")
     assert with_goal_frame(on, "off").goal_frame is None
-    with pytest.raises(ConfigError, match="expected policy, off or a bearing"):
-        with_goal_frame(shipped, "north")
+    for bad in ("north", "nan"):
+        with pytest.raises(ConfigError, match="expected policy, off or a bearing"):
+            with_goal_frame(shipped, bad)
 
 
 def test_the_evaluation_runs_what_the_robot_runs():

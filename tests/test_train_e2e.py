@@ -131,6 +131,8 @@ def test_export_can_switch_hide_beyond_goal_on_for_the_same_weights(full_run, tm
     with pytest.raises(ConfigError, match="holonomic") as e:
         export_main([f"run_dir={full_run}", f"out={tmp_path}", "goal_frame=30"])
     assert e.value.key == "goal_frame"
+    with pytest.raises(ConfigError, match="expected off or a bearing"):
+        export_main([f"run_dir={full_run}", f"out={tmp_path}", "goal_frame=inf"])
 
 
 def test_damaged_and_half_written_checkpoints_are_skipped(tmp_path):

@@ -111,9 +111,11 @@ def with_goal_frame(loaded, choice: str):
         try:
             bearing = math.radians(float(choice))
         except ValueError:
+            bearing = math.nan
+        if not math.isfinite(bearing):
             raise ConfigError(
                 "goal_frame", f"expected policy, off or a bearing in degrees, got {choice!r}"
-            ) from None
+            )
     if bearing == loaded.goal_frame:
         return loaded
     tag = f"+frame{float(choice):g}" if bearing is not None else "-frame"
