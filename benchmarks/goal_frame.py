@@ -81,11 +81,9 @@ def choose(rows: dict[str, list[tuple[float, float]]]) -> str:
 
 def sweep(policy: str, suites: list[str], bearings: list[str], episodes: int, seed: int) -> str:
     import numpy as np
+    from velocity_filter import evaluate_cadrl  # benchmarks/, the script's own folder
 
-    from jaxnav.config import SensorConfig
     from jaxnav.eval.controller import load_controller
-    from jaxnav.eval.evaluate import evaluate_suite
-    from jaxnav.eval.suites import get_suite
 
     base = load_controller(policy=policy)
     print(f"| frame (deg) | {' | '.join(suites)} | s |")
@@ -96,16 +94,7 @@ def sweep(policy: str, suites: list[str], bearings: list[str], episodes: int, se
         cells, t0 = [], time.perf_counter()
         rows[text] = []
         for name in suites:
-            res = evaluate_suite(
-                loaded,
-                get_suite(name),
-                episodes,
-                seed,
-                overrides={"dynamics": "cadrl"},
-                astar=False,
-                keep_paths=0,
-                sensors=SensorConfig(),
-            )
+            res = evaluate_cadrl(loaded, name, episodes, seed)
             a, extra = res.aggregate, np.asarray(res.metrics["extra_time"], float).ravel()
             extra = extra[np.isfinite(extra)]
             p90 = float(np.percentile(extra, 90)) if extra.size else float("nan")

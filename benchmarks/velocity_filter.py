@@ -38,11 +38,27 @@ def parse_spec(text: str):
     return FilterSpec(horizon=horizon, margin=margin, wall_horizon=wall)
 
 
-def sweep(policy: str, suites: list[str], specs: list[str], episodes: int, seed: int) -> None:
+def evaluate_cadrl(loaded, suite: str, episodes: int, seed: int):
+    """One suite's SuiteResult for ``loaded`` on CADRL robots with perfect sensors (the
+    settings sweeps' evaluation, here and in benchmarks/goal_frame.py)."""
     from jaxnav.config import SensorConfig
-    from jaxnav.eval.controller import load_controller
     from jaxnav.eval.evaluate import evaluate_suite
     from jaxnav.eval.suites import get_suite
+
+    return evaluate_suite(
+        loaded,
+        get_suite(suite),
+        episodes,
+        seed,
+        overrides={"dynamics": "cadrl"},
+        astar=False,
+        keep_paths=0,
+        sensors=SensorConfig(),
+    )
+
+
+def sweep(policy: str, suites: list[str], specs: list[str], episodes: int, seed: int) -> None:
+    from jaxnav.eval.controller import load_controller
 
     base = load_controller(policy=policy)
     print(f"| horizon s : margin m : wall horizon s | {' | '.join(suites)} |")
@@ -51,17 +67,7 @@ def sweep(policy: str, suites: list[str], specs: list[str], episodes: int, seed:
         loaded = dataclasses.replace(base, velocity_filter=parse_spec(text))
         cells = []
         for name in suites:
-            res = evaluate_suite(
-                loaded,
-                get_suite(name),
-                episodes,
-                seed,
-                overrides={"dynamics": "cadrl"},
-                astar=False,
-                keep_paths=0,
-                sensors=SensorConfig(),
-            )
-            a = res.aggregate
+            a = evaluate_cadrl(loaded, name, episodes, seed).aggregate
             cells.append(f"{a['success']['mean']:.3f} / {a['collision']['mean']:.3f}")
         print(f"| {text} | {' | '.join(cells)} |", flush=True)
 

@@ -267,13 +267,9 @@ def main(argv: list[str]) -> int:
         if not math.isfinite(bearing):
             msg = f"expected off or a bearing in degrees, e.g. 30, got {opts['goal_frame']!r}"
             raise ConfigError("goal_frame", msg)
-        if not goal_frame.supports(env.kind, env.actions, cfg.env.lidar.fov):
-            raise ConfigError(
-                "goal_frame",
-                "needs a holonomic policy with continuous actions and a full-circle lidar "
-                f"(this run: {env.kind}, {env.actions}, fov {cfg.env.lidar.fov:.3f} rad): "
-                "leave it off",
-            )
+        why = goal_frame.unsupported(env.kind, env.actions, cfg.env.lidar.fov)
+        if why:
+            raise ConfigError("goal_frame", f"{why}: leave it off")
     if hide is not None:  # the observation's layout and size are unchanged by it
         o = dataclasses.replace(cfg.env.observation, hide_beyond_goal=hide)
         cfg = dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, observation=o))

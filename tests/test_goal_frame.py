@@ -182,7 +182,7 @@ def test_a_diff_drive_policy_cannot_take_a_goal_frame(tiny_policy, tmp_path):
     assert meta["action"]["kinematics"] == "diff"
     meta["goal_frame"] = {"bearing_deg": 0.0}
     path.with_suffix(".json").write_text(json.dumps(meta))
-    with pytest.raises(PolicyFileError, match="goal_frame needs a holonomic policy"):
+    with pytest.raises(PolicyFileError, match="goal_frame needs a holonomic robot"):
         load_policy(path)
 
 

@@ -38,6 +38,16 @@ def supports(kinematics: str, actions: str, fov: float) -> bool:
     return kinematics == "holonomic" and actions == "continuous" and fov >= 2 * math.pi - 1e-4
 
 
+def unsupported(kinematics: str, actions: str, fov: float) -> str:
+    """Why a policy cannot run in the goal frame ("" when it can), for error messages."""
+    if supports(kinematics, actions, fov):
+        return ""
+    return (
+        "needs a holonomic robot with continuous actions and a full-circle lidar (this one: "
+        f"{kinematics}, {actions}, lidar fov {fov:.3f} rad)"
+    )
+
+
 def frame_steps(obs, slices: Mapping[str, Sequence[int]], num_beams: int, bearing: float, xp=np):
     """(N,) int: the beam steps ``k`` in [0, B) to turn each observation (N, D) by so that
     its goal's bearing lands nearest ``bearing`` (rad, robot frame)."""

@@ -146,14 +146,11 @@ def goal_frame_bearing(meta: dict, where: str = "policy.json") -> float | None:
     if data is None:
         return None
     action, o = meta.get("action", {}), meta.get("observation", {})
-    if not goal_frame.supports(
+    why = goal_frame.unsupported(
         action.get("kinematics"), action.get("type"), float(o.get("lidar_fov", 0.0))
-    ):
-        raise PolicyFileError(
-            f"{where}: goal_frame needs a holonomic policy with continuous actions and a "
-            f"full-circle lidar (this one: {action.get('kinematics')!r}, {action.get('type')!r}, "
-            f"lidar_fov {o.get('lidar_fov')!r})"
-        )
+    )
+    if why:
+        raise PolicyFileError(f"{where}: goal_frame {why}")
     deg = data.get("bearing_deg") if isinstance(data, dict) else None
     if isinstance(deg, bool) or not isinstance(deg, (int, float)) or not math.isfinite(deg):
         raise PolicyFileError(

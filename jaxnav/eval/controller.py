@@ -119,13 +119,9 @@ def goal_framed(controller: Controller, env, bearing: float) -> Controller:
         ConfigError: ``goal_frame`` for a robot that is not holonomic with continuous
             actions and a full-circle lidar.
     """
-    if not goal_frame.supports(env.kind, env.actions, env.cfg.lidar.fov):
-        raise ConfigError(
-            "goal_frame",
-            "needs a holonomic robot with continuous actions and a full-circle lidar (this "
-            f"env: {env.kind}, {env.actions}, fov {env.cfg.lidar.fov:.3f} rad): set "
-            "goal_frame=off",
-        )
+    why = goal_frame.unsupported(env.kind, env.actions, env.cfg.lidar.fov)
+    if why:
+        raise ConfigError("goal_frame", f"{why}: set goal_frame=off")
     slices, beams = env.layout.slices, env.num_beams
 
     def act(key, obs, state, params):
