@@ -6,9 +6,10 @@
 
 The sweep evaluates one policy (default the shipped ``multirobot-anyn``) on each suite
 with each filter setting ``HORIZON:MARGIN:WALL_HORIZON`` (s, m, s; ``none`` for the bare
-network). It uses ``--seed 1`` by default: other worlds than the frozen ones the card
-reports, so the setting is not chosen on the worlds it is judged on. It prints a
-Markdown table of success / collision per robot-episode (perfect sensors,
+network; a trailing ``:r`` for the reciprocal check, RESULTS round 16). It uses
+``--seed 1`` by default: other worlds than the frozen ones the card reports, so the
+setting is not chosen on the worlds it is judged on. It prints a Markdown table of
+success / collision / 90th-percentile extra time (s) per robot-episode (perfect sensors,
 ``env.dynamics=cadrl``).
 
 The cost rows time the filter: jitted ``filter_velocity`` alone on ``--worlds`` x 10
@@ -29,13 +30,16 @@ SPECS = ["none", "1.0:0.05:0.5", "0.75:0.05:0.5", "1.0:0.1:0.5", "1.0:0.05:0.3",
 
 
 def parse_spec(text: str):
-    """``none`` or ``HORIZON:MARGIN:WALL_HORIZON`` -> a FilterSpec (None for none)."""
+    """``none`` or ``HORIZON:MARGIN:WALL_HORIZON[:r]`` -> a FilterSpec (None for none;
+    ``:r`` the reciprocal check)."""
     from jaxnav.deploy.velocity_filter import FilterSpec
 
     if text == "none":
         return None
-    horizon, margin, wall = (float(x) for x in text.split(":"))
-    return FilterSpec(horizon=horizon, margin=margin, wall_horizon=wall)
+    parts = text.split(":")
+    reciprocal = parts[-1] == "r"
+    horizon, margin, wall = (float(x) for x in parts[:3])
+    return FilterSpec(horizon=horizon, margin=margin, wall_horizon=wall, reciprocal=reciprocal)
 
 
 def evaluate_cadrl(loaded, suite: str, episodes: int, seed: int):
@@ -58,6 +62,8 @@ def evaluate_cadrl(loaded, suite: str, episodes: int, seed: int):
 
 
 def sweep(policy: str, suites: list[str], specs: list[str], episodes: int, seed: int) -> None:
+    import numpy as np
+
     from jaxnav.eval.controller import load_controller
 
     base = load_controller(policy=policy)
@@ -67,8 +73,11 @@ def sweep(policy: str, suites: list[str], specs: list[str], episodes: int, seed:
         loaded = dataclasses.replace(base, velocity_filter=parse_spec(text))
         cells = []
         for name in suites:
-            a = evaluate_cadrl(loaded, name, episodes, seed).aggregate
-            cells.append(f"{a['success']['mean']:.3f} / {a['collision']['mean']:.3f}")
+            res = evaluate_cadrl(loaded, name, episodes, seed)
+            a, extra = res.aggregate, np.asarray(res.metrics["extra_time"], float).ravel()
+            extra = extra[np.isfinite(extra)]
+            p90 = float(np.percentile(extra, 90)) if extra.size else float("nan")
+            cells.append(f"{a['success']['mean']:.3f} / {a['collision']['mean']:.3f} / {p90:.1f}")
         print(f"| {text} | {' | '.join(cells)} |", flush=True)
 
 

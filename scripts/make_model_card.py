@@ -275,7 +275,7 @@ def main(argv: list[str]) -> int:
         )
         + (
             " Actions pass through the velocity filter (policy.json `velocity_filter`: "
-            + ", ".join(f"{k} {v:g}" for k, v in vf.items())
+            + ", ".join(f"{k} {v}" if isinstance(v, bool) else f"{k} {v:g}" for k, v in vf.items())
             + '; README "Exported policies").'
             if (vf := meta.get("velocity_filter"))
             else ""

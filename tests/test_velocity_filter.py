@@ -264,3 +264,20 @@ def test_export_writes_the_filter_and_goal_frame_for_a_holonomic_policy(tmp_path
     assert pol.velocity_filter == SPEC and pol.goal_frame == pytest.approx(math.radians(30))
     with pytest.raises(PolicyFileError, match="needs a holonomic policy"):
         export("turtlebot3_burger")
+
+
+def test_the_reciprocal_check_takes_half_of_the_avoidance():
+    """A robot at 1 m/s slowing to 0.9 m/s, a standing disc 1.5 m ahead (edges 0.85 m
+    apart): at 0.9 m/s contact comes in 0.944 s, inside the 1 s horizon, so the plain
+    check changes the proposal. The reciprocal one judges 2 x 0.9 - 1 = 0.8 m/s, contact
+    in 1.0625 s: it passes."""
+    obs = _obs(discs=[(1.5, 0.0, 0.0, 0.0, 0.3)])
+    a = np.asarray([0.9, 0.0], np.float32)
+    assert _filter(obs, a)[1]
+    mutual = FilterSpec(reciprocal=True)
+    out, changed = filter_velocity(obs[None], a[None], SLICES, ANGLES, MAX_RANGE, mutual)
+    assert not changed[0]
+    np.testing.assert_array_equal(out[0], a)
+    assert FilterSpec.from_dict({"reciprocal": True}) == mutual
+    with pytest.raises(ValueError, match="reciprocal must be true or false"):
+        FilterSpec.from_dict({"reciprocal": 1.0})

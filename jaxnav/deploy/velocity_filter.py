@@ -49,6 +49,10 @@ class FilterSpec:
     margin: float = 0.05  # m added to every neighbour's radius
     wall_horizon: float = 0.5  # s without touching any lidar return
     wall_margin: float = 0.02  # m kept from lidar returns
+    # each neighbour takes half of the avoidance (a reciprocal velocity obstacle, van den
+    # Berg et al. 2008): a candidate v is judged as 2 v - (current velocity), so smaller
+    # changes clear a conflict; right for robots that all run the filter, or give way
+    reciprocal: bool = False
 
     def __post_init__(self) -> None:
         for name, positive, unit in (
@@ -70,7 +74,11 @@ class FilterSpec:
         unknown = sorted(set(data) - known)
         if unknown:
             raise ValueError(f"velocity_filter.{unknown[0]} is not a key (known: {sorted(known)})")
-        return cls(**{k: float(v) for k, v in data.items()})
+        if not isinstance(data.get("reciprocal", False), bool):
+            raise ValueError(
+                f"velocity_filter.reciprocal must be true or false, got {data['reciprocal']!r}"
+            )
+        return cls(**{k: v if k == "reciprocal" else float(v) for k, v in data.items()})
 
 
 def supports(kinematics: str, actions: str) -> bool:
@@ -141,8 +149,9 @@ def filter_velocity(
     pos, rad = slots[..., 0:2], slots[..., 4]
     moving = slots[..., 2:4] + vel[:, None]  # each disc's own velocity, robot frame
     reach = radius[:, None] + rad + spec.margin  # (N, K)
+    judged = 2.0 * cand - vel[:, None] if spec.reciprocal else cand  # (N, C, 2)
     t_disc = time_to_contact(
-        pos[:, None], moving[:, None] - cand[:, :, None], reach[:, None], xp
+        pos[:, None], moving[:, None] - judged[:, :, None], reach[:, None], xp
     )  # (N, C, K)
     t_disc = xp.min(xp.where(valid[:, None], t_disc, xp.inf), axis=-1, initial=xp.inf)
 
