@@ -80,7 +80,6 @@ def choose(rows: dict[str, list[tuple[float, float]]]) -> str:
 
 
 def sweep(policy: str, suites: list[str], bearings: list[str], episodes: int, seed: int) -> str:
-    import numpy as np
     from velocity_filter import evaluate_cadrl  # benchmarks/, the script's own folder
 
     from jaxnav.eval.controller import load_controller
@@ -94,12 +93,9 @@ def sweep(policy: str, suites: list[str], bearings: list[str], episodes: int, se
         cells, t0 = [], time.perf_counter()
         rows[text] = []
         for name in suites:
-            res = evaluate_cadrl(loaded, name, episodes, seed)
-            a, extra = res.aggregate, np.asarray(res.metrics["extra_time"], float).ravel()
-            extra = extra[np.isfinite(extra)]
-            p90 = float(np.percentile(extra, 90)) if extra.size else float("nan")
-            cells.append(f"{a['success']['mean']:.3f} / {a['collision']['mean']:.3f} / {p90:.1f}")
-            rows[text].append((a["success"]["mean"], p90))
+            success, collision, p90 = evaluate_cadrl(loaded, name, episodes, seed)
+            cells.append(f"{success:.3f} / {collision:.3f} / {p90:.1f}")
+            rows[text].append((success, p90))
         print(f"| {text} | {' | '.join(cells)} | {time.perf_counter() - t0:.0f} |", flush=True)
     chosen = choose(rows)
     print(f"\nchosen: {chosen}")

@@ -42,14 +42,17 @@ def parse_spec(text: str):
     return FilterSpec(horizon=horizon, margin=margin, wall_horizon=wall, reciprocal=reciprocal)
 
 
-def evaluate_cadrl(loaded, suite: str, episodes: int, seed: int):
-    """One suite's SuiteResult for ``loaded`` on CADRL robots with perfect sensors (the
-    settings sweeps' evaluation, here and in benchmarks/goal_frame.py)."""
+def evaluate_cadrl(loaded, suite: str, episodes: int, seed: int) -> tuple[float, float, float]:
+    """(success, collision, p90 extra time s) per robot-episode of ``loaded`` on one
+    suite, CADRL robots with perfect sensors (the settings sweeps' evaluation, here and
+    in benchmarks/goal_frame.py)."""
+    import numpy as np
+
     from jaxnav.config import SensorConfig
     from jaxnav.eval.evaluate import evaluate_suite
     from jaxnav.eval.suites import get_suite
 
-    return evaluate_suite(
+    res = evaluate_suite(
         loaded,
         get_suite(suite),
         episodes,
@@ -59,11 +62,13 @@ def evaluate_cadrl(loaded, suite: str, episodes: int, seed: int):
         keep_paths=0,
         sensors=SensorConfig(),
     )
+    extra = np.asarray(res.metrics["extra_time"], float).ravel()
+    extra = extra[np.isfinite(extra)]
+    p90 = float(np.percentile(extra, 90)) if extra.size else float("nan")
+    return res.aggregate["success"]["mean"], res.aggregate["collision"]["mean"], p90
 
 
 def sweep(policy: str, suites: list[str], specs: list[str], episodes: int, seed: int) -> None:
-    import numpy as np
-
     from jaxnav.eval.controller import load_controller
 
     base = load_controller(policy=policy)
@@ -73,11 +78,8 @@ def sweep(policy: str, suites: list[str], specs: list[str], episodes: int, seed:
         loaded = dataclasses.replace(base, velocity_filter=parse_spec(text))
         cells = []
         for name in suites:
-            res = evaluate_cadrl(loaded, name, episodes, seed)
-            a, extra = res.aggregate, np.asarray(res.metrics["extra_time"], float).ravel()
-            extra = extra[np.isfinite(extra)]
-            p90 = float(np.percentile(extra, 90)) if extra.size else float("nan")
-            cells.append(f"{a['success']['mean']:.3f} / {a['collision']['mean']:.3f} / {p90:.1f}")
+            success, collision, p90 = evaluate_cadrl(loaded, name, episodes, seed)
+            cells.append(f"{success:.3f} / {collision:.3f} / {p90:.1f}")
         print(f"| {text} | {' | '.join(cells)} |", flush=True)
 
 
