@@ -65,11 +65,18 @@ def main() -> int:
             f"error: ~limit_from: {limit_from!r}, choose {' or '.join(LIMIT_FROM)}", file=sys.stderr
         )
         return 2
-    own = {}  # this robot's radius and top speed (default: the top of the policy's ranges)
-    for name in ("radius", "max_v"):
-        value = rospy.get_param(f"~{name}", None)
+    # numbers: the shield and goal distances (m), and this robot's radius and top speed
+    # (m, m/s; None: the top of the policy's ranges)
+    num: dict = {}
+    for name, default in (
+        ("stop_distance", 0.2),
+        ("goal_tolerance", 0.2),
+        ("radius", None),
+        ("max_v", None),
+    ):
+        value = rospy.get_param(f"~{name}", default)
         try:
-            own[name] = None if value is None else float(value)
+            num[name] = None if value is None else float(value)
         except (TypeError, ValueError):
             print(f"error: ~{name}: {value!r} is not a number", file=sys.stderr)
             return 2
@@ -82,13 +89,14 @@ def main() -> int:
     try:
         runner = PolicyRunner(
             policy,
-            stop_distance=float(rospy.get_param("~stop_distance", 0.2)),
-            goal_tolerance=float(rospy.get_param("~goal_tolerance", 0.2)),
+            stop_distance=num["stop_distance"],
+            goal_tolerance=num["goal_tolerance"],
             # a string "false" (a launch file's arg) is false too
             limit_acceleration=str(rospy.get_param("~limit_acceleration", True)).lower()
             not in ("false", "0"),
             limit_from=limit_from,
-            **own,
+            radius=num["radius"],
+            max_v=num["max_v"],
         )
     except ValueError as e:  # "max_v: 2.0 m/s is outside the range the policy trained on..."
         print(f"error: ~{e}".splitlines()[0], file=sys.stderr)

@@ -226,6 +226,7 @@ def test_policy_node_and_monitor_on_a_real_master(roscore, tiny_policy, tmp_path
         ("_limit_from:=cmd", ("~limit_from", "'cmd'", "odometry or command")),
         ("_progress_radius:=-1", ("~progress_radius", "must be > 0 m", "-1")),
         ("_max_v:=9", ("~max_v", "9.0 m/s is outside the range the policy trained on")),
+        ("_stop_distance:=near", ("~stop_distance", "'near'", "not a number")),
     ],
 )
 def test_bad_parameter_is_one_line_and_exit_2(roscore, arg, words):
