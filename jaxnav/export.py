@@ -37,7 +37,6 @@ from __future__ import annotations
 import dataclasses
 import io
 import json
-import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -261,12 +260,10 @@ def main(argv: list[str]) -> int:
     bearing = None
     if opts["goal_frame"] != "off":
         try:
-            bearing = float(opts["goal_frame"])
+            bearing = goal_frame.parse_bearing(opts["goal_frame"])
         except ValueError:
-            bearing = math.nan
-        if not math.isfinite(bearing):
             msg = f"expected off or a bearing in degrees, e.g. 30, got {opts['goal_frame']!r}"
-            raise ConfigError("goal_frame", msg)
+            raise ConfigError("goal_frame", msg) from None
         why = goal_frame.unsupported(env.kind, env.actions, cfg.env.lidar.fov)
         if why:
             raise ConfigError("goal_frame", f"{why}: leave it off")

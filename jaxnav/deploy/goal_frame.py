@@ -3,7 +3,7 @@
 A holonomic robot here never turns: its heading is drawn at reset and stays, so its
 body frame is an arbitrary rotation of the world. A trained network is not exactly
 rotation-equivariant, though. In open space, at rest, the shipped multi-robot policy
-heads up to 45 degrees off its goal, by an amount that depends on where the goal lies in
+heads up to 78 degrees off its goal, by an amount that depends on where the goal lies in
 the body frame (benchmarks/RESULTS.md, round 16), and its paths bend accordingly.
 
 With ``B`` beams spread evenly over the full circle, turning the frame by a whole number
@@ -28,7 +28,8 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-NEIGHBOR_FEATURES = 6  # x, y, vx, vy, radius, flag (jaxnav.sim.observation)
+from jaxnav.deploy.neighbors import NEIGHBOR_FEATURES  # x, y, vx, vy, radius, flag
+
 PARTS = ("lidar", "goal", "velocity", "prev_action", "self", "neighbors")
 
 
@@ -46,6 +47,15 @@ def unsupported(kinematics: str, actions: str, fov: float) -> str:
         "needs a holonomic robot with continuous actions and a full-circle lidar (this one: "
         f"{kinematics}, {actions}, lidar fov {fov:.3f} rad)"
     )
+
+
+def parse_bearing(text: str) -> float:
+    """A bearing in degrees from a command-line value (ValueError unless a finite
+    number)."""
+    deg = float(text)
+    if not math.isfinite(deg):
+        raise ValueError(f"bearing {text!r} is not finite")
+    return deg
 
 
 def frame_steps(obs, slices: Mapping[str, Sequence[int]], num_beams: int, bearing: float, xp=np):

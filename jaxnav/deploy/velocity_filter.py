@@ -34,7 +34,8 @@ from typing import Any
 
 import numpy as np
 
-NEIGHBOR_FEATURES = 6  # x, y, vx, vy, radius, flag (jaxnav.sim.observation)
+from jaxnav.deploy.neighbors import NEIGHBOR_FEATURES  # x, y, vx, vy, radius, flag
+
 SPEEDS = (1.0, 0.6, 0.3)  # candidate speeds, as fractions of the reference speed
 TURNS = tuple(math.radians(30.0 * k) for k in range(12))  # from the proposal's direction
 NUM_CANDIDATES = 2 + len(SPEEDS) * len(TURNS)

@@ -104,18 +104,18 @@ def with_goal_frame(loaded, choice: str):
     import dataclasses
     import math
 
+    from jaxnav.deploy.goal_frame import parse_bearing
+
     if choice == "policy" or loaded.source == "baseline":
         return loaded
     bearing = None
     if choice != "off":
         try:
-            bearing = math.radians(float(choice))
+            bearing = math.radians(parse_bearing(choice))
         except ValueError:
-            bearing = math.nan
-        if not math.isfinite(bearing):
             raise ConfigError(
                 "goal_frame", f"expected policy, off or a bearing in degrees, got {choice!r}"
-            )
+            ) from None
     if bearing == loaded.goal_frame:
         return loaded
     tag = f"+frame{float(choice):g}" if bearing is not None else "-frame"
