@@ -26,7 +26,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
-import time
 
 SUITES = "crossing-4,crossing-10,circle-20,crowd-10"
 BEARINGS = "none,-150,-120,-90,-60,-30,0,30,60,90,120,150,180"
@@ -80,24 +79,13 @@ def choose(rows: dict[str, list[tuple[float, float]]]) -> str:
 
 
 def sweep(policy: str, suites: list[str], bearings: list[str], episodes: int, seed: int) -> str:
-    from velocity_filter import evaluate_cadrl  # benchmarks/, the script's own folder
+    from velocity_filter import sweep_rows  # benchmarks/, the script's own folder
 
     from jaxnav.eval.controller import load_controller
 
     base = load_controller(policy=policy)
-    print(f"| frame (deg) | {' | '.join(suites)} | s |")
-    print(f"| --- |{' ---: |' * (len(suites) + 1)}")
-    rows: dict[str, list[tuple[float, float]]] = {}
-    for text in bearings:
-        loaded = dataclasses.replace(base, goal_frame=_bearing(text))
-        cells, t0 = [], time.perf_counter()
-        rows[text] = []
-        for name in suites:
-            success, collision, p90 = evaluate_cadrl(loaded, name, episodes, seed)
-            cells.append(f"{success:.3f} / {collision:.3f} / {p90:.1f}")
-            rows[text].append((success, p90))
-        print(f"| {text} | {' | '.join(cells)} | {time.perf_counter() - t0:.0f} |", flush=True)
-    chosen = choose(rows)
+    variants = {b: dataclasses.replace(base, goal_frame=_bearing(b)) for b in bearings}
+    chosen = choose(sweep_rows(variants, suites, episodes, seed, "frame (deg)"))
     print(f"\nchosen: {chosen}")
     return chosen
 

@@ -68,19 +68,33 @@ def evaluate_cadrl(loaded, suite: str, episodes: int, seed: int) -> tuple[float,
     return res.aggregate["success"]["mean"], res.aggregate["collision"]["mean"], p90
 
 
+def sweep_rows(
+    variants: dict, suites: list[str], episodes: int, seed: int, label: str
+) -> dict[str, list[tuple[float, float]]]:
+    """Evaluate each of ``variants`` {row label: Loaded} on each suite
+    (:func:`evaluate_cadrl`), printing a Markdown table (success / collision / p90 extra
+    time s per suite, and the seconds each row took; ``label`` heads the first column).
+    Returns {row label: [(success, p90) per suite]} (for benchmarks/goal_frame.py's
+    ``choose``)."""
+    print(f"| {label} | {' | '.join(suites)} | s |")
+    print(f"| --- |{' ---: |' * (len(suites) + 1)}")
+    rows: dict[str, list[tuple[float, float]]] = {}
+    for text, loaded in variants.items():
+        cells, rows[text], t0 = [], [], time.perf_counter()
+        for name in suites:
+            success, collision, p90 = evaluate_cadrl(loaded, name, episodes, seed)
+            cells.append(f"{success:.3f} / {collision:.3f} / {p90:.1f}")
+            rows[text].append((success, p90))
+        print(f"| {text} | {' | '.join(cells)} | {time.perf_counter() - t0:.0f} |", flush=True)
+    return rows
+
+
 def sweep(policy: str, suites: list[str], specs: list[str], episodes: int, seed: int) -> None:
     from jaxnav.eval.controller import load_controller
 
     base = load_controller(policy=policy)
-    print(f"| horizon s : margin m : wall horizon s | {' | '.join(suites)} |")
-    print(f"| --- |{' ---: |' * len(suites)}")
-    for text in specs:
-        loaded = dataclasses.replace(base, velocity_filter=parse_spec(text))
-        cells = []
-        for name in suites:
-            success, collision, p90 = evaluate_cadrl(loaded, name, episodes, seed)
-            cells.append(f"{success:.3f} / {collision:.3f} / {p90:.1f}")
-        print(f"| {text} | {' | '.join(cells)} |", flush=True)
+    variants = {t: dataclasses.replace(base, velocity_filter=parse_spec(t)) for t in specs}
+    sweep_rows(variants, suites, episodes, seed, "horizon s : margin m : wall horizon s")
 
 
 def cost(policy: str, worlds: int) -> None:

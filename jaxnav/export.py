@@ -2,6 +2,7 @@
 
     python -m jaxnav.export run_dir=RUN [checkpoint=best|latest|STEP] [out=DIR] [onnx=true]
         [hide_beyond_goal=DEGREES] [velocity_filter=on|off] [goal_frame=off|DEGREES]
+        [open_space=off|on|HORIZON[:MARGIN]]
 
 (also run automatically at the end of training). ``velocity_filter=on`` (holonomic
 policies) writes the default safety filter of :mod:`jaxnav.deploy.velocity_filter` into
@@ -11,6 +12,10 @@ network's actions through it (the ONNX graph stays the bare network).
 frame of :mod:`jaxnav.deploy.goal_frame`: the network then runs on observations turned
 so that the goal lies at that bearing (``python benchmarks/goal_frame.py`` measures
 which bearing suits a policy; the ONNX graph stays the bare network).
+``open_space=on`` (holonomic policies; or ``HORIZON[:MARGIN]``, s and m) records the
+open-space rule of :mod:`jaxnav.deploy.open_space`: the robot then drives straight to
+its goal wherever the way there is clear, and runs the network elsewhere
+(``python benchmarks/open_space.py`` measures the settings).
 ``hide_beyond_goal`` exports the same weights with ``env.observation.hide_beyond_goal``
 set (0 turns it off): the evaluation, the deploy builder and the ROS nodes then hide the
 returns beyond the goal for a policy trained without (``multirobot-anyn`` ships so; see
@@ -47,7 +52,8 @@ from flax import traverse_util
 
 import jaxnav
 from jaxnav.config import Config, to_dict
-from jaxnav.deploy import goal_frame
+from jaxnav.deploy import goal_frame, open_space
+from jaxnav.deploy.open_space import OpenSpaceSpec
 from jaxnav.deploy.policy import HEAD_RULES, check_metadata, weights_sha256  # the loader's
 from jaxnav.deploy.velocity_filter import FilterSpec, supports
 from jaxnav.networks.neighbors import raw_neighbors
@@ -156,8 +162,8 @@ def export_policy(
 ) -> Path:
     """Write ``<out>.npz`` and ``<out>.json``; ``normalize``: whether the policy used
     ``obs_stats`` (identity normalizer otherwise); ``deploy``: policy.json's deploy-time
-    sections, ``velocity_filter`` and ``goal_frame`` (:func:`deploy_sections`; None:
-    neither). Returns the npz path."""
+    sections, ``velocity_filter``, ``goal_frame`` and ``open_space``
+    (:func:`deploy_sections`; None: none). Returns the npz path."""
     out = Path(out)
     if normalize and cfg.network.neighbors != "flat":  # what the learner's normalize did
         obs_stats = raw_neighbors(obs_stats, env.layout.slices["neighbors"])
@@ -175,11 +181,15 @@ def export_policy(
 
 
 def deploy_sections(
-    velocity_filter: FilterSpec | None = None, goal_frame_deg: float | None = None
+    velocity_filter: FilterSpec | None = None,
+    goal_frame_deg: float | None = None,
+    rule: OpenSpaceSpec | None = None,
 ) -> dict[str, Any]:
-    """policy.json's deploy-time sections: the velocity filter's settings and the goal
-    frame's bearing (degrees), each left out when None."""
+    """policy.json's deploy-time sections: the velocity filter's settings, the goal
+    frame's bearing (degrees) and the open-space rule, each left out when None."""
     out: dict[str, Any] = {}
+    if rule is not None:
+        out["open_space"] = rule.to_dict()
     if velocity_filter is not None:
         out["velocity_filter"] = dataclasses.asdict(velocity_filter)
     if goal_frame_deg is not None:
@@ -228,13 +238,14 @@ def main(argv: list[str]) -> int:
             "hide_beyond_goal": "",
             "velocity_filter": "off",
             "goal_frame": "off",
+            "open_space": "off",
         },
     )
     if rest:
         raise ConfigError(
             rest[0].split("=")[0],
             "unknown option (run_dir, checkpoint, out, onnx, hide_beyond_goal, velocity_filter, "
-            "goal_frame)",
+            "goal_frame, open_space)",
         )
     for key, choices in (("onnx", ("true", "false")), ("velocity_filter", ("on", "off"))):
         if opts[key] not in choices:
@@ -267,13 +278,23 @@ def main(argv: list[str]) -> int:
         why = goal_frame.unsupported(env.kind, env.actions, cfg.env.lidar.fov)
         if why:
             raise ConfigError("goal_frame", f"{why}: leave it off")
+    try:
+        rule = open_space.parse_choice(opts["open_space"])
+    except ValueError as e:
+        raise ConfigError("open_space", str(e)) from None
+    if rule is not None and not supports(env.kind, env.actions):
+        raise ConfigError(
+            "open_space",
+            f"needs a holonomic policy with continuous actions (this run: {env.kind}, "
+            f"{env.actions}): leave it off",
+        )
     if hide is not None:  # the observation's layout and size are unchanged by it
         o = dataclasses.replace(cfg.env.observation, hide_beyond_goal=hide)
         cfg = dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, observation=o))
     out = Path(opts["out"] or opts["run_dir"])
     out.mkdir(parents=True, exist_ok=True)
     name = "policy" if opts["checkpoint"] == "latest" else f"policy_{opts['checkpoint']}"
-    deploy = deploy_sections(spec, bearing)
+    deploy = deploy_sections(spec, bearing, rule)
     for path in export_seeds(out / name, cfg, env, algo, state, deploy):
         print(f"wrote {path} and {path.with_suffix('.json')}")
         if opts["onnx"] == "true":

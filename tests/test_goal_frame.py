@@ -204,18 +204,20 @@ def test_eval_cli_goal_frame_choices():
 
 
 def test_the_evaluation_runs_what_the_robot_runs():
-    """The evaluation's JAX controller (goal frame, then the filter) gives the NumPy
-    deploy policy's actions on the simulator's own observations."""
+    """The evaluation's JAX controller (goal frame, open-space rule, then the filter)
+    gives the NumPy deploy policy's actions on the simulator's own observations."""
     import dataclasses
 
     import jax
 
     import jaxnav
     from jaxnav.config import SensorConfig
-    from jaxnav.eval.cli import with_goal_frame
+    from jaxnav.deploy.open_space import open_space
+    from jaxnav.eval.cli import with_goal_frame, with_open_space
     from jaxnav.eval.controller import load_controller
 
-    loaded = with_goal_frame(load_controller(policy="multirobot-anyn"), "30")
+    framed = with_goal_frame(load_controller(policy="multirobot-anyn"), "30")
+    loaded = with_open_space(framed, "1.0:0.1")
     scenario = dataclasses.replace(loaded.env.scenario, mix=(), max_pedestrians=0)
     cfg = dataclasses.replace(
         loaded.env, num_agents=4, agents_range=None, sensors=SensorConfig(), scenario=scenario
@@ -226,5 +228,14 @@ def test_the_evaluation_runs_what_the_robot_runs():
     bare_state = jaxnav.wrappers.innermost_state(state)
     got = jax.jit(loaded.controller(env.unwrapped))(key, obs, bare_state, params)
     assert np.asarray(obs)[:, -6 * 6 + 5].min() > 0.5  # each robot sees a neighbour
-    want = _shipped_with_frame({"bearing_deg": 30.0}).act(np.asarray(obs))
+    robot = _shipped_with_frame({"bearing_deg": 30.0})
+    robot.open_space = loaded.open_space
+    want = robot.act(np.asarray(obs))
     np.testing.assert_allclose(np.asarray(got), want, atol=1e-4)
+    # some robots drive straight and some run the network, so both paths are compared
+    o = robot.meta["observation"]
+    angles = o["lidar_angle_min"] + o["lidar_angle_increment"] * np.arange(o["num_beams"])
+    _, clear = open_space(
+        np.asarray(obs), want, o["slices"], angles, o["lidar_max_range"], loaded.open_space
+    )
+    assert 0 < clear.sum() < len(clear), clear

@@ -239,12 +239,13 @@ def test_eval_cli_velocity_filter_choices():
         with_filter(orca, "yes")
 
 
-def test_export_writes_the_filter_and_goal_frame_for_a_holonomic_policy(tmp_path):
+def test_export_writes_the_deploy_sections_for_a_holonomic_policy(tmp_path):
     import jax
 
     import jaxnav
     from jaxnav.algorithms import make_algorithm
     from jaxnav.deploy import load_policy
+    from jaxnav.deploy.open_space import OpenSpaceSpec
     from jaxnav.deploy.policy import PolicyFileError
     from jaxnav.export import deploy_sections, export_policy
 
@@ -255,13 +256,14 @@ def test_export_writes_the_filter_and_goal_frame_for_a_holonomic_policy(tmp_path
         env, params = jaxnav.make_env(cfg.env)
         algo = make_algorithm(cfg, env, params)
         actor, stats = algo.policy_params(jax.jit(algo.init)(jax.random.PRNGKey(0)))
-        deploy = deploy_sections(SPEC, 30.0)
+        deploy = deploy_sections(SPEC, 30.0, OpenSpaceSpec(3.0, 0.2))
         return export_policy(
             tmp_path / dynamics, actor, stats, True, algo.policy_kind, cfg, env, cfg.algo, deploy
         )
 
     pol = load_policy(export("holonomic"))
     assert pol.velocity_filter == SPEC and pol.goal_frame == pytest.approx(math.radians(30))
+    assert pol.open_space == OpenSpaceSpec(3.0, 0.2)
     with pytest.raises(PolicyFileError, match="needs a holonomic policy"):
         export("turtlebot3_burger")
 

@@ -29,6 +29,7 @@ from jaxnav.deploy.neighbors import (
     encode_neighbors,
     neighbor_layers,
 )
+from jaxnav.deploy.open_space import OpenSpaceSpec, open_space
 from jaxnav.deploy.velocity_filter import FilterSpec, filter_velocity, supports
 
 SUPPORTED_FORMATS = (1, 2)  # jaxnav.export writes the newest
@@ -137,6 +138,7 @@ def check_metadata(meta: dict, where: str = "policy.json") -> None:
         )
     velocity_filter(meta, where)
     goal_frame_bearing(meta, where)
+    open_space_spec(meta, where)
 
 
 def goal_frame_bearing(meta: dict, where: str = "policy.json") -> float | None:
@@ -157,6 +159,26 @@ def goal_frame_bearing(meta: dict, where: str = "policy.json") -> float | None:
             f'{where}: goal_frame must be {{"bearing_deg": DEGREES}}, got {data!r}'
         )
     return math.radians(float(deg))
+
+
+def open_space_spec(meta: dict, where: str = "policy.json") -> OpenSpaceSpec | None:
+    """The ``open_space`` section of ``meta`` (None when absent or null); PolicyFileError
+    for bad values or a policy that is not holonomic and continuous."""
+    data = meta.get("open_space")
+    if data is None:
+        return None
+    action = meta.get("action", {})
+    if not supports(action.get("kinematics"), action.get("type")):
+        raise PolicyFileError(
+            f"{where}: open_space needs a holonomic policy with continuous actions "
+            f"(this one: {action.get('kinematics')!r}, {action.get('type')!r})"
+        )
+    if not isinstance(data, dict):
+        raise PolicyFileError(f"{where}: open_space must be a mapping, got {data!r}")
+    try:
+        return OpenSpaceSpec.from_dict(data)
+    except ValueError as e:
+        raise PolicyFileError(f"{where}: {e}") from None
 
 
 def velocity_filter(meta: dict, where: str = "policy.json") -> FilterSpec | None:
@@ -212,7 +234,10 @@ class Policy:
     (None without one): ``act`` and ``command`` pass the network's action through it,
     ``raw_action`` does not. ``goal_frame`` is policy.json's goal-frame bearing (rad; None
     without one): ``network_action``, ``act`` and ``command`` run the network in that
-    frame (:mod:`jaxnav.deploy.goal_frame`), ``raw_action`` in the observation's own."""
+    frame (:mod:`jaxnav.deploy.goal_frame`), ``raw_action`` in the observation's own.
+    ``open_space`` is policy.json's open-space rule (None without one): ``act`` and
+    ``command`` send the go-to-goal command where the way is clear
+    (:mod:`jaxnav.deploy.open_space`), before the velocity filter."""
 
     def __init__(self, arrays: dict[str, np.ndarray], meta: dict, source: str = "policy.npz"):
         check_metadata(meta, str(Path(source).with_suffix(".json")))
@@ -233,6 +258,7 @@ class Policy:
         self._head = HEADS[net["policy"]]
         self.velocity_filter = velocity_filter(meta, str(Path(source).with_suffix(".json")))
         self.goal_frame = goal_frame_bearing(meta, str(Path(source).with_suffix(".json")))
+        self.open_space = open_space_spec(meta, str(Path(source).with_suffix(".json")))
         o = meta["observation"]  # the beams' angles (rad), as ObservationBuilder lays them
         self._beam_angles = (
             o["lidar_angle_min"] + o["lidar_angle_increment"] * np.arange(o["num_beams"])
@@ -344,22 +370,23 @@ class Policy:
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         """The normalized action to send (what :meth:`ObservationBuilder.record_action`
-        takes): :meth:`network_action`, through the velocity filter when the policy has
-        one."""
+        takes): :meth:`network_action`, replaced by the go-to-goal command where the way
+        is clear when the policy has an open-space rule, through the velocity filter
+        when it has one."""
         a = self.network_action(obs)
-        if self.velocity_filter is None:
+        if self.velocity_filter is None and self.open_space is None:
             return a
         o = self.meta["observation"]
         x = np.asarray(obs, np.float32)
-        out, _ = filter_velocity(
-            np.atleast_2d(x),
-            np.atleast_2d(a),
-            o["slices"],
-            self._beam_angles,
-            float(o["lidar_max_range"]),
-            self.velocity_filter,
-        )
-        return out[0] if x.ndim == 1 else out
+        x2, a = np.atleast_2d(x), np.atleast_2d(a)
+        slices, max_range = o["slices"], float(o["lidar_max_range"])
+        if self.open_space is not None:
+            a, _ = open_space(x2, a, slices, self._beam_angles, max_range, self.open_space)
+        if self.velocity_filter is not None:
+            a, _ = filter_velocity(
+                x2, a, slices, self._beam_angles, max_range, self.velocity_filter
+            )
+        return a[0] if x.ndim == 1 else a
 
     def command(self, obs: np.ndarray) -> np.ndarray:
         """Physical command(s) for observation(s): (v m/s, omega rad/s) for differential

@@ -115,6 +115,20 @@ def time_to_contact(p, w, r, xp=np):
     return xp.where(c <= 0, xp.where(b < 0, 0.0, xp.inf), t)
 
 
+def static_returns(obs, slices, beam_angles, max_range, pos, rad, valid, xp=np):
+    """The latest lidar frame as points (N, B, 2) (m, robot frame) and which of them are
+    static returns (N, B) bool: a return (short of ``max_range``) not within
+    :data:`POINT_IN_DISC` of a valid neighbour slot's disc (``pos`` (N, K, 2), ``rad``
+    (N, K), ``valid`` (N, K)), which the slot already describes with its motion."""
+    b = beam_angles.shape[0]
+    end = slices["lidar"][1]
+    ranges = obs[:, end - b : end] * max_range  # metres (N, B)
+    points = ranges[..., None] * xp.stack([xp.cos(beam_angles), xp.sin(beam_angles)], -1)
+    edge = xp.linalg.norm(points[:, :, None] - pos[:, None], axis=-1) - rad[:, None]  # (N,B,K)
+    on_disc = xp.any(valid[:, None] & (edge < POINT_IN_DISC), axis=-1)
+    return points, (ranges < max_range * (1.0 - 1e-4)) & ~on_disc
+
+
 def filter_velocity(
     obs,
     action,
@@ -156,13 +170,7 @@ def filter_velocity(
     )  # (N, C, K)
     t_disc = xp.min(xp.where(valid[:, None], t_disc, xp.inf), axis=-1, initial=xp.inf)
 
-    b = beam_angles.shape[0]
-    end = slices["lidar"][1]
-    ranges = obs[:, end - b : end] * max_range  # the latest frame, metres (N, B)
-    points = ranges[..., None] * xp.stack([xp.cos(beam_angles), xp.sin(beam_angles)], -1)
-    edge = xp.linalg.norm(points[:, :, None] - pos[:, None], axis=-1) - rad[:, None]  # (N,B,K)
-    on_disc = xp.any(valid[:, None] & (edge < POINT_IN_DISC), axis=-1)
-    is_point = (ranges < max_range * (1.0 - 1e-4)) & ~on_disc  # a return, not a neighbour
+    points, is_point = static_returns(obs, slices, beam_angles, max_range, pos, rad, valid, xp)
     t_wall = time_to_contact(
         points[:, None], -cand[:, :, None], (radius + spec.wall_margin)[:, None, None], xp
     )  # (N, C, B)

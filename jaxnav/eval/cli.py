@@ -4,7 +4,8 @@
         suite=NAME[,NAME...] [episodes=N] [seed=S] [out=DIR] [robustness=true] [gif=K] \\
         [embedding=pca|tsne|none] [probe=true] [astar=true] [checkpoint=latest|best|STEP] \\
         [replay=failures.npz] [sensors=policy|perfect] [velocity_filter=policy|on|off] \\
-        [goal_frame=policy|off|DEGREES] [env.section.key=value ...]
+        [goal_frame=policy|off|DEGREES] [open_space=policy|off|on|HORIZON[:MARGIN]] \\
+        [env.section.key=value ...]
 
 ``policy`` and ``baseline`` may both be given (comma-separated lists): every controller
 runs every suite on the same worlds, side by side. ``env.*`` overrides apply to every
@@ -20,7 +21,10 @@ does), ``off`` evaluates the bare network, ``on`` puts the default filter
 ``goal_frame``: ``policy`` (the default) runs a policy's network in the goal frame its
 policy.json names (:mod:`jaxnav.deploy.goal_frame`), ``off`` in the robot's own frame,
 ``DEGREES`` in the goal frame of that bearing; it applies to trained policies only (the
-baselines plan in the world frame).
+baselines plan in the world frame). ``open_space``: ``policy`` (the default) applies the
+open-space rule its policy.json names (:mod:`jaxnav.deploy.open_space`: straight to the
+goal where the way is clear), ``off`` runs the network everywhere, ``on`` or
+``HORIZON[:MARGIN]`` (s, m) that rule; trained policies only.
 """
 
 from __future__ import annotations
@@ -51,6 +55,7 @@ OPTIONS = {
     "sensors": "policy",
     "velocity_filter": "policy",
     "goal_frame": "policy",
+    "open_space": "policy",
 }
 
 
@@ -122,6 +127,26 @@ def with_goal_frame(loaded, choice: str):
     return dataclasses.replace(loaded, name=loaded.name + tag, goal_frame=bearing)
 
 
+def with_open_space(loaded, choice: str):
+    """``loaded`` with the open-space rule of ``open_space=choice``
+    (policy|off|on|HORIZON[:MARGIN]), for trained policies (a baseline is returned as it
+    is); a changed rule shows in its table label (``+open``, ``+open3:0.1``, ``-open``)."""
+    import dataclasses
+
+    from jaxnav.deploy.open_space import parse_choice
+
+    if choice == "policy" or loaded.source == "baseline":
+        return loaded
+    try:
+        rule = parse_choice(choice)
+    except ValueError as e:
+        raise ConfigError("open_space", f"{e} (or policy)") from None
+    if rule == loaded.open_space:
+        return loaded
+    tag = "-open" if rule is None else "+open" if choice == "on" else f"+open{choice}"
+    return dataclasses.replace(loaded, name=loaded.name + tag, open_space=rule)
+
+
 def main(argv: list[str]) -> int:
     opts, rest = split_args(argv, OPTIONS)
     overrides = _env_overrides(rest)
@@ -164,7 +189,10 @@ def main(argv: list[str]) -> int:
         load_controller(**{kind: name}, checkpoint=opts["checkpoint"]) for kind, name in names
     ]
     controllers = [
-        with_goal_frame(with_filter(c, opts["velocity_filter"]), opts["goal_frame"])
+        with_open_space(
+            with_goal_frame(with_filter(c, opts["velocity_filter"]), opts["goal_frame"]),
+            opts["open_space"],
+        )
         for c in controllers
     ]
     out = Path(opts["out"] or f"evals/{time.strftime('%Y%m%d-%H%M%S')}")

@@ -31,6 +31,7 @@ import jax.numpy as jnp
 
 from jaxnav.config import ConfigError, EnvConfig, NetworkConfig, from_dict
 from jaxnav.deploy import goal_frame
+from jaxnav.deploy.open_space import OpenSpaceSpec, open_space
 from jaxnav.deploy.velocity_filter import FilterSpec, filter_velocity, supports
 
 Controller = Callable[[jax.Array, jax.Array, Any, Any], jax.Array]
@@ -56,6 +57,9 @@ class Loaded:
         goal_frame: the goal bearing (rad) of the frame its network runs in
             (:mod:`jaxnav.deploy.goal_frame`; policy.json's ``goal_frame``, or the CLI's
             ``goal_frame=``), None for the robot's own frame.
+        open_space: when it drives straight to its goal instead of running its network
+            (:mod:`jaxnav.deploy.open_space`; policy.json's ``open_space``, or the CLI's
+            ``open_space=``), None for never.
     """
 
     name: str
@@ -66,13 +70,17 @@ class Loaded:
     neighbor_start: int | None = None
     velocity_filter: FilterSpec | None = None
     goal_frame: float | None = None
+    open_space: OpenSpaceSpec | None = None
 
     def controller(self, env) -> Controller:
         """Its controller for the bare ``env``: its network in the goal frame if it has
-        one, behind its velocity filter if it has one."""
+        one, straight to the goal where the way is clear if it has that rule, behind its
+        velocity filter if it has one."""
         act = self.make(env)
         if self.goal_frame is not None:
             act = goal_framed(act, env, self.goal_frame)
+        if self.open_space is not None:
+            act = open_spaced(act, env, self.open_space)
         return act if self.velocity_filter is None else filtered(act, env, self.velocity_filter)
 
     def expected_size(self, env) -> int | None:
@@ -106,6 +114,33 @@ def filtered(controller: Controller, env, spec: FilterSpec) -> Controller:
         a = controller(key, obs, state, params)
         angles = beam_offsets(env.num_beams, params.lidar.fov)
         return filter_velocity(obs, a, slices, angles, params.lidar.max_range, spec, jnp)[0]
+
+    return act
+
+
+def open_spaced(controller: Controller, env, spec: OpenSpaceSpec) -> Controller:
+    """``controller`` replaced by the go-to-goal command wherever the way to the goal is
+    clear (:mod:`jaxnav.deploy.open_space`, the robot side's code run with jax.numpy),
+    for the bare ``env``.
+
+    Raises:
+        ConfigError: ``open_space`` for a robot that is not holonomic with continuous
+            actions (the command is a body velocity).
+    """
+    from jaxnav.sim.raycast import beam_offsets
+
+    if not supports(env.kind, env.actions):
+        raise ConfigError(
+            "open_space",
+            f"needs a holonomic robot with continuous actions (this env: {env.kind}, "
+            f"{env.actions}): set open_space=off",
+        )
+    slices = env.layout.slices
+
+    def act(key, obs, state, params):
+        a = controller(key, obs, state, params)
+        angles = beam_offsets(env.num_beams, params.lidar.fov)
+        return open_space(obs, a, slices, angles, params.lidar.max_range, spec, jnp)[0]
 
     return act
 
@@ -275,7 +310,15 @@ def _policy_file(path: Path) -> Loaded:
 
     name = path.parent.name if path.stem == "policy" and path.parent.name else path.stem
     return Loaded(
-        name, make, env_cfg, pol.obs_dim, str(path), start, pol.velocity_filter, pol.goal_frame
+        name,
+        make,
+        env_cfg,
+        pol.obs_dim,
+        str(path),
+        start,
+        pol.velocity_filter,
+        pol.goal_frame,
+        pol.open_space,
     )
 
 

@@ -1,0 +1,130 @@
+"""Straight to the goal when the way there is clear: a hybrid controller for holonomic
+policies.
+
+A learned collision-avoidance policy is needed where others are close. Where nothing
+is, it is only a worse way of driving in a straight line: the shipped multi-robot
+policy bends its path even alone (RESULTS, round 16) and can stop at a fixed point
+of its mean short of its goal (round 9). Fan et al. 2020 (IJRR, "hybrid-RL") switch
+such a policy to a plain go-to-goal controller when the robot's surroundings are free.
+This module does that with the test the velocity filter already makes
+(:func:`jaxnav.deploy.velocity_filter.time_to_contact`): the go-to-goal velocity (full
+speed along the goal bearing) replaces the network's command when, if everything kept
+its current velocity, it would touch no neighbour disc (grown by ``margin``) and no
+lidar return within ``horizon`` s, or before the robot reaches its goal if that comes
+sooner. A disc or return only past the goal never blocks the way.
+
+Everything is read from the observation the policy itself receives (the goal, the
+robot's radius, top speed and velocity, the neighbour slots and the latest lidar frame;
+a return on a neighbour's disc is that neighbour, moving), so the robot side
+(:class:`jaxnav.deploy.Policy`, NumPy) and the evaluation
+(:func:`jaxnav.eval.controller.open_spaced`, JAX) compute the same thing from the same
+vector, through the one implementation here (``xp`` is ``numpy`` or ``jax.numpy``).
+It runs before the velocity filter, which still has the last word.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from jaxnav.deploy.neighbors import NEIGHBOR_FEATURES  # x, y, vx, vy, radius, flag
+from jaxnav.deploy.velocity_filter import static_returns, time_to_contact
+
+
+@dataclasses.dataclass(frozen=True)
+class OpenSpaceSpec:
+    """When the way to the goal counts as clear (``open_space`` in policy.json)."""
+
+    horizon: float = 2.0  # s the go-to-goal velocity must stay contact-free
+    margin: float = 0.1  # m added to every neighbour's radius and kept from lidar returns
+
+    def __post_init__(self) -> None:
+        if not self.horizon > 0:
+            raise ValueError(f"open_space.horizon must be > 0 s, got {self.horizon}")
+        if not self.margin >= 0:
+            raise ValueError(f"open_space.margin must be >= 0 m, got {self.margin}")
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> OpenSpaceSpec:
+        """A spec from policy.json's ``open_space`` mapping (ValueError naming an unknown
+        or non-numeric key)."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"open_space.{unknown[0]} is not a key (known: {sorted(known)})")
+        out = {}
+        for k, v in data.items():
+            try:
+                out[k] = float(v)
+            except (TypeError, ValueError):
+                raise ValueError(f"open_space.{k} must be a number, got {v!r}") from None
+        return cls(**out)
+
+    def to_dict(self) -> dict[str, float]:
+        """policy.json's ``open_space`` mapping."""
+        return dataclasses.asdict(self)
+
+
+def parse_choice(text: str) -> OpenSpaceSpec | None:
+    """A command-line value: ``off`` (None), ``on`` (the default rule) or
+    ``HORIZON[:MARGIN]`` (s, m). ValueError with a one-line reason otherwise."""
+    if text in ("off", "on"):
+        return None if text == "off" else OpenSpaceSpec()
+    try:
+        values = [float(p) for p in text.split(":")]
+    except ValueError:
+        values = []
+    if not 1 <= len(values) <= 2:
+        raise ValueError(f"expected off, on or HORIZON[:MARGIN] (s, m), got {text!r}")
+    return OpenSpaceSpec(*values)
+
+
+def open_space(
+    obs,
+    action,
+    slices: Mapping[str, Sequence[int]],
+    beam_angles,
+    max_range: float,
+    spec: OpenSpaceSpec,
+    xp=np,
+):
+    """Replace holonomic actions by the go-to-goal command where the way is clear.
+
+    Args:
+        obs: (N, D) observations (the layout of ``slices``, any number of neighbour
+            slots after ``slices["neighbors"][0]``).
+        action: (N, 2) the network's normalized actions (body velocity over ``max_v``).
+        slices: the observation's index ranges (policy.json ``observation.slices``).
+        beam_angles: (B,) the lidar beams' angles in the robot frame (rad).
+        max_range: the lidar range (m) the observation's ranges are divided by.
+
+    Returns:
+        the actions (N, 2), and (N,) bool: whether each is the go-to-goal command.
+    """
+    n = obs.shape[0]
+    g = slices["goal"][0]
+    dist, bearing = obs[:, g], obs[:, g + 1 : g + 3]  # metres; cos, sin (unit)
+    own = slices["self"][0]
+    radius, max_v = obs[:, own], obs[:, own + 1]
+    direct = bearing / xp.maximum(xp.linalg.norm(bearing, axis=-1, keepdims=True), 1e-9)
+    v = direct * max_v[:, None]  # (N, 2) m/s, robot frame
+    # the way counts until the robot is there; contacts after that are not on it
+    until = xp.minimum(spec.horizon, dist / xp.maximum(max_v, 1e-9))  # (N,) s
+
+    slots = obs[:, slices["neighbors"][0] :].reshape(n, -1, NEIGHBOR_FEATURES)
+    valid = slots[..., 5] > 0.5  # (N, K)
+    pos, rad = slots[..., 0:2], slots[..., 4]
+    own_vel = obs[:, slices["velocity"][0] : slices["velocity"][1]] * max_v[:, None]
+    moving = slots[..., 2:4] + own_vel[:, None]  # each disc's own velocity, robot frame
+    t_disc = time_to_contact(pos, moving - v[:, None], radius[:, None] + rad + spec.margin, xp)
+    t_disc = xp.min(xp.where(valid, t_disc, xp.inf), axis=-1, initial=xp.inf)  # (N,)
+
+    points, is_point = static_returns(obs, slices, beam_angles, max_range, pos, rad, valid, xp)
+    t_wall = time_to_contact(points, -v[:, None], (radius + spec.margin)[:, None], xp)
+    t_wall = xp.min(xp.where(is_point, t_wall, xp.inf), axis=-1)  # (N,)
+
+    clear = (t_disc >= until) & (t_wall >= until) & (dist > 0)
+    return xp.where(clear[:, None], direct, action), clear
