@@ -12,7 +12,13 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxnav.deploy.open_space import OpenSpaceSpec, open_space, parse_choice
+from jaxnav.deploy.open_space import (
+    NO_HEADWAY,
+    OpenSpaceSpec,
+    detour_turns,
+    open_space,
+    parse_choice,
+)
 from jaxnav.sim.observation import ObsLayout
 
 B, K = 8, 2  # beams, neighbour slots
@@ -117,12 +123,43 @@ def test_a_longer_horizon_sees_the_crossing_disc():
         )
 
 
+def test_a_detour_goes_round_a_parked_disc_only_when_the_network_makes_no_headway():
+    """A disc standing 1.5 m straight ahead blocks the way to a goal 5 m ahead. Turned
+    30 degrees either way the way passes its centre 0.75 m off, inside the 0.3 + 0.3 +
+    0.2 m it needs; 60 degrees passes 1.3 m off: clear, right (-60) first. A lidar
+    return 1.2 m away at -45 degrees (0.31 m off the -60 heading) blocks that side, so
+    +60 is taken."""
+    obs = _obs(goal=(5.0, 0.0), discs=[(1.5, 0.0, 0.0, 0.0, 0.3)])
+    spec = OpenSpaceSpec(horizon=2.0, margin=0.2, detour=90.0)
+    assert detour_turns(90.0) == pytest.approx(
+        [0.0] + [math.radians(d) for d in (-30, 30, -60, 60, -90, 90)]
+    )
+    stuck = np.array([[0.05, 0.0]], np.float32)  # under NO_HEADWAY toward the goal
+    assert 0.05 < NO_HEADWAY
+    out, replaced = open_space(obs[None], stuck, SLICES, ANGLES, MAX_RANGE, spec)
+    assert replaced[0]
+    np.testing.assert_allclose(out[0], (0.5, -math.sqrt(0.75)), atol=1e-6)  # -60 degrees
+    walled = _obs(goal=(5.0, 0.0), discs=[(1.5, 0.0, 0.0, 0.0, 0.3)], returns={3: 1.2})
+    out, replaced = open_space(walled[None], stuck, SLICES, ANGLES, MAX_RANGE, spec)
+    assert replaced[0]
+    np.testing.assert_allclose(out[0], (0.5, math.sqrt(0.75)), atol=1e-6)  # +60 degrees
+    # the network heading for the goal at half speed keeps its command
+    going = np.array([[0.5, 0.1]], np.float32)
+    out, replaced = open_space(obs[None], going, SLICES, ANGLES, MAX_RANGE, spec)
+    assert not replaced[0]
+    np.testing.assert_array_equal(out[0], going[0])
+    # without a detour the blocked way leaves the network's command
+    out, replaced = open_space(obs[None], stuck, SLICES, ANGLES, MAX_RANGE, SPEC)
+    assert not replaced[0]
+
+
 def test_numpy_and_jax_agree():
     obs = np.stack(list(CASES.values()))
     net = np.tile(NET, (len(obs), 1))
-    a_np, c_np = open_space(obs, net, SLICES, ANGLES, MAX_RANGE, SPEC)
+    spec = OpenSpaceSpec(horizon=2.0, margin=0.1, detour=120.0)
+    a_np, c_np = open_space(obs, net, SLICES, ANGLES, MAX_RANGE, spec)
     a_jx, c_jx = open_space(
-        jnp.asarray(obs), jnp.asarray(net), SLICES, jnp.asarray(ANGLES), MAX_RANGE, SPEC, jnp
+        jnp.asarray(obs), jnp.asarray(net), SLICES, jnp.asarray(ANGLES), MAX_RANGE, spec, jnp
     )
     np.testing.assert_array_equal(c_np, np.asarray(c_jx))
     np.testing.assert_allclose(a_np, np.asarray(a_jx), atol=1e-6)
@@ -140,11 +177,14 @@ def test_spec_and_choice_parsing():
     with pytest.raises(ValueError, match="open_space.margin must be >= 0 m"):
         OpenSpaceSpec(margin=-0.1)
     assert parse_choice("off") is None and parse_choice("on") == OpenSpaceSpec()
+    assert parse_choice("3:0.2:60") == OpenSpaceSpec(3.0, 0.2, 60.0)
+    with pytest.raises(ValueError, match=r"open_space.detour must be degrees in \[0, 180\]"):
+        OpenSpaceSpec(detour=200.0)
     assert parse_choice("3") == OpenSpaceSpec(3.0) and parse_choice("3:0.2") == OpenSpaceSpec(
         3.0, 0.2
     )
-    for bad in ("far", "1:2:3", ""):
-        with pytest.raises(ValueError, match=r"expected off, on or HORIZON\[:MARGIN\]"):
+    for bad in ("far", "1:2:3:4", ""):
+        with pytest.raises(ValueError, match=r"expected off, on or HORIZON\[:MARGIN"):
             parse_choice(bad)
 
 

@@ -13,6 +13,13 @@ its current velocity, it would touch no neighbour disc (grown by ``margin``) and
 lidar return within ``horizon`` s, or before the robot reaches its goal if that comes
 sooner. A disc or return only past the goal never blocks the way.
 
+With ``detour`` > 0 the rule also tries the goal bearing turned by 30, 60, ... degrees
+(up to ``detour``, right first), each at full speed and clear for the whole horizon.
+It takes the smallest such turn, but only where the network's own command makes no
+headway (under :data:`NO_HEADWAY` of the top speed toward the goal): a robot that stands
+in the open beside a parked one, its straight way just blocked, goes round instead of
+waiting for the time limit (the crossing stalls of RESULTS rounds 9-17).
+
 Everything is read from the observation the policy itself receives (the goal, the
 robot's radius, top speed and velocity, the neighbour slots and the latest lidar frame;
 a return on a neighbour's disc is that neighbour, moving), so the robot side
@@ -25,6 +32,7 @@ It runs before the velocity filter, which still has the last word.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -33,19 +41,30 @@ import numpy as np
 from jaxnav.deploy.neighbors import NEIGHBOR_FEATURES  # x, y, vx, vy, radius, flag
 from jaxnav.deploy.velocity_filter import static_returns, time_to_contact
 
+DETOUR_STEP = 30.0  # degrees between the detour headings tried
+# a network command with less than this much of the top speed toward the goal makes no
+# headway: only then may a detour replace it
+NO_HEADWAY = 0.25
+
 
 @dataclasses.dataclass(frozen=True)
 class OpenSpaceSpec:
     """When the way to the goal counts as clear (``open_space`` in policy.json)."""
 
-    horizon: float = 2.0  # s the go-to-goal velocity must stay contact-free
-    margin: float = 0.1  # m added to every neighbour's radius and kept from lidar returns
+    horizon: float = 4.0  # s the go-to-goal velocity must stay contact-free
+    margin: float = 0.3  # m added to every neighbour's radius and kept from lidar returns
+    # degrees: where the network makes no headway and the way to the goal is blocked,
+    # the goal bearing turned by up to this much (in DETOUR_STEP steps, right first)
+    # that is clear for the horizon; 0 for none
+    detour: float = 0.0
 
     def __post_init__(self) -> None:
         if not self.horizon > 0:
             raise ValueError(f"open_space.horizon must be > 0 s, got {self.horizon}")
         if not self.margin >= 0:
             raise ValueError(f"open_space.margin must be >= 0 m, got {self.margin}")
+        if not 0 <= self.detour <= 180:
+            raise ValueError(f"open_space.detour must be degrees in [0, 180], got {self.detour}")
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> OpenSpaceSpec:
@@ -68,17 +87,30 @@ class OpenSpaceSpec:
         return dataclasses.asdict(self)
 
 
+def detour_turns(detour_deg: float) -> list[float]:
+    """The turns (rad) tried from the goal bearing: 0, then -1, +1, -2, +2, ... steps of
+    :data:`DETOUR_STEP` degrees up to ``detour_deg`` (right, clockwise, first: the side
+    that two robots meeting head on both keep to)."""
+    steps = int(detour_deg // DETOUR_STEP + 1e-9)
+    return [0.0] + [
+        math.radians(sign * k * DETOUR_STEP) for k in range(1, steps + 1) for sign in (-1, 1)
+    ]
+
+
 def parse_choice(text: str) -> OpenSpaceSpec | None:
     """A command-line value: ``off`` (None), ``on`` (the default rule) or
-    ``HORIZON[:MARGIN]`` (s, m). ValueError with a one-line reason otherwise."""
+    ``HORIZON[:MARGIN[:DETOUR]]`` (s, m, degrees). ValueError with a one-line reason
+    otherwise."""
     if text in ("off", "on"):
         return None if text == "off" else OpenSpaceSpec()
     try:
         values = [float(p) for p in text.split(":")]
     except ValueError:
         values = []
-    if not 1 <= len(values) <= 2:
-        raise ValueError(f"expected off, on or HORIZON[:MARGIN] (s, m), got {text!r}")
+    if not 1 <= len(values) <= 3:
+        raise ValueError(
+            f"expected off, on or HORIZON[:MARGIN[:DETOUR]] (s, m, degrees), got {text!r}"
+        )
     return OpenSpaceSpec(*values)
 
 
@@ -91,7 +123,8 @@ def open_space(
     spec: OpenSpaceSpec,
     xp=np,
 ):
-    """Replace holonomic actions by the go-to-goal command where the way is clear.
+    """Replace holonomic actions by the go-to-goal command where the way is clear (or,
+    with ``spec.detour``, by a clear detour where the network makes no headway).
 
     Args:
         obs: (N, D) observations (the layout of ``slices``, any number of neighbour
@@ -102,29 +135,49 @@ def open_space(
         max_range: the lidar range (m) the observation's ranges are divided by.
 
     Returns:
-        the actions (N, 2), and (N,) bool: whether each is the go-to-goal command.
+        the actions (N, 2), and (N,) bool: whether each was replaced.
     """
     n = obs.shape[0]
     g = slices["goal"][0]
-    dist, bearing = obs[:, g], obs[:, g + 1 : g + 3]  # metres; cos, sin (unit)
+    dist, bearing = obs[:, g], obs[:, g + 1 : g + 3]  # metres; cos, sin
     own = slices["self"][0]
     radius, max_v = obs[:, own], obs[:, own + 1]
-    direct = bearing / xp.maximum(xp.linalg.norm(bearing, axis=-1, keepdims=True), 1e-9)
-    v = direct * max_v[:, None]  # (N, 2) m/s, robot frame
-    # the way counts until the robot is there; contacts after that are not on it
-    until = xp.minimum(spec.horizon, dist / xp.maximum(max_v, 1e-9))  # (N,) s
+    goal = bearing / xp.maximum(xp.linalg.norm(bearing, axis=-1, keepdims=True), 1e-9)
+    turns = xp.asarray(detour_turns(spec.detour), goal.dtype)  # (C,) rad, 0 first
+    c, s = xp.cos(turns)[None], xp.sin(turns)[None]
+    heads = xp.stack(  # (N, C, 2) unit headings, the goal's turned by each
+        [c * goal[:, :1] - s * goal[:, 1:], s * goal[:, :1] + c * goal[:, 1:]], axis=-1
+    )
+    v = heads * max_v[:, None, None]  # m/s, robot frame
+    # the way to the goal counts until the robot is there (contacts after that are not
+    # on it); a detour's for the whole horizon
+    until = xp.where(
+        turns[None] == 0,
+        xp.minimum(spec.horizon, dist / xp.maximum(max_v, 1e-9))[:, None],
+        spec.horizon,
+    )  # (N, C) s
 
     slots = obs[:, slices["neighbors"][0] :].reshape(n, -1, NEIGHBOR_FEATURES)
     valid = slots[..., 5] > 0.5  # (N, K)
     pos, rad = slots[..., 0:2], slots[..., 4]
     own_vel = obs[:, slices["velocity"][0] : slices["velocity"][1]] * max_v[:, None]
     moving = slots[..., 2:4] + own_vel[:, None]  # each disc's own velocity, robot frame
-    t_disc = time_to_contact(pos, moving - v[:, None], radius[:, None] + rad + spec.margin, xp)
-    t_disc = xp.min(xp.where(valid, t_disc, xp.inf), axis=-1, initial=xp.inf)  # (N,)
+    reach = radius[:, None] + rad + spec.margin  # (N, K)
+    t_disc = time_to_contact(
+        pos[:, None], moving[:, None] - v[:, :, None], reach[:, None], xp
+    )  # (N, C, K)
+    t_disc = xp.min(xp.where(valid[:, None], t_disc, xp.inf), axis=-1, initial=xp.inf)
 
     points, is_point = static_returns(obs, slices, beam_angles, max_range, pos, rad, valid, xp)
-    t_wall = time_to_contact(points, -v[:, None], (radius + spec.margin)[:, None], xp)
-    t_wall = xp.min(xp.where(is_point, t_wall, xp.inf), axis=-1)  # (N,)
+    t_wall = time_to_contact(
+        points[:, None], -v[:, :, None], (radius + spec.margin)[:, None, None], xp
+    )  # (N, C, B)
+    t_wall = xp.min(xp.where(is_point[:, None], t_wall, xp.inf), axis=-1)
 
-    clear = (t_disc >= until) & (t_wall >= until) & (dist > 0)
-    return xp.where(clear[:, None], direct, action), clear
+    ok = (t_disc >= until) & (t_wall >= until) & (dist > 0)[:, None]  # (N, C)
+    headway = xp.sum(xp.clip(action, -1.0, 1.0) * goal, axis=-1)  # toward the goal, of top
+    ok = ok & ((turns[None] == 0) | (headway < NO_HEADWAY)[:, None])
+    pick = xp.argmax(ok, axis=-1)  # the smallest clear turn (turns are in that order)
+    take = xp.take_along_axis(heads, pick[:, None, None], axis=1)[:, 0]
+    replaced = xp.any(ok, axis=-1)
+    return xp.where(replaced[:, None], take, action), replaced
