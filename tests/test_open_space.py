@@ -123,6 +123,18 @@ def test_a_longer_horizon_sees_the_crossing_disc():
         )
 
 
+def test_near_keeps_the_network_beside_a_neighbour_off_the_way():
+    """A disc standing 1 m to the left (edges 0.4 m apart) is not on the way to a goal
+    3 m ahead: the rule drives straight, unless ``near`` exceeds that gap."""
+    obs = _obs(discs=[(0.0, 1.0, 0.0, 0.0, 0.3)])
+    assert _clear_by_sweep(obs)
+    for near, replaced in ((0.0, True), (0.39, True), (0.41, False), (2.0, False)):
+        spec = OpenSpaceSpec(horizon=2.0, margin=0.1, near=near)
+        out, got = open_space(obs[None], NET[None], SLICES, ANGLES, MAX_RANGE, spec)
+        assert bool(got[0]) == replaced, near
+        np.testing.assert_allclose(out[0], (1.0, 0.0) if replaced else NET, atol=1e-6)
+
+
 def test_a_detour_goes_round_a_parked_disc_only_when_the_network_makes_no_headway():
     """A disc standing 1.5 m straight ahead blocks the way to a goal 5 m ahead. Turned
     30 degrees either way the way passes its centre 0.75 m off, inside the 0.3 + 0.3 +
@@ -156,7 +168,7 @@ def test_a_detour_goes_round_a_parked_disc_only_when_the_network_makes_no_headwa
 def test_numpy_and_jax_agree():
     obs = np.stack(list(CASES.values()))
     net = np.tile(NET, (len(obs), 1))
-    spec = OpenSpaceSpec(horizon=2.0, margin=0.1, detour=120.0)
+    spec = OpenSpaceSpec(horizon=2.0, margin=0.1, detour=120.0, near=0.2)
     a_np, c_np = open_space(obs, net, SLICES, ANGLES, MAX_RANGE, spec)
     a_jx, c_jx = open_space(
         jnp.asarray(obs), jnp.asarray(net), SLICES, jnp.asarray(ANGLES), MAX_RANGE, spec, jnp
@@ -178,12 +190,15 @@ def test_spec_and_choice_parsing():
         OpenSpaceSpec(margin=-0.1)
     assert parse_choice("off") is None and parse_choice("on") == OpenSpaceSpec()
     assert parse_choice("3:0.2:60") == OpenSpaceSpec(3.0, 0.2, 60.0)
+    assert parse_choice("3:0.2:0:1") == OpenSpaceSpec(3.0, 0.2, 0.0, 1.0)
+    with pytest.raises(ValueError, match="open_space.near must be >= 0 m"):
+        OpenSpaceSpec(near=-1.0)
     with pytest.raises(ValueError, match=r"open_space.detour must be degrees in \[0, 180\]"):
         OpenSpaceSpec(detour=200.0)
     assert parse_choice("3") == OpenSpaceSpec(3.0) and parse_choice("3:0.2") == OpenSpaceSpec(
         3.0, 0.2
     )
-    for bad in ("far", "1:2:3:4", ""):
+    for bad in ("far", "1:2:3:4:5", ""):
         with pytest.raises(ValueError, match=r"expected off, on or HORIZON\[:MARGIN"):
             parse_choice(bad)
 

@@ -20,6 +20,11 @@ headway (under :data:`NO_HEADWAY` of the top speed toward the goal): a robot tha
 in the open beside a parked one, its straight way just blocked, goes round instead of
 waiting for the time limit (the crossing stalls of RESULTS rounds 9-17).
 
+With ``near`` > 0 the rule stays off while any neighbour disc's edge is within
+``near`` m of the robot's, whether on the way or not: a standing neighbour's next move
+is unknown, and four robots that all see a clear way across a small circle at once
+meet in its middle (RESULTS round 17).
+
 Everything is read from the observation the policy itself receives (the goal, the
 robot's radius, top speed and velocity, the neighbour slots and the latest lidar frame;
 a return on a neighbour's disc is that neighbour, moving), so the robot side
@@ -57,12 +62,17 @@ class OpenSpaceSpec:
     # the goal bearing turned by up to this much (in DETOUR_STEP steps, right first)
     # that is clear for the horizon; 0 for none
     detour: float = 0.0
+    # m: the rule stays off while any neighbour disc's edge is within this of the
+    # robot's, on the way or not (others move unpredictably; walls do not); 0 for none
+    near: float = 0.0
 
     def __post_init__(self) -> None:
         if not self.horizon > 0:
             raise ValueError(f"open_space.horizon must be > 0 s, got {self.horizon}")
         if not self.margin >= 0:
             raise ValueError(f"open_space.margin must be >= 0 m, got {self.margin}")
+        if not self.near >= 0:
+            raise ValueError(f"open_space.near must be >= 0 m, got {self.near}")
         if not 0 <= self.detour <= 180:
             raise ValueError(f"open_space.detour must be degrees in [0, 180], got {self.detour}")
 
@@ -99,17 +109,17 @@ def detour_turns(detour_deg: float) -> list[float]:
 
 def parse_choice(text: str) -> OpenSpaceSpec | None:
     """A command-line value: ``off`` (None), ``on`` (the default rule) or
-    ``HORIZON[:MARGIN[:DETOUR]]`` (s, m, degrees). ValueError with a one-line reason
-    otherwise."""
+    ``HORIZON[:MARGIN[:DETOUR[:NEAR]]]`` (s, m, degrees, m). ValueError with a one-line
+    reason otherwise."""
     if text in ("off", "on"):
         return None if text == "off" else OpenSpaceSpec()
     try:
         values = [float(p) for p in text.split(":")]
     except ValueError:
         values = []
-    if not 1 <= len(values) <= 3:
+    if not 1 <= len(values) <= 4:
         raise ValueError(
-            f"expected off, on or HORIZON[:MARGIN[:DETOUR]] (s, m, degrees), got {text!r}"
+            f"expected off, on or HORIZON[:MARGIN[:DETOUR[:NEAR]]] (s, m, degrees, m), got {text!r}"
         )
     return OpenSpaceSpec(*values)
 
@@ -174,7 +184,9 @@ def open_space(
     )  # (N, C, B)
     t_wall = xp.min(xp.where(is_point[:, None], t_wall, xp.inf), axis=-1)
 
-    ok = (t_disc >= until) & (t_wall >= until) & (dist > 0)[:, None]  # (N, C)
+    gap = xp.linalg.norm(pos, axis=-1) - radius[:, None] - rad  # (N, K) edge to edge, m
+    alone = ~xp.any(valid & (gap < spec.near), axis=-1)  # (N,)
+    ok = (t_disc >= until) & (t_wall >= until) & ((dist > 0) & alone)[:, None]  # (N, C)
     headway = xp.sum(xp.clip(action, -1.0, 1.0) * goal, axis=-1)  # toward the goal, of top
     ok = ok & ((turns[None] == 0) | (headway < NO_HEADWAY)[:, None])
     pick = xp.argmax(ok, axis=-1)  # the smallest clear turn (turns are in that order)
