@@ -42,7 +42,7 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--policy", default="multirobot-anyn")
     p.add_argument("--suites", default=SUITES)
-    p.add_argument("--specs", default=SPECS, help="HORIZON:MARGIN[:DETOUR] (s, m, deg), or none")
+    p.add_argument("--specs", default=SPECS, help="H:M[:DETOUR[:NEAR]] (s, m, deg, m), or none")
     p.add_argument("--episodes", type=int, default=50)
     p.add_argument("--seed", type=int, default=1)
     args = p.parse_args()

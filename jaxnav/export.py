@@ -2,7 +2,7 @@
 
     python -m jaxnav.export run_dir=RUN [checkpoint=best|latest|STEP] [out=DIR] [onnx=true]
         [hide_beyond_goal=DEGREES] [velocity_filter=on|off] [goal_frame=off|DEGREES]
-        [open_space=off|on|HORIZON[:MARGIN[:DETOUR]]]
+        [open_space=off|on|HORIZON[:MARGIN[:DETOUR[:NEAR]]]]
 
 (also run automatically at the end of training). ``velocity_filter=on`` (holonomic
 policies) writes the default safety filter of :mod:`jaxnav.deploy.velocity_filter` into
@@ -12,8 +12,8 @@ network's actions through it (the ONNX graph stays the bare network).
 frame of :mod:`jaxnav.deploy.goal_frame`: the network then runs on observations turned
 so that the goal lies at that bearing (``python benchmarks/goal_frame.py`` measures
 which bearing suits a policy; the ONNX graph stays the bare network).
-``open_space=on`` (holonomic policies; or ``HORIZON[:MARGIN[:DETOUR]]``, s, m and
-degrees) records the open-space rule of :mod:`jaxnav.deploy.open_space`: the robot then
+``open_space=on`` (holonomic policies; or ``HORIZON[:MARGIN[:DETOUR[:NEAR]]]``, s, m,
+degrees, m) records the open-space rule of :mod:`jaxnav.deploy.open_space`: the robot then
 drives straight to its goal wherever the way there is clear, and runs the network
 elsewhere (``python benchmarks/open_space.py`` measures the settings).
 ``hide_beyond_goal`` exports the same weights with ``env.observation.hide_beyond_goal``

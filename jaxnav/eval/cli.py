@@ -4,7 +4,7 @@
         suite=NAME[,NAME...] [episodes=N] [seed=S] [out=DIR] [robustness=true] [gif=K] \\
         [embedding=pca|tsne|none] [probe=true] [astar=true] [checkpoint=latest|best|STEP] \\
         [replay=failures.npz] [sensors=policy|perfect] [velocity_filter=policy|on|off] \\
-        [goal_frame=policy|off|DEGREES] [open_space=policy|off|on|HORIZON[:MARGIN[:DETOUR]]] \\
+        [goal_frame=policy|off|DEGREES] [open_space=policy|off|on|H[:M[:DETOUR[:NEAR]]]] \\
         [env.section.key=value ...]
 
 ``policy`` and ``baseline`` may both be given (comma-separated lists): every controller
@@ -24,7 +24,7 @@ policy.json names (:mod:`jaxnav.deploy.goal_frame`), ``off`` in the robot's own 
 baselines plan in the world frame). ``open_space``: ``policy`` (the default) applies the
 open-space rule its policy.json names (:mod:`jaxnav.deploy.open_space`: straight to the
 goal where the way is clear), ``off`` runs the network everywhere, ``on`` or
-``HORIZON[:MARGIN[:DETOUR]]`` (s, m, degrees) that rule; trained policies only.
+``HORIZON[:MARGIN[:DETOUR[:NEAR]]]`` (s, m, degrees, m) that rule; trained policies only.
 """
 
 from __future__ import annotations
@@ -129,7 +129,7 @@ def with_goal_frame(loaded, choice: str):
 
 def with_open_space(loaded, choice: str):
     """``loaded`` with the open-space rule of ``open_space=choice``
-    (policy|off|on|HORIZON[:MARGIN[:DETOUR]]), for trained policies (a baseline is
+    (policy|off|on|HORIZON[:MARGIN[:DETOUR[:NEAR]]]), for trained policies (a baseline is
     returned as it is); a changed rule shows in its table label (``+open``,
     ``+open3:0.1``, ``-open``)."""
     import dataclasses
