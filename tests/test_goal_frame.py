@@ -130,15 +130,9 @@ def test_only_holonomic_continuous_policies_with_a_full_circle_lidar():
 
 def _shipped_with_frame(section):
     """The shipped multi-robot policy, its policy.json given ``goal_frame: section``."""
-    import copy
+    from tests.holonomic_obs import shipped_policy
 
-    from jaxnav.deploy import load_policy
-    from jaxnav.deploy.policy import Policy
-
-    pol = load_policy("multirobot-anyn")
-    meta = copy.deepcopy(pol.meta)
-    meta["goal_frame"] = section
-    return Policy(dict(pol.w), meta, pol.source)
+    return shipped_policy(lambda meta: meta.update(goal_frame=section))
 
 
 def test_deploy_policy_runs_its_network_in_the_goal_frame():

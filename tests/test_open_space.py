@@ -5,7 +5,7 @@ take it."""
 
 from __future__ import annotations
 
-import copy
+import functools
 import math
 
 import jax.numpy as jnp
@@ -19,33 +19,11 @@ from jaxnav.deploy.open_space import (
     open_space,
     parse_choice,
 )
-from jaxnav.sim.observation import ObsLayout
+from tests.holonomic_obs import ANGLES, MAX_RANGE, SLICES, K, hand_obs, shipped_policy
 
-B, K = 8, 2  # beams, neighbour slots
-LAYOUT = ObsLayout(B, 1, K)
-SLICES = LAYOUT.slices
-ANGLES = (-math.pi + 2 * math.pi / B * np.arange(B)).astype(np.float32)  # index 4 ahead
-MAX_RANGE = 4.0
 SPEC = OpenSpaceSpec(horizon=2.0, margin=0.1)
 NET = np.array([0.2, -0.5], np.float32)  # the network's proposal in every case
-
-
-def _obs(goal=(3.0, 0.0), radius=0.3, max_v=1.0, vel=(0.0, 0.0), returns=(), discs=()):
-    """One observation: the goal at ``goal`` (m, robot frame), ``returns`` {beam:
-    metres}, ``discs`` [(x, y, vx, vy, r)] with world velocities."""
-    o = np.zeros(LAYOUT.size, np.float32)
-    lidar = np.ones(B, np.float32)
-    for beam, metres in dict(returns).items():
-        lidar[beam] = metres / MAX_RANGE
-    o[slice(*SLICES["lidar"])] = lidar
-    d = math.hypot(*goal)
-    o[SLICES["goal"][0] : SLICES["goal"][1]] = (d, goal[0] / d, goal[1] / d)
-    o[slice(*SLICES["velocity"])] = np.asarray(vel) / max_v
-    o[SLICES["self"][0] : SLICES["self"][1]] = (radius, max_v)
-    for k, (x, y, vx, vy, r) in enumerate(discs):
-        at = SLICES["neighbors"][0] + 6 * k
-        o[at : at + 6] = (x, y, vx - vel[0], vy - vel[1], r, 1.0)
-    return o
+_obs = functools.partial(hand_obs, goal=(3.0, 0.0))
 
 
 def _clear_by_sweep(obs, spec=SPEC) -> bool:
@@ -205,13 +183,7 @@ def test_spec_and_choice_parsing():
 
 def _shipped(section):
     """The shipped multi-robot policy, its policy.json given ``open_space: section``."""
-    from jaxnav.deploy import load_policy
-    from jaxnav.deploy.policy import Policy
-
-    pol = load_policy("multirobot-anyn")
-    meta = copy.deepcopy(pol.meta)
-    meta["open_space"] = section
-    return Policy(dict(pol.w), meta, pol.source)
+    return shipped_policy(lambda meta: meta.update(open_space=section))
 
 
 def test_deploy_policy_drives_straight_where_the_way_is_clear():

@@ -4,7 +4,7 @@ give the same picks; policy.json, the deploy Policy and the evaluation take it."
 
 from __future__ import annotations
 
-import copy
+import functools
 import math
 
 import jax.numpy as jnp
@@ -18,30 +18,10 @@ from jaxnav.deploy.velocity_filter import (
     filter_velocity,
     time_to_contact,
 )
-from jaxnav.sim.observation import ObsLayout
+from tests.holonomic_obs import ANGLES, MAX_RANGE, SLICES, K, hand_obs, shipped_policy
 
-B, K = 8, 2  # beams, neighbour slots
-LAYOUT = ObsLayout(B, 1, K)
-SLICES = LAYOUT.slices
-ANGLES = (-math.pi + 2 * math.pi / B * np.arange(B)).astype(np.float32)  # index 4 ahead
-MAX_RANGE = 4.0
 SPEC = FilterSpec()
-
-
-def _obs(radius=0.3, max_v=1.0, vel=(1.0, 0.0), returns=(), discs=()):
-    """One observation: ``returns`` {beam: metres}, ``discs`` [(x, y, vx, vy, r)] with
-    world velocities (the slot stores them relative to ``vel``, as the simulator does)."""
-    o = np.zeros(LAYOUT.size, np.float32)
-    lidar = np.ones(B, np.float32)
-    for beam, metres in dict(returns).items():
-        lidar[beam] = metres / MAX_RANGE
-    o[slice(*SLICES["lidar"])] = lidar
-    o[slice(*SLICES["velocity"])] = np.asarray(vel) / max_v
-    o[SLICES["self"][0] : SLICES["self"][1]] = (radius, max_v)
-    for k, (x, y, vx, vy, r) in enumerate(discs):
-        at = SLICES["neighbors"][0] + 6 * k
-        o[at : at + 6] = (x, y, vx - vel[0], vy - vel[1], r, 1.0)
-    return o
+_obs = functools.partial(hand_obs, vel=(1.0, 0.0))
 
 
 def _safe_by_sweep(obs, c, spec=SPEC):
@@ -171,15 +151,7 @@ def test_spec_rejects_bad_values():
         FilterSpec.from_dict({"ttc": 1.0})
 
 
-def _shipped(meta_edit):
-    """The shipped multi-robot policy with its policy.json edited by ``meta_edit``."""
-    from jaxnav.deploy import load_policy
-    from jaxnav.deploy.policy import Policy
-
-    pol = load_policy("multirobot-anyn")
-    meta = copy.deepcopy(pol.meta)
-    meta_edit(meta)
-    return Policy(dict(pol.w), meta, pol.source)
+_shipped = shipped_policy
 
 
 def test_deploy_policy_applies_its_filter():

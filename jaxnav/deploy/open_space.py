@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 
 from jaxnav.deploy.neighbors import NEIGHBOR_FEATURES  # x, y, vx, vy, radius, flag
-from jaxnav.deploy.velocity_filter import static_returns, time_to_contact
+from jaxnav.deploy.velocity_filter import first_contacts
 
 DETOUR_STEP = 30.0  # degrees between the detour headings tried
 # a network command with less than this much of the top speed toward the goal makes no
@@ -167,23 +167,11 @@ def open_space(
         spec.horizon,
     )  # (N, C) s
 
+    t_disc, t_wall = first_contacts(
+        obs, slices, beam_angles, max_range, v, v, spec.margin, spec.margin, xp
+    )  # (N, C) each
     slots = obs[:, slices["neighbors"][0] :].reshape(n, -1, NEIGHBOR_FEATURES)
-    valid = slots[..., 5] > 0.5  # (N, K)
-    pos, rad = slots[..., 0:2], slots[..., 4]
-    own_vel = obs[:, slices["velocity"][0] : slices["velocity"][1]] * max_v[:, None]
-    moving = slots[..., 2:4] + own_vel[:, None]  # each disc's own velocity, robot frame
-    reach = radius[:, None] + rad + spec.margin  # (N, K)
-    t_disc = time_to_contact(
-        pos[:, None], moving[:, None] - v[:, :, None], reach[:, None], xp
-    )  # (N, C, K)
-    t_disc = xp.min(xp.where(valid[:, None], t_disc, xp.inf), axis=-1, initial=xp.inf)
-
-    points, is_point = static_returns(obs, slices, beam_angles, max_range, pos, rad, valid, xp)
-    t_wall = time_to_contact(
-        points[:, None], -v[:, :, None], (radius + spec.margin)[:, None, None], xp
-    )  # (N, C, B)
-    t_wall = xp.min(xp.where(is_point[:, None], t_wall, xp.inf), axis=-1)
-
+    valid, pos, rad = slots[..., 5] > 0.5, slots[..., 0:2], slots[..., 4]  # (N, K)
     gap = xp.linalg.norm(pos, axis=-1) - radius[:, None] - rad  # (N, K) edge to edge, m
     alone = ~xp.any(valid & (gap < spec.near), axis=-1)  # (N,)
     ok = (t_disc >= until) & (t_wall >= until) & ((dist > 0) & alone)[:, None]  # (N, C)

@@ -164,39 +164,31 @@ def goal_frame_bearing(meta: dict, where: str = "policy.json") -> float | None:
 def open_space_spec(meta: dict, where: str = "policy.json") -> OpenSpaceSpec | None:
     """The ``open_space`` section of ``meta`` (None when absent or null); PolicyFileError
     for bad values or a policy that is not holonomic and continuous."""
-    data = meta.get("open_space")
-    if data is None:
-        return None
-    action = meta.get("action", {})
-    if not supports(action.get("kinematics"), action.get("type")):
-        raise PolicyFileError(
-            f"{where}: open_space needs a holonomic policy with continuous actions "
-            f"(this one: {action.get('kinematics')!r}, {action.get('type')!r})"
-        )
-    if not isinstance(data, dict):
-        raise PolicyFileError(f"{where}: open_space must be a mapping, got {data!r}")
-    try:
-        return OpenSpaceSpec.from_dict(data)
-    except ValueError as e:
-        raise PolicyFileError(f"{where}: {e}") from None
+    return _holonomic_section(meta, "open_space", OpenSpaceSpec.from_dict, where)
 
 
 def velocity_filter(meta: dict, where: str = "policy.json") -> FilterSpec | None:
     """The ``velocity_filter`` section of ``meta`` (None when absent or null);
     PolicyFileError for bad values or a policy that is not holonomic and continuous."""
-    data = meta.get("velocity_filter")
+    return _holonomic_section(meta, "velocity_filter", FilterSpec.from_dict, where)
+
+
+def _holonomic_section(meta: dict, key: str, parse, where: str):
+    """``parse(meta[key])`` for a deploy-time section that needs a holonomic policy with
+    continuous actions (None when absent or null), its errors as PolicyFileError."""
+    data = meta.get(key)
     if data is None:
         return None
     action = meta.get("action", {})
     if not supports(action.get("kinematics"), action.get("type")):
         raise PolicyFileError(
-            f"{where}: velocity_filter needs a holonomic policy with continuous actions "
+            f"{where}: {key} needs a holonomic policy with continuous actions "
             f"(this one: {action.get('kinematics')!r}, {action.get('type')!r})"
         )
     if not isinstance(data, dict):
-        raise PolicyFileError(f"{where}: velocity_filter must be a mapping, got {data!r}")
+        raise PolicyFileError(f"{where}: {key} must be a mapping, got {data!r}")
     try:
-        return FilterSpec.from_dict(data)
+        return parse(data)
     except (TypeError, ValueError) as e:
         raise PolicyFileError(f"{where}: {e}") from None
 

@@ -129,6 +129,43 @@ def static_returns(obs, slices, beam_angles, max_range, pos, rad, valid, xp=np):
     return points, (ranges < max_range * (1.0 - 1e-4)) & ~on_disc
 
 
+def first_contacts(
+    obs,
+    slices: Mapping[str, Sequence[int]],
+    beam_angles,
+    max_range: float,
+    v_discs,
+    v_returns,
+    margin: float,
+    return_margin: float,
+    xp=np,
+):
+    """Times (s) to the first contact of a robot moving at each of C candidate velocities,
+    everything else keeping its velocity: (N, C) with any neighbour disc of the slots
+    (grown by ``margin`` m; velocities ``v_discs`` (N, C, 2)) and (N, C) with any static
+    lidar return of the latest frame (kept ``return_margin`` m from; velocities
+    ``v_returns`` (N, C, 2)). Velocities in m/s, robot frame; inf: never."""
+    n = obs.shape[0]
+    own = slices["self"][0]
+    radius, max_v = obs[:, own], obs[:, own + 1]
+    vel = obs[:, slices["velocity"][0] : slices["velocity"][1]] * max_v[:, None]
+    slots = obs[:, slices["neighbors"][0] :].reshape(n, -1, NEIGHBOR_FEATURES)
+    valid = slots[..., 5] > 0.5  # (N, K)
+    pos, rad = slots[..., 0:2], slots[..., 4]
+    moving = slots[..., 2:4] + vel[:, None]  # each disc's own velocity, robot frame
+    reach = radius[:, None] + rad + margin  # (N, K)
+    t_disc = time_to_contact(
+        pos[:, None], moving[:, None] - v_discs[:, :, None], reach[:, None], xp
+    )  # (N, C, K)
+    t_disc = xp.min(xp.where(valid[:, None], t_disc, xp.inf), axis=-1, initial=xp.inf)
+
+    points, is_point = static_returns(obs, slices, beam_angles, max_range, pos, rad, valid, xp)
+    t_wall = time_to_contact(
+        points[:, None], -v_returns[:, :, None], (radius + return_margin)[:, None, None], xp
+    )  # (N, C, B)
+    return t_disc, xp.min(xp.where(is_point[:, None], t_wall, xp.inf), axis=-1)
+
+
 def filter_velocity(
     obs,
     action,
@@ -151,30 +188,16 @@ def filter_velocity(
     Returns:
         the filtered actions (N, 2) and whether each one was changed (N,) bool.
     """
-    n = obs.shape[0]
-    own = slices["self"][0]
-    radius, max_v = obs[:, own], obs[:, own + 1]
+    max_v = obs[:, slices["self"][0] + 1]
     vel = obs[:, slices["velocity"][0] : slices["velocity"][1]] * max_v[:, None]
     u = xp.clip(action, -1.0, 1.0) * max_v[:, None]
     u = u * xp.minimum(1.0, max_v / xp.maximum(xp.linalg.norm(u, axis=-1), 1e-12))[:, None]
     cand = candidate_velocities(u, max_v, xp)  # (N, C, 2)
 
-    slots = obs[:, slices["neighbors"][0] :].reshape(n, -1, NEIGHBOR_FEATURES)
-    valid = slots[..., 5] > 0.5  # (N, K)
-    pos, rad = slots[..., 0:2], slots[..., 4]
-    moving = slots[..., 2:4] + vel[:, None]  # each disc's own velocity, robot frame
-    reach = radius[:, None] + rad + spec.margin  # (N, K)
     judged = 2.0 * cand - vel[:, None] if spec.reciprocal else cand  # (N, C, 2)
-    t_disc = time_to_contact(
-        pos[:, None], moving[:, None] - judged[:, :, None], reach[:, None], xp
-    )  # (N, C, K)
-    t_disc = xp.min(xp.where(valid[:, None], t_disc, xp.inf), axis=-1, initial=xp.inf)
-
-    points, is_point = static_returns(obs, slices, beam_angles, max_range, pos, rad, valid, xp)
-    t_wall = time_to_contact(
-        points[:, None], -cand[:, :, None], (radius + spec.wall_margin)[:, None, None], xp
-    )  # (N, C, B)
-    t_wall = xp.min(xp.where(is_point[:, None], t_wall, xp.inf), axis=-1)
+    t_disc, t_wall = first_contacts(
+        obs, slices, beam_angles, max_range, judged, cand, spec.margin, spec.wall_margin, xp
+    )
 
     safe = (t_disc >= spec.horizon) & (t_wall >= spec.wall_horizon)
     dist = xp.sum((cand - u[:, None]) ** 2, axis=-1)

@@ -100,22 +100,7 @@ def filtered(controller: Controller, env, spec: FilterSpec) -> Controller:
         ConfigError: ``velocity_filter`` for a robot that is not holonomic with
             continuous actions (the filter picks among body velocities).
     """
-    from jaxnav.sim.raycast import beam_offsets
-
-    if not supports(env.kind, env.actions):
-        raise ConfigError(
-            "velocity_filter",
-            f"needs a holonomic robot with continuous actions (this env: {env.kind}, "
-            f"{env.actions}): set velocity_filter=off",
-        )
-    slices = env.layout.slices
-
-    def act(key, obs, state, params):
-        a = controller(key, obs, state, params)
-        angles = beam_offsets(env.num_beams, params.lidar.fov)
-        return filter_velocity(obs, a, slices, angles, params.lidar.max_range, spec, jnp)[0]
-
-    return act
+    return _after(controller, env, "velocity_filter", lambda *a: filter_velocity(*a, spec, jnp))
 
 
 def open_spaced(controller: Controller, env, spec: OpenSpaceSpec) -> Controller:
@@ -127,20 +112,27 @@ def open_spaced(controller: Controller, env, spec: OpenSpaceSpec) -> Controller:
         ConfigError: ``open_space`` for a robot that is not holonomic with continuous
             actions (the command is a body velocity).
     """
+    return _after(controller, env, "open_space", lambda *a: open_space(*a, spec, jnp))
+
+
+def _after(controller: Controller, env, section: str, edit) -> Controller:
+    """``controller`` with its actions edited by ``edit(obs, action, slices, beam_angles,
+    max_range) -> (action, flags)``, a deploy-time section (``section``) that needs a
+    holonomic robot with continuous actions."""
     from jaxnav.sim.raycast import beam_offsets
 
     if not supports(env.kind, env.actions):
         raise ConfigError(
-            "open_space",
+            section,
             f"needs a holonomic robot with continuous actions (this env: {env.kind}, "
-            f"{env.actions}): set open_space=off",
+            f"{env.actions}): set {section}=off",
         )
     slices = env.layout.slices
 
     def act(key, obs, state, params):
         a = controller(key, obs, state, params)
         angles = beam_offsets(env.num_beams, params.lidar.fov)
-        return open_space(obs, a, slices, angles, params.lidar.max_range, spec, jnp)[0]
+        return edit(obs, a, slices, angles, params.lidar.max_range)[0]
 
     return act
 
