@@ -18,7 +18,12 @@ progress checker: a warning when the robot, not at its goal, has not left a disc
 radius for that long; timeout 0 turns it off), ``~radius`` / ``~max_v`` (m, m/s: this
 robot's, for a policy trained on a range of robots such as ``multirobot-anyn``; its
 observation states them and its holonomic commands are scaled by ``max_v``; default the
-top of policy.json's ranges; a value outside them exits with code 2). Topic names are relative, so
+top of policy.json's ranges; a value outside them exits with code 2), ``~neighbors`` (a
+list of the other robots' nav_msgs/Odometry topics, in the same odometry frame as this
+robot's, for a policy that observes neighbours such as ``multirobot-anyn``: each becomes
+a neighbour track, ``jaxnav.deploy.Tracks``), ``~neighbor_radius`` (m: theirs, default
+this robot's), ``~track_timeout`` (s, 0.5: a quieter neighbour is dropped, with a
+warning). Topic names are relative, so
 namespaces and remapping (``scan:=/scan_raw``) work too. The control timer runs at the
 policy's own rate (``policy.json`` action.dt) on ROS time, so ``/use_sim_time`` (a bag
 played with ``--clock``, a simulator) is honoured; a warning says when the measured rate
@@ -49,8 +54,10 @@ def main() -> int:
         PolicyRunner,
         ProgressChecker,
         RateMonitor,
+        Tracks,
         load_policy,
         resolve_policy,
+        track_from_odometry,
         twist_from_command,
         velocity_from_twist,
         yaw_of_quaternion,
@@ -73,6 +80,8 @@ def main() -> int:
         ("goal_tolerance", 0.2),
         ("radius", None),
         ("max_v", None),
+        ("neighbor_radius", None),
+        ("track_timeout", 0.5),
     ):
         value = rospy.get_param(f"~{name}", default)
         try:
@@ -100,6 +109,29 @@ def main() -> int:
         )
     except ValueError as e:  # "max_v: 2.0 m/s is outside the range the policy trained on..."
         print(f"error: ~{e}".splitlines()[0], file=sys.stderr)
+        return 2
+    topics = rospy.get_param("~neighbors", [])
+    if isinstance(topics, str):  # "a,b" or a single topic
+        topics = [t.strip() for t in topics.split(",") if t.strip()]
+    if not isinstance(topics, list) or not all(isinstance(t, str) and t for t in topics):
+        print(f"error: ~neighbors: {topics!r} is not a list of Odometry topics", file=sys.stderr)
+        return 2
+    if topics and not policy.meta["observation"].get("num_neighbors"):
+        print(
+            f"error: ~neighbors: the policy {spec} observes no neighbours: leave it unset",
+            file=sys.stderr,
+        )
+        return 2
+    others_radius = (
+        runner.builder.radius if num["neighbor_radius"] is None else num["neighbor_radius"]
+    )
+    if not others_radius > 0:
+        print(f"error: ~neighbor_radius: must be > 0 m, got {others_radius}", file=sys.stderr)
+        return 2
+    try:
+        tracks = Tracks(num["track_timeout"])
+    except ValueError as e:  # "track_timeout: must be > 0 s, got 0"
+        print(f"error: ~{e}", file=sys.stderr)
         return 2
     rospy.loginfo("jaxnav policy: %s (~policy %s)", path, spec)  # the default is a name
     progress_args = {}
@@ -149,6 +181,16 @@ def main() -> int:
                 progress.reset()
         frames["goal"] = m.header.frame_id
 
+    def on_neighbor(topic: str):
+        def cb(m: Odometry) -> None:
+            q, p, tw = m.pose.pose.orientation, m.pose.pose.position, m.twist.twist
+            yaw = yaw_of_quaternion(q.x, q.y, q.z, q.w)
+            track = track_from_odometry(p.x, p.y, yaw, tw.linear.x, tw.linear.y, others_radius)
+            with lock:
+                tracks.update(topic, rospy.get_time(), track)
+
+        return cb
+
     cmd_topic = rospy.get_param("~cmd_topic", "cmd_vel")
     pub = rospy.Publisher(cmd_topic, Twist, queue_size=1)
 
@@ -170,8 +212,14 @@ def main() -> int:
                 publish(0.0, 0.0)
                 return
             pose, goal = latest["pose"], latest["goal"]
-            cmd = runner.step(latest["scan"], pose, latest["vel"], goal)
+            others = tracks.fresh(now) if topics else None
+            quiet = tracks.stale(now)
+            cmd = runner.step(latest["scan"], pose, latest["vel"], goal, others)
             stuck = progress is not None and progress.check(now, pose[:2], not cmd.at_goal)
+        if quiet:
+            rospy.logwarn_throttle(
+                10.0, f"no odometry for over {tracks.timeout} s from {', '.join(quiet)}: dropped"
+            )
         if stuck:
             far = math.hypot(goal[0] - pose[0], goal[1] - pose[1])
             rospy.logwarn_throttle(10.0, progress.message(far))
@@ -190,6 +238,8 @@ def main() -> int:
     rospy.Subscriber(
         rospy.get_param("~goal_topic", "move_base_simple/goal"), PoseStamped, on_goal, queue_size=1
     )
+    for topic in topics:
+        rospy.Subscriber(topic, Odometry, on_neighbor(topic), queue_size=1)
     rospy.on_shutdown(lambda: publish(0.0, 0.0))
     rospy.Timer(rospy.Duration(runner.dt), tick)
     rospy.loginfo(f"jaxnav policy {spec} at {1 / runner.dt:.1f} Hz -> {pub.resolved_name}")

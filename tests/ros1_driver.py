@@ -1,7 +1,9 @@
 """Drives the ROS 1 nodes for tests/test_ros1_nodes.py (run with the rospy interpreter,
 /usr/bin/python3): publishes /clock (sim time at 2x wall speed), LaserScan on /scan_raw,
-Odometry on /odom and one goal, through phases given on the command line, and records
-every /cmd_vel and /safe_cmd_vel it receives (sim and wall time) into a JSON file.
+Odometry on /odom (and on each of the config's ``neighbors`` topics) and one goal,
+through phases given on the command line, and records every /cmd_vel and /safe_cmd_vel
+it receives (sim and wall time; linear.x, then angular.z or, with ``holonomic``,
+linear.y) into a JSON file. ``monitor: false`` runs without the safety monitor.
 
     python3 tests/ros1_driver.py CONFIG.json OUT.json
 """
@@ -32,9 +34,12 @@ def main() -> int:
     sim = lambda: t_sim0 + speed * (time.monotonic() - wall0)
     got: list = []
 
+    second = "y" if cfg.get("holonomic") else "z"
+
     def recorder(topic):
         def cb(m):
-            got.append([topic, sim(), time.monotonic() - wall0, m.linear.x, m.angular.z])
+            w = m.linear.y if second == "y" else m.angular.z
+            got.append([topic, sim(), time.monotonic() - wall0, m.linear.x, w])
 
         return cb
 
@@ -50,18 +55,32 @@ def main() -> int:
         m.ranges = ranges
         return m
 
-    def odom_msg(t):
+    def odom_msg(t, pose, twist):
+        """Odometry at ``pose`` (x, y, yaw) with body ``twist`` (linear x, y, angular z)."""
         m = Odometry()
         m.header.stamp, m.header.frame_id, m.child_frame_id = (
             rospy.Time.from_sec(t),
             "odom",
             "base_link",
         )
-        x, y, yaw = cfg["pose"]
+        x, y, yaw = pose
         m.pose.pose.position.x, m.pose.pose.position.y = x, y
         m.pose.pose.orientation.z, m.pose.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
-        m.twist.twist.linear.x, m.twist.twist.angular.z = cfg["vel"]
+        tw = m.twist.twist
+        tw.linear.x, tw.linear.y, tw.angular.z = twist
         return m
+
+    # this robot's twist: "vel" is (v, omega) of a diff-drive robot or (vx, vy) of a
+    # holonomic one
+    own_twist = (
+        (cfg["vel"][0], cfg["vel"][1], 0.0)
+        if cfg.get("holonomic")
+        else (cfg["vel"][0], 0.0, cfg["vel"][1])
+    )
+    neighbors = [
+        (rospy.Publisher(n["topic"], Odometry, queue_size=10), n["pose"], n["twist"])
+        for n in cfg.get("neighbors", [])
+    ]
 
     def run(until_sim, scan, connected=None, deadline_wall=None):
         """Publish clock every 5 ms wall and scan/odom every 0.1 s sim until ``until_sim``
@@ -73,7 +92,9 @@ def main() -> int:
             if now >= next_sensor:
                 if scan is not None:
                     scan_pub.publish(scan_msg(scan, now))
-                odom_pub.publish(odom_msg(now))
+                odom_pub.publish(odom_msg(now, cfg["pose"], own_twist))
+                for pub, pose, twist in neighbors:
+                    pub.publish(odom_msg(now, pose, twist))
                 next_sensor = now + 0.1
             if connected is not None and connected():
                 return now
@@ -89,13 +110,20 @@ def main() -> int:
         _, subs, _ = master.getSystemState()
         return next((nodes for t, nodes in subs if t == topic), [])
 
+    monitor = cfg.get("monitor", True)
     ready = lambda: (
-        scan_pub.get_num_connections() >= 2
+        scan_pub.get_num_connections() >= (2 if monitor else 1)
         and odom_pub.get_num_connections() >= 1
         and goal_pub.get_num_connections() >= 1
         and cmd_sub.get_num_connections() >= 1  # publishers: the policy node
-        and safe_sub.get_num_connections() >= 1  # the monitor
-        and "/jaxnav_safety_monitor" in subscribers("/cmd_vel")
+        and all(pub.get_num_connections() >= 1 for pub, _, _ in neighbors)
+        and (
+            not monitor
+            or (
+                safe_sub.get_num_connections() >= 1  # the monitor
+                and "/jaxnav_safety_monitor" in subscribers("/cmd_vel")
+            )
+        )
     )
     phases = {"connected": run(None, cfg["scans"]["clear"], ready, cfg["connect_timeout"])}
     goal = PoseStamped()

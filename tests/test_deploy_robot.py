@@ -262,3 +262,24 @@ def test_policy_runner_can_limit_from_the_last_command(tiny_policy):
         assert (got_sent.v > got_odom.v + 0.03) == (k % 4 > 0)
     with pytest.raises(ValueError, match=r"^limit_from: 'cmd' is not one of odometry, command"):
         PolicyRunner(policy, limit_from="cmd")
+
+
+def test_tracks_turn_body_twists_and_drop_quiet_robots():
+    from jaxnav.deploy import Tracks, track_from_odometry
+
+    # heading +90 degrees: a body-forward 0.5 m/s is +y in the shared frame
+    np.testing.assert_allclose(
+        track_from_odometry(1.0, 2.0, math.pi / 2, 0.5, 0.1, 0.3),
+        (1.0, 2.0, -0.1, 0.5, 0.3),
+        atol=1e-12,
+    )
+    tracks = Tracks(timeout=0.5)
+    tracks.update("/r3/odom", 10.0, (3.0, 0.0, 0.0, 0.0, 0.4))
+    tracks.update("/r2/odom", 10.4, (2.0, 0.0, 0.0, 0.0, 0.3))
+    np.testing.assert_array_equal(tracks.fresh(10.5)[:, 0], [2.0, 3.0])  # name order
+    assert tracks.stale(10.5) == []
+    np.testing.assert_array_equal(tracks.fresh(10.6)[:, 0], [2.0])  # /r3 quiet 0.6 s
+    assert tracks.stale(10.6) == ["/r3/odom"]
+    assert tracks.fresh(20.0).shape == (0, 5)
+    with pytest.raises(ValueError, match="track_timeout: must be > 0 s"):
+        Tracks(timeout=0.0)

@@ -135,6 +135,42 @@ def _expected(policy_path, count):
     return np.asarray(out)
 
 
+def _drive(roscore, tmp_path, cfg, nodes):
+    """Start ``nodes`` [(script, args...)], run tests/ros1_driver.py with ``cfg``, stop
+    the nodes. Returns the phases' start times and ``between(topic, t0, t1)``: the
+    messages recorded on a topic in [t0, t1) of sim time, (n, 4) sim t, wall t, two
+    command components."""
+    (tmp_path / "cfg.json").write_text(json.dumps(cfg))
+    log = open(tmp_path / "nodes.log", "w")
+    procs = [_node(roscore, script, *args, log=log) for script, *args in nodes]
+    try:
+        driver = subprocess.run(
+            [
+                ROSPY_PYTHON,
+                str(ROOT / "tests" / "ros1_driver.py"),
+                *(str(tmp_path / n) for n in ("cfg.json", "out.json")),
+            ],
+            env=roscore,
+            capture_output=True,
+            text=True,
+            timeout=90,
+        )
+    finally:
+        for proc in procs:
+            _stop(proc)
+        log.close()
+    assert driver.returncode == 0, driver.stderr[-2000:] + (tmp_path / "nodes.log").read_text()
+    rec = json.loads((tmp_path / "out.json").read_text())
+    msgs = rec["messages"]
+
+    def between(topic, t0, t1):
+        return np.asarray(
+            [m[1:] for m in msgs if m[0] == topic and t0 <= m[1] < t1], float
+        ).reshape(-1, 4)
+
+    return rec["phases"], between
+
+
 def test_policy_node_and_monitor_on_a_real_master(roscore, tiny_policy, tmp_path):
     cfg = dict(
         SCAN,
@@ -149,42 +185,17 @@ def test_policy_node_and_monitor_on_a_real_master(roscore, tiny_policy, tmp_path
         phases=[["clear", 3.0, "clear"], ["near", 1.5, "near"], ["after", 1.0, "clear"]]
         + [["silent", 1.5, None]],
     )
-    (tmp_path / "cfg.json").write_text(json.dumps(cfg))
-    log = open(tmp_path / "nodes.log", "w")
     # launch order as on the robot: the monitor first, then the policy
-    monitor = _node(roscore, "ros1_safety_monitor.py", "scan:=/scan_raw", log=log)
-    policy = _node(
-        roscore,
-        "ros1_policy_node.py",
-        f"_policy:={tiny_policy}",
-        "_scan_topic:=/scan_raw",
-        "_progress_timeout:=2.0",  # the driver's odometry never moves
-        log=log,
-    )
-    try:
-        driver = subprocess.run(
-            [
-                ROSPY_PYTHON,
-                str(ROOT / "tests" / "ros1_driver.py"),
-                *(str(tmp_path / n) for n in ("cfg.json", "out.json")),
-            ],
-            env=roscore,
-            capture_output=True,
-            text=True,
-            timeout=90,
-        )
-    finally:
-        _stop(policy), _stop(monitor)
-        log.close()
-    assert driver.returncode == 0, driver.stderr[-2000:] + (tmp_path / "nodes.log").read_text()
-    rec = json.loads((tmp_path / "out.json").read_text())
-    ph = rec["phases"]
-    msgs = rec["messages"]
-
-    def between(topic, t0, t1):
-        return np.asarray(
-            [m[1:] for m in msgs if m[0] == topic and t0 <= m[1] < t1], float
-        ).reshape(-1, 4)  # sim t, wall t, v, w
+    nodes = [
+        ("ros1_safety_monitor.py", "scan:=/scan_raw"),
+        (
+            "ros1_policy_node.py",
+            f"_policy:={tiny_policy}",
+            "_scan_topic:=/scan_raw",
+            "_progress_timeout:=2.0",  # the driver's odometry never moves
+        ),
+    ]
+    ph, between = _drive(roscore, tmp_path, cfg, nodes)
 
     # 1. the policy's commands, in order, are jaxnav.deploy's on the same inputs
     cmd = between("cmd", ph["goal"], ph["near"])
@@ -219,6 +230,60 @@ def test_policy_node_and_monitor_on_a_real_master(roscore, tiny_policy, tmp_path
     )
 
 
+def test_policy_node_tracks_the_neighbours_it_is_given(roscore, tmp_path):
+    """multirobot-anyn on a real master with another robot's odometry on /r2/odom
+    (``~neighbors``): its commands are jaxnav.deploy's PolicyRunner's with that track,
+    and differ from those without it."""
+    from jaxnav.deploy import PolicyRunner, track_from_odometry
+
+    pose, vel, goal = [0.5, -0.25, 0.3], [0.2, 0.1], [3.5, 0.5]
+    other = {"topic": "/r2/odom", "pose": [1.6, 0.2, 1.0], "twist": [-0.4, 0.1, 0.0]}
+    cfg = dict(
+        SCAN,
+        speed=SPEED,
+        t0=100.0,
+        pose=pose,
+        vel=vel,
+        goal=goal,
+        holonomic=True,
+        monitor=False,
+        neighbors=[other],
+        connect_timeout=40.0,
+        scans={"clear": CLEAR},
+        phases=[["clear", 3.0, "clear"]],
+    )
+    nodes = [
+        (
+            "ros1_policy_node.py",
+            "_policy:=multirobot-anyn",
+            "_scan_topic:=/scan_raw",
+            "_neighbors:=[/r2/odom]",
+            "_neighbor_radius:=0.4",
+            "_radius:=0.3",
+            "_max_v:=1.0",
+        )
+    ]
+    ph, between = _drive(roscore, tmp_path, cfg, nodes)
+    cmd = between("cmd", ph["goal"], ph["end"])
+    assert len(cmd) >= 10, cmd
+
+    def expected(others):
+        runner = PolicyRunner(load_policy("multirobot-anyn"), radius=0.3, max_v=1.0)
+        scan = runner.scan(
+            CLEAR, SCAN["angle_min"], SCAN["angle_increment"], SCAN["range_min"], SCAN["range_max"]
+        )
+        out = []
+        for _ in range(len(cmd)):
+            c = runner.step(scan, pose, vel, goal, others)
+            out.append((c.v, c.w))
+        return np.asarray(out)
+
+    track = np.asarray([track_from_odometry(*other["pose"], *other["twist"][:2], 0.4)])
+    want = expected(track)
+    np.testing.assert_allclose(cmd[:, 2:], want, atol=1e-5)
+    assert np.abs(want - expected(None)).max() > 1e-2  # the track changes the commands
+
+
 @pytest.mark.parametrize(
     "arg, words",
     [
@@ -227,6 +292,7 @@ def test_policy_node_and_monitor_on_a_real_master(roscore, tiny_policy, tmp_path
         ("_progress_radius:=-1", ("~progress_radius", "must be > 0 m", "-1")),
         ("_max_v:=9", ("~max_v", "9.0 m/s is outside the range the policy trained on")),
         ("_stop_distance:=near", ("~stop_distance", "'near'", "not a number")),
+        ("_neighbors:=[/r2/odom]", ("~neighbors", "observes no neighbours", "leave it unset")),
     ],
 )
 def test_bad_parameter_is_one_line_and_exit_2(roscore, arg, words):

@@ -9,8 +9,9 @@ obs = builder.build(scan, builder.goal_in_robot_frame(pose, goal), (v, omega))
 v_cmd, w_cmd = policy.command(obs)
 builder.record_action(policy.act(obs))
 
-(``act`` and ``command`` run the network in policy.json's goal frame and pass its action
-through policy.json's velocity filter, where it has them); or, the same step with the
+(``act`` and ``command`` run the network in policy.json's goal frame, drive straight to
+the goal where its open-space rule finds the way clear, and pass the action through
+its velocity filter, where it has them); or, the same step with the
 acceleration limits and the shield, as the ROS nodes run it::
 
 runner = PolicyRunner(load_policy(resolve_policy("policy.npz")))
@@ -18,6 +19,7 @@ cmd = runner.step(runner.scan(msg.ranges, ...), (x, y, yaw), (v, omega), goal_xy
 """
 
 from jaxnav.deploy.observation import ObservationBuilder, resample_scan, scan_readings
+from jaxnav.deploy.open_space import OpenSpaceSpec, open_space
 from jaxnav.deploy.policy import Policy, PolicyFileError, load_policy
 from jaxnav.deploy.progress import ProgressChecker
 from jaxnav.deploy.rate import RateMonitor
@@ -32,6 +34,7 @@ from jaxnav.deploy.runner import (
     yaw_of_quaternion,
 )
 from jaxnav.deploy.shield import ShieldResult, front_nearest, shield, too_close
+from jaxnav.deploy.tracks import Tracks, track_from_odometry
 from jaxnav.deploy.velocity_filter import FilterSpec, filter_velocity
 
 __all__ = [
@@ -39,22 +42,26 @@ __all__ = [
     "Command",
     "FilterSpec",
     "ObservationBuilder",
+    "OpenSpaceSpec",
     "Policy",
     "PolicyFileError",
     "PolicyRunner",
     "ProgressChecker",
     "RateMonitor",
     "ShieldResult",
+    "Tracks",
     "filter_velocity",
     "front_nearest",
     "limit_acceleration",
     "load_policy",
+    "open_space",
     "resample_scan",
     "resolve_policy",
     "scan_readings",
     "shield",
     "shipped_policies",
     "too_close",
+    "track_from_odometry",
     "twist_from_command",
     "velocity_from_twist",
     "yaw_of_quaternion",
