@@ -274,6 +274,14 @@ def main(argv: list[str]) -> int:
             else ""
         )
         + (
+            " Where the way to the goal is clear it drives straight there (policy.json "
+            "`open_space`: "
+            + ", ".join(f"{k} {v:g}" for k, v in os_.items())
+            + '; README "Exported policies").'
+            if (os_ := meta.get("open_space"))
+            else ""
+        )
+        + (
             " Actions pass through the velocity filter (policy.json `velocity_filter`: "
             + ", ".join(f"{k} {v}" if isinstance(v, bool) else f"{k} {v:g}" for k, v in vf.items())
             + '; README "Exported policies").'
