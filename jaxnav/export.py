@@ -52,8 +52,8 @@ from flax import traverse_util
 
 import jaxnav
 from jaxnav.config import Config, to_dict
-from jaxnav.deploy import goal_frame, open_space
-from jaxnav.deploy.open_space import OpenSpaceSpec
+from jaxnav.deploy import goal_frame
+from jaxnav.deploy.open_space import OpenSpaceSpec, parse_choice
 from jaxnav.deploy.policy import HEAD_RULES, check_metadata, weights_sha256  # the loader's
 from jaxnav.deploy.velocity_filter import FilterSpec, supports
 from jaxnav.networks.neighbors import raw_neighbors
@@ -279,7 +279,7 @@ def main(argv: list[str]) -> int:
         if why:
             raise ConfigError("goal_frame", f"{why}: leave it off")
     try:
-        rule = open_space.parse_choice(opts["open_space"])
+        rule = parse_choice(opts["open_space"])
     except ValueError as e:
         raise ConfigError("open_space", str(e)) from None
     if rule is not None and not supports(env.kind, env.actions):

@@ -136,7 +136,7 @@ def test_export_can_switch_hide_beyond_goal_on_for_the_same_weights(full_run, tm
     with pytest.raises(ConfigError, match="holonomic") as e:
         export_main([f"run_dir={full_run}", f"out={tmp_path}", "open_space=on"])
     assert e.value.key == "open_space"
-    with pytest.raises(ConfigError, match=r"expected off, on or HORIZON\[:MARGIN\]"):
+    with pytest.raises(ConfigError, match=r"expected off, on or HORIZON\[:MARGIN"):
         export_main([f"run_dir={full_run}", f"out={tmp_path}", "open_space=wide"])
 
 

@@ -19,7 +19,7 @@ cmd = runner.step(runner.scan(msg.ranges, ...), (x, y, yaw), (v, omega), goal_xy
 """
 
 from jaxnav.deploy.observation import ObservationBuilder, resample_scan, scan_readings
-from jaxnav.deploy.open_space import OpenSpaceSpec, open_space
+from jaxnav.deploy.open_space import OpenSpaceSpec
 from jaxnav.deploy.policy import Policy, PolicyFileError, load_policy
 from jaxnav.deploy.progress import ProgressChecker
 from jaxnav.deploy.rate import RateMonitor
@@ -54,7 +54,6 @@ __all__ = [
     "front_nearest",
     "limit_acceleration",
     "load_policy",
-    "open_space",
     "resample_scan",
     "resolve_policy",
     "scan_readings",

@@ -7,7 +7,7 @@ policy bends its path even alone (RESULTS, round 16) and can stop at a fixed poi
 of its mean short of its goal (round 9). Fan et al. 2020 (IJRR, "hybrid-RL") switch
 such a policy to a plain go-to-goal controller when the robot's surroundings are free.
 This module does that with the test the velocity filter already makes
-(:func:`jaxnav.deploy.velocity_filter.time_to_contact`): the go-to-goal velocity (full
+(:func:`jaxnav.deploy.velocity_filter.first_contacts`): the go-to-goal velocity (full
 speed along the goal bearing) replaces the network's command when, if everything kept
 its current velocity, it would touch no neighbour disc (grown by ``margin``) and no
 lidar return within ``horizon`` s, or before the robot reaches its goal if that comes
@@ -18,12 +18,14 @@ With ``detour`` > 0 the rule also tries the goal bearing turned by 30, 60, ... d
 It takes the smallest such turn, but only where the network's own command makes no
 headway (under :data:`NO_HEADWAY` of the top speed toward the goal): a robot that stands
 in the open beside a parked one, its straight way just blocked, goes round instead of
-waiting for the time limit (the crossing stalls of RESULTS rounds 9-17).
+waiting for the time limit (the crossing stalls of RESULTS rounds 9-17). Measured in
+round 17: no gain on the shipped policy, so it ships off.
 
 With ``near`` > 0 the rule stays off while any neighbour disc's edge is within
 ``near`` m of the robot's, whether on the way or not: a standing neighbour's next move
 is unknown, and four robots that all see a clear way across a small circle at once
-meet in its middle (RESULTS round 17).
+meet in its middle (RESULTS round 17: it halves that loss for one seed, gains nothing
+on the shipped one, and ships off).
 
 Everything is read from the observation the policy itself receives (the goal, the
 robot's radius, top speed and velocity, the neighbour slots and the latest lidar frame;
