@@ -10,7 +10,8 @@ network; a trailing ``:r`` for the reciprocal check, RESULTS round 16). It uses
 ``--seed 1`` by default: other worlds than the frozen ones the card reports, so the
 setting is not chosen on the worlds it is judged on. It prints a Markdown table of
 success / collision / 90th-percentile extra time (s) per robot-episode (perfect sensors,
-``env.dynamics=cadrl``).
+``env.dynamics=cadrl``), then the setting the collision-first rule (:func:`choose_safe`,
+fixed in RESULTS round 17) picks against the first one given (the shipped setting).
 
 The cost rows time the filter: jitted ``filter_velocity`` alone on ``--worlds`` x 10
 observations of the policy's layout, compile time apart from the steady state (median
@@ -74,19 +75,39 @@ def sweep_rows(
     """Evaluate each of ``variants`` {row label: Loaded} on each suite
     (:func:`evaluate_cadrl`), printing a Markdown table (success / collision / p90 extra
     time s per suite, and the seconds each row took; ``label`` heads the first column).
-    Returns {row label: [(success, p90) per suite]} (for benchmarks/goal_frame.py's
-    ``choose``)."""
+    Returns {row label: [(success, p90, collision) per suite]} (for
+    benchmarks/goal_frame.py's ``choose`` and :func:`choose_safe`)."""
     print(f"| {label} | {' | '.join(suites)} | s |")
     print(f"| --- |{' ---: |' * (len(suites) + 1)}")
-    rows: dict[str, list[tuple[float, float]]] = {}
+    rows: dict[str, list[tuple[float, float, float]]] = {}
     for text, loaded in variants.items():
         cells, rows[text], t0 = [], [], time.perf_counter()
         for name in suites:
             success, collision, p90 = evaluate_cadrl(loaded, name, episodes, seed)
             cells.append(f"{success:.3f} / {collision:.3f} / {p90:.1f}")
-            rows[text].append((success, p90))
+            rows[text].append((success, p90, collision))
         print(f"| {text} | {' | '.join(cells)} | {time.perf_counter() - t0:.0f} |", flush=True)
     return rows
+
+
+SAFE_SLACK = 0.002  # mean collision rate a setting may add over the first row's
+SAFE_TIE = 0.005  # success within half a point of the best is a tie, broken by p90
+
+
+def choose_safe(rows: dict[str, list[tuple[float, float, float]]]) -> str:
+    """The choice of ``rows`` {setting: [(success, p90 s, collision) per suite]} by the
+    collision-first rule (fixed in RESULTS round 17, before its sweep ran): only the
+    settings whose mean collision rate is at most the first row's (the shipped setting)
+    plus :data:`SAFE_SLACK`; among them the highest mean success; among those within
+    :data:`SAFE_TIE` of it, the lowest mean p90."""
+    import numpy as np
+
+    mean = lambda v, i: float(np.nanmean([r[i] for r in v]))
+    first = next(iter(rows))
+    safe = [k for k, v in rows.items() if mean(v, 2) <= mean(rows[first], 2) + SAFE_SLACK]
+    best = max(mean(rows[k], 0) for k in safe)
+    tied = [k for k in safe if mean(rows[k], 0) >= best - SAFE_TIE]
+    return min(tied, key=lambda k: mean(rows[k], 1))
 
 
 def sweep(policy: str, suites: list[str], specs: list[str], episodes: int, seed: int) -> None:
@@ -94,7 +115,8 @@ def sweep(policy: str, suites: list[str], specs: list[str], episodes: int, seed:
 
     base = load_controller(policy=policy)
     variants = {t: dataclasses.replace(base, velocity_filter=parse_spec(t)) for t in specs}
-    sweep_rows(variants, suites, episodes, seed, "horizon s : margin m : wall horizon s")
+    rows = sweep_rows(variants, suites, episodes, seed, "horizon s : margin m : wall horizon s")
+    print(f"\nchosen (collision-first, against the first row): {choose_safe(rows)}")
 
 
 def cost(policy: str, worlds: int) -> None:
