@@ -259,15 +259,7 @@ def main(argv: list[str]) -> int:
         except ValueError:
             raise ConfigError("hide_beyond_goal", "expected degrees, e.g. 45") from None
     cfg, env, algo, state = load_run(opts["run_dir"], opts["checkpoint"])
-    spec = None
-    if opts["velocity_filter"] == "on":
-        if not supports(env.kind, env.actions):
-            raise ConfigError(
-                "velocity_filter",
-                f"needs a holonomic policy with continuous actions (this run: {env.kind}, "
-                f"{env.actions}): leave it off",
-            )
-        spec = FilterSpec()
+    spec = FilterSpec() if opts["velocity_filter"] == "on" else None
     bearing = None
     if opts["goal_frame"] != "off":
         try:
@@ -282,12 +274,13 @@ def main(argv: list[str]) -> int:
         rule = parse_choice(opts["open_space"])
     except ValueError as e:
         raise ConfigError("open_space", str(e)) from None
-    if rule is not None and not supports(env.kind, env.actions):
-        raise ConfigError(
-            "open_space",
-            f"needs a holonomic policy with continuous actions (this run: {env.kind}, "
-            f"{env.actions}): leave it off",
-        )
+    for key, section in (("velocity_filter", spec), ("open_space", rule)):
+        if section is not None and not supports(env.kind, env.actions):
+            raise ConfigError(
+                key,
+                f"needs a holonomic policy with continuous actions (this run: {env.kind}, "
+                f"{env.actions}): leave it off",
+            )
     if hide is not None:  # the observation's layout and size are unchanged by it
         o = dataclasses.replace(cfg.env.observation, hide_beyond_goal=hide)
         cfg = dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, observation=o))

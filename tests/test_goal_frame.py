@@ -222,8 +222,12 @@ def test_the_evaluation_runs_what_the_robot_runs():
     bare_state = jaxnav.wrappers.innermost_state(state)
     got = jax.jit(loaded.controller(env.unwrapped))(key, obs, bare_state, params)
     assert np.asarray(obs)[:, -6 * 6 + 5].min() > 0.5  # each robot sees a neighbour
-    robot = _shipped_with_frame({"bearing_deg": 30.0})
-    robot.open_space = loaded.open_space
+    from tests.holonomic_obs import shipped_policy
+
+    robot = shipped_policy(
+        lambda m: m.update(goal_frame={"bearing_deg": 30.0}, open_space=loaded.open_space.to_dict())
+    )
+    assert robot.open_space == loaded.open_space
     want = robot.act(np.asarray(obs))
     np.testing.assert_allclose(np.asarray(got), want, atol=1e-4)
     # some robots drive straight and some run the network, so both paths are compared

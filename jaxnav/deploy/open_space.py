@@ -45,8 +45,7 @@ from typing import Any
 
 import numpy as np
 
-from jaxnav.deploy.neighbors import NEIGHBOR_FEATURES  # x, y, vx, vy, radius, flag
-from jaxnav.deploy.velocity_filter import first_contacts
+from jaxnav.deploy.velocity_filter import first_contacts, neighbor_discs
 
 DETOUR_STEP = 30.0  # degrees between the detour headings tried
 # a network command with less than this much of the top speed toward the goal makes no
@@ -149,7 +148,6 @@ def open_space(
     Returns:
         the actions (N, 2), and (N,) bool: whether each was replaced.
     """
-    n = obs.shape[0]
     g = slices["goal"][0]
     dist, bearing = obs[:, g], obs[:, g + 1 : g + 3]  # metres; cos, sin
     own = slices["self"][0]
@@ -172,8 +170,7 @@ def open_space(
     t_disc, t_wall = first_contacts(
         obs, slices, beam_angles, max_range, v, v, spec.margin, spec.margin, xp
     )  # (N, C) each
-    slots = obs[:, slices["neighbors"][0] :].reshape(n, -1, NEIGHBOR_FEATURES)
-    valid, pos, rad = slots[..., 5] > 0.5, slots[..., 0:2], slots[..., 4]  # (N, K)
+    valid, pos, rad, _ = neighbor_discs(obs, slices)  # (N, K)
     gap = xp.linalg.norm(pos, axis=-1) - radius[:, None] - rad  # (N, K) edge to edge, m
     alone = ~xp.any(valid & (gap < spec.near), axis=-1)  # (N,)
     ok = (t_disc >= until) & (t_wall >= until) & ((dist > 0) & alone)[:, None]  # (N, C)

@@ -129,6 +129,14 @@ def static_returns(obs, slices, beam_angles, max_range, pos, rad, valid, xp=np):
     return points, (ranges < max_range * (1.0 - 1e-4)) & ~on_disc
 
 
+def neighbor_discs(obs, slices: Mapping[str, Sequence[int]]):
+    """The neighbour slots of observations (N, D): which hold a disc (N, K) bool, their
+    positions (N, K, 2) m and radii (N, K) m, and their velocities relative to the robot
+    (N, K, 2) m/s, all in the robot frame."""
+    slots = obs[:, slices["neighbors"][0] :].reshape(obs.shape[0], -1, NEIGHBOR_FEATURES)
+    return slots[..., 5] > 0.5, slots[..., 0:2], slots[..., 4], slots[..., 2:4]
+
+
 def first_contacts(
     obs,
     slices: Mapping[str, Sequence[int]],
@@ -145,14 +153,11 @@ def first_contacts(
     (grown by ``margin`` m; velocities ``v_discs`` (N, C, 2)) and (N, C) with any static
     lidar return of the latest frame (kept ``return_margin`` m from; velocities
     ``v_returns`` (N, C, 2)). Velocities in m/s, robot frame; inf: never."""
-    n = obs.shape[0]
     own = slices["self"][0]
     radius, max_v = obs[:, own], obs[:, own + 1]
     vel = obs[:, slices["velocity"][0] : slices["velocity"][1]] * max_v[:, None]
-    slots = obs[:, slices["neighbors"][0] :].reshape(n, -1, NEIGHBOR_FEATURES)
-    valid = slots[..., 5] > 0.5  # (N, K)
-    pos, rad = slots[..., 0:2], slots[..., 4]
-    moving = slots[..., 2:4] + vel[:, None]  # each disc's own velocity, robot frame
+    valid, pos, rad, rel_vel = neighbor_discs(obs, slices)
+    moving = rel_vel + vel[:, None]  # each disc's own velocity, robot frame
     reach = radius[:, None] + rad + margin  # (N, K)
     t_disc = time_to_contact(
         pos[:, None], moving[:, None] - v_discs[:, :, None], reach[:, None], xp
