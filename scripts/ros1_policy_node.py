@@ -23,7 +23,13 @@ list of the other robots' nav_msgs/Odometry topics, in the same odometry frame a
 robot's, for a policy that observes neighbours such as ``multirobot-anyn``: each becomes
 a neighbour track, ``jaxnav.deploy.Tracks``), ``~neighbor_radius`` (m: theirs, default
 this robot's), ``~track_timeout`` (s, 0.5: a quieter neighbour is dropped, with a
-warning). Topic names are relative, so
+warning), ``~plan_topic`` (nav_msgs/Path in the odometry frame, a global planner's
+plan such as move_base's ``~plan``; unset by default: the policy then steers to the goal
+itself; set, it steers to the carrot on the latest plan that ends at the goal,
+``jaxnav.deploy.route``), ``~lookahead`` and ``~plan_margin`` (m: how far ahead the
+carrot may be and the margin kept beyond the robot's radius on the way to it; the
+defaults are ``RouteSpec``'s, which the evaluation's ``route=astar`` uses). Topic
+names are relative, so
 namespaces and remapping (``scan:=/scan_raw``) work too. The control timer runs at the
 policy's own rate (``policy.json`` action.dt) on ROS time, so ``/use_sim_time`` (a bag
 played with ``--clock``, a simulator) is honoured; a warning says when the measured rate
@@ -45,7 +51,7 @@ import threading
 def main() -> int:
     import rospy
     from geometry_msgs.msg import PoseStamped, Twist
-    from nav_msgs.msg import Odometry
+    from nav_msgs.msg import Odometry, Path
     from sensor_msgs.msg import LaserScan
 
     from jaxnav.deploy import (
@@ -54,6 +60,7 @@ def main() -> int:
         PolicyRunner,
         ProgressChecker,
         RateMonitor,
+        RouteSpec,
         Tracks,
         load_policy,
         resolve_policy,
@@ -82,6 +89,8 @@ def main() -> int:
         ("max_v", None),
         ("neighbor_radius", None),
         ("track_timeout", 0.5),
+        ("lookahead", RouteSpec.lookahead),
+        ("plan_margin", RouteSpec.inflate),
     ):
         value = rospy.get_param(f"~{name}", default)
         try:
@@ -95,6 +104,13 @@ def main() -> int:
     except (PolicyFileError, OSError, ValueError) as e:
         print(f"error: ~policy: {e}".splitlines()[0], file=sys.stderr)
         return 2
+    plan_topic = str(rospy.get_param("~plan_topic", ""))
+    try:  # checked even without a plan topic: a typo should not wait for one
+        route = RouteSpec(lookahead=num["lookahead"], inflate=num["plan_margin"])
+    except ValueError as e:  # "lookahead must be a positive number of metres, got -1.0"
+        name = "lookahead" if str(e).startswith("lookahead") else "plan_margin"
+        print(f"error: ~{name}: {e}", file=sys.stderr)
+        return 2
     try:
         runner = PolicyRunner(
             policy,
@@ -106,6 +122,7 @@ def main() -> int:
             limit_from=limit_from,
             radius=num["radius"],
             max_v=num["max_v"],
+            route=route if plan_topic else None,
         )
     except ValueError as e:  # "max_v: 2.0 m/s is outside the range the policy trained on..."
         print(f"error: ~{e}".splitlines()[0], file=sys.stderr)
@@ -150,7 +167,7 @@ def main() -> int:
     scan_timeout = float(rospy.get_param("~scan_timeout", 0.5))
     lock = threading.Lock()  # callbacks and the timer run on different threads
     latest: dict = {"scan": None, "scan_t": 0.0, "pose": None, "vel": None, "goal": None}
-    frames = {"odom": "", "goal": ""}
+    frames = {"odom": "", "goal": "", "plan": ""}
     rate = RateMonitor(1.0 / runner.dt)
 
     def on_scan(m: LaserScan) -> None:
@@ -180,6 +197,12 @@ def main() -> int:
             if progress is not None:
                 progress.reset()
         frames["goal"] = m.header.frame_id
+
+    def on_plan(m: Path) -> None:
+        xy = [(p.pose.position.x, p.pose.position.y) for p in m.poses]
+        with lock:
+            runner.set_plan(xy or None)  # an empty plan: the planner found none
+        frames["plan"] = m.header.frame_id
 
     def on_neighbor(topic: str):
         def cb(m: Odometry) -> None:
@@ -223,12 +246,14 @@ def main() -> int:
         if stuck:
             far = math.hypot(goal[0] - pose[0], goal[1] - pose[1])
             rospy.logwarn_throttle(10.0, progress.message(far))
-        if frames["goal"] and frames["odom"] and frames["goal"] != frames["odom"]:
-            rospy.logwarn_throttle(
-                10.0,
-                f"goal frame {frames['goal']!r} is not the odometry frame {frames['odom']!r} "
-                "(the goal is used as if it were in the odometry frame)",
-            )
+        for what in ("goal", "plan"):
+            if frames[what] and frames["odom"] and frames[what] != frames["odom"]:
+                rospy.logwarn_throttle(
+                    10.0,
+                    f"{what} frame {frames[what]!r} is not the odometry frame "
+                    f"{frames['odom']!r} (the {what} is used as if it were in the odometry "
+                    "frame)",
+                )
         if cmd.reason:
             rospy.logwarn_throttle(2.0, cmd.reason)
         publish(cmd.v, cmd.w)
@@ -240,6 +265,8 @@ def main() -> int:
     )
     for topic in topics:
         rospy.Subscriber(topic, Odometry, on_neighbor(topic), queue_size=1)
+    if plan_topic:
+        rospy.Subscriber(plan_topic, Path, on_plan, queue_size=1)
     rospy.on_shutdown(lambda: publish(0.0, 0.0))
     rospy.Timer(rospy.Duration(runner.dt), tick)
     rospy.loginfo(f"jaxnav policy {spec} at {1 / runner.dt:.1f} Hz -> {pub.resolved_name}")

@@ -1,6 +1,7 @@
 """Drives the ROS 1 nodes for tests/test_ros1_nodes.py (run with the rospy interpreter,
 /usr/bin/python3): publishes /clock (sim time at 2x wall speed), LaserScan on /scan_raw,
-Odometry on /odom (and on each of the config's ``neighbors`` topics) and one goal,
+Odometry on /odom (and on each of the config's ``neighbors`` topics), a latched
+nav_msgs/Path on /plan (the config's ``plan``, if any) and one goal,
 through phases given on the command line, and records every /cmd_vel and /safe_cmd_vel
 it receives (sim and wall time; linear.x, then angular.z or, with ``holonomic``,
 linear.y) into a JSON file. ``monitor: false`` runs without the safety monitor.
@@ -20,7 +21,7 @@ def main() -> int:
     import rosgraph
     import rospy
     from geometry_msgs.msg import PoseStamped, Twist
-    from nav_msgs.msg import Odometry
+    from nav_msgs.msg import Odometry, Path
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import LaserScan
 
@@ -81,6 +82,18 @@ def main() -> int:
         (rospy.Publisher(n["topic"], Odometry, queue_size=10), n["pose"], n["twist"])
         for n in cfg.get("neighbors", [])
     ]
+    plan_pub = None
+    if cfg.get("plan"):  # a global plan, latched on /plan before the goal
+        plan_pub = rospy.Publisher("/plan", Path, queue_size=1, latch=True)
+        plan = Path()
+        plan.header.frame_id = "odom"
+        for x, y in cfg["plan"]:
+            p = PoseStamped()
+            p.header.frame_id = "odom"
+            p.pose.position.x, p.pose.position.y = x, y
+            p.pose.orientation.w = 1.0
+            plan.poses.append(p)
+        plan_pub.publish(plan)
 
     def run(until_sim, scan, connected=None, deadline_wall=None):
         """Publish clock every 5 ms wall and scan/odom every 0.1 s sim until ``until_sim``
@@ -117,6 +130,7 @@ def main() -> int:
         and goal_pub.get_num_connections() >= 1
         and cmd_sub.get_num_connections() >= 1  # publishers: the policy node
         and all(pub.get_num_connections() >= 1 for pub, _, _ in neighbors)
+        and (plan_pub is None or plan_pub.get_num_connections() >= 1)
         and (
             not monitor
             or (

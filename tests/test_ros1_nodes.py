@@ -284,6 +284,50 @@ def test_policy_node_tracks_the_neighbours_it_is_given(roscore, tmp_path):
     assert np.abs(want - expected(None)).max() > 1e-2  # the track changes the commands
 
 
+def test_policy_node_follows_the_plan_it_is_given(roscore, tmp_path):
+    """turtlebot3-generalist on a real master with a global plan on /plan
+    (``~plan_topic``): its commands are PolicyRunner's with that route and plan, and
+    differ from those steering to the goal itself."""
+    from jaxnav.deploy import PolicyRunner, RouteSpec
+
+    # the plan leaves to the left and comes back: the carrot lies off the goal's bearing
+    plan = [POSE[:2], [0.5, 1.5], [2.5, 1.5], GOAL]
+    cfg = dict(
+        SCAN,
+        speed=SPEED,
+        t0=100.0,
+        pose=POSE,
+        vel=VEL,
+        goal=GOAL,
+        plan=plan,
+        monitor=False,
+        connect_timeout=40.0,
+        scans={"clear": CLEAR},
+        phases=[["clear", 3.0, "clear"]],
+    )
+    node = ("ros1_policy_node.py", "_policy:=turtlebot3-generalist", "_scan_topic:=/scan_raw")
+    ph, between = _drive(roscore, tmp_path, cfg, [(*node, "_plan_topic:=/plan", "_lookahead:=1.2")])
+    cmd = between("cmd", ph["goal"], ph["end"])
+    assert len(cmd) >= 10, cmd
+
+    def expected(route):
+        runner = PolicyRunner(load_policy("turtlebot3-generalist"), route=route)
+        if route is not None:
+            runner.set_plan(np.asarray(plan))
+        scan = runner.scan(
+            CLEAR, SCAN["angle_min"], SCAN["angle_increment"], SCAN["range_min"], SCAN["range_max"]
+        )
+        out = []
+        for _ in range(len(cmd)):
+            c = runner.step(scan, POSE, VEL, GOAL)
+            out.append((c.v, c.w))
+        return np.asarray(out)
+
+    want = expected(RouteSpec(lookahead=1.2))
+    np.testing.assert_allclose(cmd[:, 2:], want, atol=1e-5)
+    assert np.abs(want - expected(None)).max() > 1e-2  # the plan changes the commands
+
+
 @pytest.mark.parametrize(
     "arg, words",
     [
@@ -293,6 +337,7 @@ def test_policy_node_tracks_the_neighbours_it_is_given(roscore, tmp_path):
         ("_max_v:=9", ("~max_v", "9.0 m/s is outside the range the policy trained on")),
         ("_stop_distance:=near", ("~stop_distance", "'near'", "not a number")),
         ("_neighbors:=[/r2/odom]", ("~neighbors", "observes no neighbours", "leave it unset")),
+        ("_lookahead:=-1", ("~lookahead", "positive number of metres", "-1.0")),
     ],
 )
 def test_bad_parameter_is_one_line_and_exit_2(roscore, arg, words):

@@ -24,6 +24,7 @@ from jaxnav.deploy.policy import Policy, PolicyFileError, load_policy
 from jaxnav.deploy.progress import ProgressChecker
 from jaxnav.deploy.rate import RateMonitor
 from jaxnav.deploy.resolve import resolve_policy, shipped_policies
+from jaxnav.deploy.route import RouteSpec
 from jaxnav.deploy.runner import (
     LIMIT_FROM,
     Command,
@@ -48,6 +49,7 @@ __all__ = [
     "PolicyRunner",
     "ProgressChecker",
     "RateMonitor",
+    "RouteSpec",
     "ShieldResult",
     "Tracks",
     "filter_velocity",

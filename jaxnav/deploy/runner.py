@@ -14,11 +14,15 @@ import numpy as np
 
 from jaxnav.deploy.observation import ObservationBuilder
 from jaxnav.deploy.policy import Policy
+from jaxnav.deploy.route import RouteSpec, carrot, densify
 from jaxnav.deploy.shield import shield
 
 # where PolicyRunner's acceleration limit starts each tick (nav2's velocity smoother
 # calls the same choice CLOSED_LOOP / OPEN_LOOP feedback)
 LIMIT_FROM = ("odometry", "command")
+# a plan is followed only while it ends this close (m) to the goal: a plan left over
+# from an earlier goal is ignored until its successor comes
+PLAN_GOAL_TOLERANCE = 0.5
 
 
 @dataclasses.dataclass(frozen=True)
@@ -70,6 +74,11 @@ class PolicyRunner:
     commands as they are. ``radius`` (m) and ``max_v`` (m/s) are this robot's: what its
     observation states and what its holonomic commands are scaled by (default: the top
     of policy.json's ranges, as the ROS nodes run).
+
+    ``route`` (a :class:`~jaxnav.deploy.route.RouteSpec`) makes it a local planner: given
+    a global plan (:meth:`set_plan`, e.g. a Nav2 / move_base path), the policy steers to
+    the carrot on it (:mod:`jaxnav.deploy.route`) instead of the goal itself, as
+    ``python -m jaxnav.eval ... route=astar`` evaluates it.
     """
 
     def __init__(
@@ -81,6 +90,7 @@ class PolicyRunner:
         limit_from: str = "odometry",
         radius: float | None = None,
         max_v: float | None = None,
+        route: RouteSpec | None = None,
     ) -> None:
         if limit_from not in LIMIT_FROM:
             raise ValueError(
@@ -102,6 +112,22 @@ class PolicyRunner:
         self.goal_tolerance = float(goal_tolerance)
         self.dt = float(policy.meta["action"]["dt"])
         self.kinematics = str(policy.meta["action"]["kinematics"])  # "diff" or "holonomic"
+        if route is not None and self.builder.hide_cone > 0:
+            raise ValueError(
+                "route: this policy hides the returns beyond its goal, which would hide "
+                "them beyond the carrot; run it without a route"
+            )
+        self.route = route
+        self._plan: np.ndarray | None = None  # (P, 2) odometry frame, steps <= spacing
+
+    def set_plan(self, path_xy: np.ndarray | None) -> None:
+        """Follow the plan ``path_xy`` (K, 2) m, start to goal, in the odometry frame
+        (points inserted where it steps farther than ``route.spacing`` m); None or an
+        empty path: steer to the goal itself. Needs a ``route``."""
+        if self.route is None:
+            raise ValueError("set_plan: this runner has no route (PolicyRunner(route=...))")
+        path = None if path_xy is None else np.asarray(path_xy, np.float64).reshape(-1, 2)
+        self._plan = None if path is None or len(path) == 0 else densify(path, self.route.spacing)
 
     def reset(self) -> None:
         self.builder.reset()
@@ -140,7 +166,9 @@ class PolicyRunner:
         slots = None
         if others is not None:
             slots = self.builder.neighbors_from_tracks(pose_xy_yaw, velocity, others)
-        obs = self.builder.build(scan_m, goal, velocity, slots)
+        obs = self.builder.build(
+            scan_m, self._target(scan_m, pose_xy_yaw, goal_xy, goal), velocity, slots
+        )
         action = self.policy.act(obs)
         v, w = (float(x) for x in self.policy.command_of(action, self.builder.max_v))
         self.builder.record_action(action)
@@ -162,6 +190,30 @@ class PolicyRunner:
         )
         self._sent = (res.v, res.w)
         return Command(res.v, res.w, False, res.reason, res.stopped)
+
+    def _target(self, scan_m, pose_xy_yaw, goal_xy, goal: np.ndarray) -> np.ndarray:
+        """The goal (robot frame, m) the policy is shown: ``goal`` itself, or with a plan
+        that ends at it the carrot's direction at the way left through the carrot."""
+        plan = self._plan
+        if plan is None or math.dist(plan[-1], goal_xy) > PLAN_GOAL_TOLERANCE:
+            return goal
+        b = self.builder
+        scan = np.clip(np.asarray(scan_m, np.float64), b.min_range, b.max_range)
+        point, beyond = carrot(
+            plan[None],
+            np.ones((1, len(plan)), bool),
+            np.asarray(pose_xy_yaw[:2], np.float64)[None],
+            np.asarray([pose_xy_yaw[2]], np.float64),
+            scan[None],
+            np.asarray(b.beam_angles, np.float64),
+            np.asarray([b.radius + self.route.inflate]),
+            self.route.lookahead,
+        )
+        rel = b.goal_in_robot_frame(pose_xy_yaw, point[0])
+        d = math.hypot(*rel)
+        way = d + float(beyond[0])  # the way left to the goal, through the carrot
+        # a carrot under the robot reads straight ahead, as atan2(0, 0) does in evaluation
+        return rel * (way / d) if d > 1e-9 else np.array([way, 0.0])
 
 
 def velocity_from_twist(

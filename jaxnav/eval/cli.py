@@ -5,7 +5,7 @@
         [embedding=pca|tsne|none] [probe=true] [astar=true] [checkpoint=latest|best|STEP] \\
         [replay=failures.npz] [sensors=policy|perfect] [velocity_filter=policy|on|off] \\
         [goal_frame=policy|off|DEGREES] [open_space=policy|off|on|H[:M[:DETOUR[:NEAR]]]] \\
-        [env.section.key=value ...]
+        [route=off|astar[:LOOKAHEAD[:INFLATE]]] [env.section.key=value ...]
 
 ``policy`` and ``baseline`` may both be given (comma-separated lists): every controller
 runs every suite on the same worlds, side by side. ``env.*`` overrides apply to every
@@ -25,6 +25,11 @@ baselines plan in the world frame). ``open_space``: ``policy`` (the default) app
 open-space rule its policy.json names (:mod:`jaxnav.deploy.open_space`: straight to the
 goal where the way is clear), ``off`` runs the network everywhere, ``on`` or
 ``HORIZON[:MARGIN[:DETOUR[:NEAR]]]`` (s, m, degrees, m) that rule; trained policies only.
+``route``: ``off`` (the default) lets every controller steer to its goal itself;
+``astar[:LOOKAHEAD[:INFLATE]]`` (m) plans each robot's shortest path on the static map
+before the episode (obstacles inflated by its radius plus INFLATE) and gives every
+controller, baselines included, the carrot LOOKAHEAD ahead on it as its goal
+(:mod:`jaxnav.deploy.route`: a global planner in front of a local one).
 """
 
 from __future__ import annotations
@@ -56,6 +61,7 @@ OPTIONS = {
     "velocity_filter": "policy",
     "goal_frame": "policy",
     "open_space": "policy",
+    "route": "off",
 }
 
 
@@ -148,6 +154,23 @@ def with_open_space(loaded, choice: str):
     return dataclasses.replace(loaded, name=loaded.name + tag, open_space=rule)
 
 
+def with_route(loaded, choice: str):
+    """``loaded`` following the route of ``route=choice`` (off|astar[:LOOKAHEAD[:INFLATE]]),
+    baselines included; a route shows in its table label (``+astar``, ``+astar2:0.1``)."""
+    import dataclasses
+
+    from jaxnav.deploy.route import parse_choice
+
+    try:
+        spec = parse_choice(choice)
+    except ValueError as e:
+        raise ConfigError("route", str(e)) from None
+    if spec == loaded.route:
+        return loaded
+    tag = "" if spec is None else "+astar" if choice == "astar" else f"+{choice}"
+    return dataclasses.replace(loaded, name=loaded.name + tag, route=spec)
+
+
 def main(argv: list[str]) -> int:
     opts, rest = split_args(argv, OPTIONS)
     overrides = _env_overrides(rest)
@@ -190,9 +213,12 @@ def main(argv: list[str]) -> int:
         load_controller(**{kind: name}, checkpoint=opts["checkpoint"]) for kind, name in names
     ]
     controllers = [
-        with_open_space(
-            with_goal_frame(with_filter(c, opts["velocity_filter"]), opts["goal_frame"]),
-            opts["open_space"],
+        with_route(
+            with_open_space(
+                with_goal_frame(with_filter(c, opts["velocity_filter"]), opts["goal_frame"]),
+                opts["open_space"],
+            ),
+            opts["route"],
         )
         for c in controllers
     ]

@@ -32,6 +32,7 @@ import jax.numpy as jnp
 from jaxnav.config import ConfigError, EnvConfig, NetworkConfig, from_dict
 from jaxnav.deploy import goal_frame
 from jaxnav.deploy.open_space import OpenSpaceSpec, open_space
+from jaxnav.deploy.route import RouteSpec, carrot
 from jaxnav.deploy.velocity_filter import FilterSpec, filter_velocity, supports
 
 Controller = Callable[[jax.Array, jax.Array, Any, Any], jax.Array]
@@ -60,6 +61,9 @@ class Loaded:
         open_space: when it drives straight to its goal instead of running its network
             (:mod:`jaxnav.deploy.open_space`; policy.json's ``open_space``, or the CLI's
             ``open_space=``), None for never.
+        route: how it follows a global plan (:mod:`jaxnav.deploy.route`; the CLI's
+            ``route=``): its goal is then the carrot on each episode's plan. None: it
+            steers to its goal itself.
     """
 
     name: str
@@ -71,12 +75,18 @@ class Loaded:
     velocity_filter: FilterSpec | None = None
     goal_frame: float | None = None
     open_space: OpenSpaceSpec | None = None
+    route: RouteSpec | None = None
 
-    def controller(self, env) -> Controller:
-        """Its controller for the bare ``env``: its network in the goal frame if it has
-        one, straight to the goal where the way is clear if it has that rule, behind its
-        velocity filter if it has one."""
+    def controller(self, env, plan: tuple | None = None) -> Controller:
+        """Its controller for the bare ``env``: steering to the carrot on ``plan`` (one
+        episode's ``(points (N, P, 2), valid (N, P))``, needed when it has a route), its
+        network in the goal frame if it has one, straight to the goal where the way is
+        clear if it has that rule, behind its velocity filter if it has one."""
         act = self.make(env)
+        if self.route is not None:
+            if plan is None:
+                raise ValueError(f"{self.name} follows a route: give each episode's plan")
+            act = routed(act, env, plan, self.route)
         if self.goal_frame is not None:
             act = goal_framed(act, env, self.goal_frame)
         if self.open_space is not None:
@@ -154,6 +164,55 @@ def goal_framed(controller: Controller, env, bearing: float) -> Controller:
     def act(key, obs, state, params):
         net = lambda x: controller(key, x, state, params)
         return goal_frame.in_goal_frame(net, obs, slices, beams, bearing, jnp)
+
+    return act
+
+
+def routed(controller: Controller, env, plan: tuple, spec: RouteSpec) -> Controller:
+    """``controller`` given the carrot on ``plan`` (``(points (N, P, 2), valid (N, P))``,
+    world frame) as its goal (:mod:`jaxnav.deploy.route`, the robot side's code run with
+    jax.numpy), for the bare ``env``: in the observation (what a policy reads) and in the
+    state's agents (what the classical planners read). The carrot is placed from the
+    true pose (a localized robot) and the observation's scan; the observation's goal
+    error (odometry noise) is carried over to it.
+
+    Raises:
+        ConfigError: ``route`` for a policy that hides the returns beyond its goal (it
+            would hide them beyond the real goal, not the carrot).
+    """
+    from jaxnav.sim.geometry import norm, to_frame
+    from jaxnav.sim.raycast import beam_offsets
+
+    if env.cfg.observation.hide_beyond_goal > 0:
+        raise ConfigError(
+            "route",
+            "a policy that hides the returns beyond its goal cannot follow a plan here "
+            "(they are hidden beyond the real goal): set route=off",
+        )
+    points, valid = plan
+    g = env.layout.slices["goal"][0]
+    lo, hi = env.layout.slices["lidar"]
+    beams = env.num_beams
+
+    def goal_features(target, a):
+        rel = to_frame(target - a.pos, a.theta)
+        return norm(rel), jnp.arctan2(rel[:, 1], rel[:, 0])
+
+    def act(key, obs, state, params):
+        a = state.agents
+        scan = obs[:, lo:hi].reshape(obs.shape[0], -1, beams)[:, -1] * params.lidar.max_range
+        angles = beam_offsets(beams, params.lidar.fov)
+        width = a.radius + spec.inflate
+        c, beyond = carrot(points, valid, a.pos, a.theta, scan, angles, width, spec.lookahead, jnp)
+        d_true, b_true = goal_features(a.goal, a)
+        d_c, b_c = goal_features(c, a)
+        d_c = d_c + beyond  # the way left to the goal, through the carrot
+        # the sensed goal's error, carried over: the carrot is sensed as the goal is
+        d_c = jnp.maximum(d_c + obs[:, g] - d_true, 0.0)
+        b_c = b_c + jnp.arctan2(obs[:, g + 2], obs[:, g + 1]) - b_true
+        feats = jnp.stack([d_c, jnp.cos(b_c), jnp.sin(b_c)], axis=-1)
+        state = state.replace(agents=a.replace(goal=c))
+        return controller(key, obs.at[:, g : g + 3].set(feats), state, params)
 
     return act
 

@@ -70,14 +70,25 @@ class SuiteResult:
     initial: tuple = ()
 
 
-def _env_and_controller(loaded: Loaded, cfg: EnvConfig, label: str = ""):
-    """The evaluation env of ``cfg`` (ORCA pedestrians for ``pedestrian_motion=policy``,
-    make_env's default),
-    its params and ``loaded``'s controller for it; the observation size is checked."""
+def _rollout(loaded: Loaded, cfg: EnvConfig, keys: jax.Array, label: str = "", **kw):
+    """``loaded`` in the evaluation env of ``cfg`` (ORCA pedestrians for
+    ``pedestrian_motion=policy``, make_env's default), the observation size checked.
+    Returns ``(env, params, run, args)``: ``jax.jit(run)(*args)`` plays the episodes of
+    ``keys`` (``kw`` to :func:`make_rollout`). A controller that follows a route gets
+    each episode's plan (:func:`jaxnav.eval.plans.plan_routes`) in ``args``."""
     env, params = eval_env(cfg)
     what = f"{loaded.name} on {label or cfg.scenario.name}"
     check_observation(env, loaded.expected_size(env), what)
-    return env, params, loaded.controller(env.unwrapped)
+    bare = env.unwrapped
+    if loaded.route is None:
+        run = make_rollout(env, params, loaded.controller(bare), cfg.max_steps, **kw)
+        return env, params, run, (keys,)
+    from jaxnav.eval.plans import plan_routes
+
+    plan = tuple(jnp.asarray(x) for x in plan_routes(env, params, keys, loaded.route))
+    make = lambda p: loaded.controller(bare, p)
+    run = make_rollout(env, params, make, cfg.max_steps, plans=True, **kw)
+    return env, params, run, (keys, plan)
 
 
 def reference_paths(
@@ -116,12 +127,11 @@ def rollout_suite(
     n = int(np.shape(keys)[0])
     if batch is not None and batch > n:
         keys = jnp.asarray(np.resize(np.asarray(keys), (batch, *np.shape(keys)[1:])))
-    env, params, controller = _env_and_controller(loaded, cfg, label)
-    run = jax.jit(make_rollout(env, params, controller, cfg.max_steps, obs_every))
+    env, params, run, args = _rollout(loaded, cfg, keys, label, obs_every=obs_every)
     t0 = time.perf_counter()
-    compiled = run.lower(keys).compile()
+    compiled = jax.jit(run).lower(*args).compile()
     t1 = time.perf_counter()
-    record = jax.block_until_ready(compiled(keys))
+    record = jax.block_until_ready(compiled(*args))
     t2 = time.perf_counter()
     record = jax.tree_util.tree_map(lambda x: x[:n], record)
     initial = jax.device_get(record["initial"])
@@ -134,16 +144,17 @@ def probe(
 ) -> dict | None:
     """The vulnerability probe (:func:`jaxnav.eval.failures.vulnerability`) on the
     collisions of ``traj`` (at most ``max_cases`` episodes), replayed to recover the
-    states of the last second before each impact. None without collisions."""
+    states of the last second before each impact. None without collisions, and for a
+    controller that follows a route (the probe replays single states, without their
+    episode's plan)."""
     from jaxnav.eval.failures import vulnerability
 
     hit = np.argwhere(traj.collision_kind > 0)  # (P, 2) episode, agent
-    if hit.shape[0] == 0:
+    if hit.shape[0] == 0 or loaded.route is not None:
         return None
     episodes = np.unique(hit[:, 0])[:max_cases]
-    env, params, controller = _env_and_controller(loaded, cfg)
-    run = jax.jit(make_rollout(env, params, controller, cfg.max_steps, states=True))
-    rec = jax.device_get(run(jnp.asarray(keys[episodes])))
+    env, params, run, args = _rollout(loaded, cfg, jnp.asarray(keys[episodes]), states=True)
+    rec = jax.device_get(jax.jit(run)(*args))
     # impact times from this rerun itself: a smaller batch may round differently (see
     # rollout_suite), so the rerun's collisions are the ones whose states it holds
     kinds, steps = np.asarray(rec["collision_kind"]), np.asarray(rec["steps"])
@@ -157,6 +168,7 @@ def probe(
     take = lambda x: np.asarray(x)[np.asarray(pick_e), np.asarray(pick_t)]
     states = jax.tree_util.tree_map(take, rec["state_before"])
     obs = take(rec["obs_before"])
+    controller = loaded.controller(env.unwrapped)
     frac = jax.jit(lambda s, o, k: vulnerability(env.unwrapped, params, controller, s, o, k))(
         states, jnp.asarray(obs), jax.random.PRNGKey(0)
     )

@@ -103,7 +103,8 @@ def make_rollout(
     obs_every: int = 0,
     trajectories: bool = True,
     states: bool = False,
-) -> Callable[[jax.Array], dict]:
+    plans: bool = False,
+) -> Callable[..., dict]:
     """``run(keys (E, 2)) -> record`` playing one episode per key (jit it).
 
     ``env`` is an evaluation env (:func:`eval_env`); ``controller`` sees the wrapped
@@ -114,10 +115,14 @@ def make_rollout(
     ``trajectories=False`` keeps only the outcome (what :func:`summary` reads);
     ``states=True`` adds ``state_before`` / ``obs_before``, the bare state and the
     observation at the start of every step (for the vulnerability probe; heavy).
+    ``plans=True``: ``controller`` is ``make(plan) -> Controller`` and ``run`` takes
+    ``(keys, plan)``, each episode's plan (a pytree with leading axis E;
+    :func:`jaxnav.eval.plans.plan_routes`) given to ``make`` for that episode.
     """
     bare = env.unwrapped
 
-    def episode(key):
+    def episode(key, plan=None):
+        act = controller(plan) if plans else controller
         k_reset, k_run = jax.random.split(key)
         obs, state = env.reset(k_reset, params)
         sim0 = innermost_state(state)
@@ -126,7 +131,7 @@ def make_rollout(
             obs, state, ret = carry
             k_act, k_step = jax.random.split(k)
             sim = innermost_state(state)
-            action = controller(k_act, obs, sim, world_params(state, params))
+            action = act(k_act, obs, sim, world_params(state, params))
             obs2, state2, r, _, _, info = env.step(k_step, state, action, params)
             ret = ret + jnp.where(info["active"], r, 0.0)
             if not trajectories:
@@ -210,9 +215,6 @@ def to_trajectories(
     reference paths and pictures see them as any box."""
     r = jax.device_get(record)
     world, agents, peds = r["initial"]
-    boxes, box_mask = np.asarray(world.boxes), np.asarray(world.box_mask)
-    if grids is not None:
-        boxes, box_mask = _with_map_boxes(boxes, box_mask, np.asarray(world.grid), grids)
     cat = lambda first, rest: np.concatenate([np.asarray(first)[:, None], np.asarray(rest)], 1)
     return Trajectories(
         dt=float(dt),
@@ -233,19 +235,30 @@ def to_trajectories(
         goal=np.asarray(agents.goal),
         radius=np.asarray(agents.radius),
         max_v=np.asarray(agents.max_v),
-        world={
-            "segments": np.asarray(world.segments),
-            "segment_mask": np.asarray(world.segment_mask),
-            "circles": np.asarray(world.circles),
-            "circle_mask": np.asarray(world.circle_mask),
-            "bounds": np.asarray(world.bounds),
-            "boxes": boxes,
-            "box_mask": box_mask,
-        },
+        world=static_world(world, grids),
         obs=np.asarray(r["obs"]) if "obs" in r else None,
         episode_return=np.asarray(r["return"]),
         goal_tolerance=float(goal_tolerance),
     )
+
+
+def static_world(world: World, grids: Any = None) -> dict[str, np.ndarray]:
+    """The static map of a batch of worlds (host arrays, leading axis E) as
+    :class:`~jaxnav.eval.trajectory.Trajectories` holds it: segments, circles, bounds and
+    boxes, a map world's blocked cells (``grids``) merged into its boxes."""
+    world = jax.device_get(world)
+    boxes, box_mask = np.asarray(world.boxes), np.asarray(world.box_mask)
+    if grids is not None:
+        boxes, box_mask = _with_map_boxes(boxes, box_mask, np.asarray(world.grid), grids)
+    return {
+        "segments": np.asarray(world.segments),
+        "segment_mask": np.asarray(world.segment_mask),
+        "circles": np.asarray(world.circles),
+        "circle_mask": np.asarray(world.circle_mask),
+        "bounds": np.asarray(world.bounds),
+        "boxes": boxes,
+        "box_mask": box_mask,
+    }
 
 
 def _with_map_boxes(boxes, box_mask, grid, grids) -> tuple[np.ndarray, np.ndarray]:

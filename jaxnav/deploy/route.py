@@ -1,0 +1,145 @@
+"""A global plan followed by a learned policy: the carrot it steers to.
+
+A reactive lidar policy reaches goals it can see, but a goal in the next room has a
+wall in front of it, and the policy parks at that wall (the generalist's corridor and
+stage3 timeouts, benchmarks/RESULTS.md). A robot's navigation stack has a map and a
+global planner (Nav2, move_base); the learned policy is then its local planner. It is
+given, as its goal, a point of the plan some way ahead, the carrot of pure pursuit
+(Coulter 1992), and keeps its own obstacle avoidance.
+
+The carrot, from the plan's points (P, 2) and the robot's current scan: of the plan's
+points within ``lookahead`` m of the robot and clear, the one farthest along the plan.
+A point is clear when the robot's disc, grown by a margin (beams sample a wall end
+seen edge-on only every beam spacing), could drive straight to it without touching a
+return of the scan, and the beams that bracket its bearing read at least its distance.
+A beam at max range counts as a return there, so the lookahead should stay below the
+lidar's range. With none clear (a wall beside the start, a corner), the farthest point whose
+line alone is free is taken, and failing that the plan's nearest point.
+
+The policy is told the carrot's bearing and, as its distance, the way left to the goal
+through the carrot (the distance to the carrot plus the plan's length beyond it): a far
+goal in the carrot's direction, as in training (goals start at least 1.5 m away there;
+a goal a lookahead away beside a wall is one the policy never learned to approach). The
+plan ends at the goal, so once the goal is within reach and clear the policy sees its
+real goal. The rule keeps no state: the same scan and pose give the same carrot,
+on the robot and in evaluation.
+
+One implementation for NumPy (the robot side, :class:`jaxnav.deploy.PolicyRunner`) and
+jax.numpy (the evaluation, :func:`jaxnav.eval.controller.routed`): ``xp``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+
+@dataclasses.dataclass(frozen=True)
+class RouteSpec:
+    """How a plan is made (evaluation) and followed (everywhere).
+
+    Attributes:
+        lookahead: the farthest the carrot may be from the robot (m).
+        inflate: the margin (m) kept beyond the robot's radius: by the way to the
+            carrot, and by evaluation's planner (:mod:`jaxnav.eval.plans`; where no path
+            keeps it, a narrow door, the plan keeps the radius alone).
+        spacing: the longest step between the plan's points (m).
+    """
+
+    lookahead: float = 1.5
+    inflate: float = 0.1
+    spacing: float = 0.1
+
+    def __post_init__(self) -> None:
+        for name in ("lookahead", "spacing"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a positive number of metres, got {v!r}")
+        if not (math.isfinite(self.inflate) and self.inflate >= 0):
+            raise ValueError(f"inflate must be >= 0 m, got {self.inflate!r}")
+
+
+def parse_choice(text: str) -> RouteSpec | None:
+    """``off`` -> None, ``astar`` -> the default spec, ``astar:LOOKAHEAD[:INFLATE]`` (m)
+    -> that spec (ValueError otherwise)."""
+    if text == "off":
+        return None
+    head, _, rest = text.partition(":")
+    if head != "astar":
+        raise ValueError(f"expected off, astar or astar:LOOKAHEAD[:INFLATE] (m), got {text!r}")
+    if not rest:
+        return RouteSpec()
+    parts = rest.split(":")
+    if len(parts) > 2:
+        raise ValueError(f"expected astar:LOOKAHEAD[:INFLATE] (m), got {text!r}")
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        raise ValueError(f"expected astar:LOOKAHEAD[:INFLATE] (m), got {text!r}") from None
+    names = ("lookahead", "inflate")
+    return RouteSpec(**dict(zip(names, values, strict=False)))
+
+
+def densify(path: np.ndarray, spacing: float) -> np.ndarray:
+    """The polyline ``path`` (K, 2) with points inserted evenly into each step longer
+    than ``spacing`` m, its own points kept: (P, 2), no step longer than ``spacing``.
+    Densifying the result again changes nothing, so a robot given the evaluation's plan
+    follows the same points."""
+    path = np.asarray(path, np.float64).reshape(-1, 2)
+    if len(path) < 2:
+        return path.copy()
+    seg = np.sqrt((np.diff(path, axis=0) ** 2).sum(-1))
+    # sub-steps per step (a step a float32 rounding over ``spacing`` is not split)
+    k = np.maximum(np.ceil(seg / spacing - 1e-5), 1).astype(np.int64)
+    t = np.concatenate([np.arange(n) / n for n in k])  # fraction along its step
+    idx = np.repeat(np.arange(len(seg)), k)
+    out = path[idx] + t[:, None] * (path[idx + 1] - path[idx])
+    return np.concatenate([out, path[-1:]])
+
+
+def _wrap(a):
+    """Angles (rad) wrapped to [-pi, pi) (NumPy or jax arrays)."""
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def carrot(plan, valid, pos, yaw, scan, beam_angles, width, lookahead: float, xp=np):
+    """Each robot's carrot: ``(point, beyond)``, (N, 2) m in the plan's frame and (N,) m,
+    the plan's length from it to the goal.
+
+    Args:
+        plan: (N, P, 2) each robot's plan points (m), start to goal; valid: (N, P) bool,
+            its real points (the rest is padding; at least one per robot).
+        pos, yaw: (N, 2) m and (N,) rad, each robot's pose in the plan's frame.
+        scan: (N, B) ranges (m) of each robot's beams at ``beam_angles`` (B,) rad (robot
+            frame, evenly spaced).
+        width: (N,) the half-width of the way kept clear (m): each robot's radius plus
+            a margin.
+        lookahead: the farthest the carrot may be (m).
+    """
+    d = plan - pos[:, None, :]
+    dist = xp.sqrt((d * d).sum(-1))  # (N, P)
+    bearing = xp.arctan2(d[..., 1], d[..., 0]) - yaw[:, None]
+    b = beam_angles.shape[0]
+    spacing = xp.abs(beam_angles[1] - beam_angles[0]) if b > 1 else 2 * math.pi
+    off = _wrap(bearing[..., None] - beam_angles)  # (N, P, B) each beam off each bearing
+    # the one or two beams that bracket the bearing (one a whole spacing off: not)
+    near = xp.abs(off) < 0.999 * spacing
+    reach = xp.min(xp.where(near, scan[:, None, :], xp.inf), axis=-1)
+    line = valid & near.any(-1) & (dist <= reach) & (dist <= lookahead)
+    # a return within the width of the segment from the robot to the point is in the way
+    ahead, across = scan[:, None, :] * xp.cos(off), scan[:, None, :] * xp.sin(off)
+    along = ahead - xp.clip(ahead, 0.0, dist[..., None])
+    blocked = along * along + across * across < (width * width)[:, None, None]
+    clear = line & ~blocked.any(-1)
+    order = xp.arange(plan.shape[1])[None, :]
+    by_disc = xp.max(xp.where(clear, order, -1), axis=1)  # (N,)
+    by_line = xp.max(xp.where(line, order, -1), axis=1)
+    nearest = xp.argmin(xp.where(valid, dist, xp.inf), axis=1)
+    pick = xp.where(by_disc >= 0, by_disc, xp.where(by_line >= 0, by_line, nearest))
+    step = xp.sqrt(((plan[:, 1:] - plan[:, :-1]) ** 2).sum(-1)) * valid[:, 1:]  # (N, P-1)
+    # beyond[p] = the length of the steps after point p (padding repeats the goal: 0)
+    tail = xp.concatenate([xp.cumsum(step[:, ::-1], axis=1)[:, ::-1], 0 * step[:, :1]], 1)
+    point = xp.take_along_axis(plan, pick[:, None, None], axis=1)[:, 0]
+    return point, xp.take_along_axis(tail, pick[:, None], axis=1)[:, 0]
