@@ -24,7 +24,9 @@ import dataclasses
 import time
 
 SUITES = "random-obstacles,stage1,stage2,stage3,stage5,turtlebot3-world,rooms,corridor"
-SPECS = "off,astar:1.5:0.1,astar:2.5:0.1,astar:3.5:0.1,astar:2.5:0.2"
+SPECS = ",".join(
+    ["off"] + [f"astar:{a}:{m}" for m in (0.1, 0.2) for a in (1.5, 2.5, 3.5)] + ["astar:2.5:0.3"]
+)
 
 
 def main() -> None:

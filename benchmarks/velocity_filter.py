@@ -33,14 +33,9 @@ SPECS = ["none", "1.0:0.05:0.5", "0.75:0.05:0.5", "1.0:0.1:0.5", "1.0:0.05:0.3",
 def parse_spec(text: str):
     """``none`` or ``HORIZON:MARGIN:WALL_HORIZON[:r]`` -> a FilterSpec (None for none;
     ``:r`` the reciprocal check)."""
-    from jaxnav.deploy.velocity_filter import FilterSpec
+    from jaxnav.deploy.velocity_filter import parse_choice
 
-    if text == "none":
-        return None
-    parts = text.split(":")
-    reciprocal = parts[-1] == "r"
-    horizon, margin, wall = (float(x) for x in parts[:3])
-    return FilterSpec(horizon=horizon, margin=margin, wall_horizon=wall, reciprocal=reciprocal)
+    return parse_choice("off" if text == "none" else text)
 
 
 def evaluate_cadrl(loaded, suite: str, episodes: int, seed: int) -> tuple[float, float, float]:

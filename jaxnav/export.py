@@ -1,13 +1,15 @@
 """Trained policy -> ``policy.npz`` (flat named weights) + ``policy.json`` (metadata).
 
     python -m jaxnav.export run_dir=RUN [checkpoint=best|latest|STEP] [out=DIR] [onnx=true]
-        [hide_beyond_goal=DEGREES] [velocity_filter=on|off] [goal_frame=off|DEGREES]
+        [hide_beyond_goal=DEGREES] [velocity_filter=off|on|H:M:W[:r]] [goal_frame=off|DEGREES]
         [open_space=off|on|HORIZON[:MARGIN[:DETOUR[:NEAR]]]]
 
 (also run automatically at the end of training). ``velocity_filter=on`` (holonomic
 policies) writes the default safety filter of :mod:`jaxnav.deploy.velocity_filter` into
-policy.json: the deploy runtime, the ROS nodes and the evaluation then pass the
-network's actions through it (the ONNX graph stays the bare network).
+policy.json (``HORIZON:MARGIN:WALL_HORIZON[:r]``, s, m, s, another one;
+``python benchmarks/velocity_filter.py`` measures the settings): the deploy runtime, the
+ROS nodes and the evaluation then pass the network's actions through it (the ONNX
+graph stays the bare network).
 ``goal_frame=DEGREES`` (holonomic policies with a full-circle lidar) records the goal
 frame of :mod:`jaxnav.deploy.goal_frame`: the network then runs on observations turned
 so that the goal lies at that bearing (``python benchmarks/goal_frame.py`` measures
@@ -56,6 +58,7 @@ from jaxnav.deploy import goal_frame
 from jaxnav.deploy.open_space import OpenSpaceSpec, parse_choice
 from jaxnav.deploy.policy import HEAD_RULES, check_metadata, weights_sha256  # the loader's
 from jaxnav.deploy.velocity_filter import FilterSpec, supports
+from jaxnav.deploy.velocity_filter import parse_choice as parse_filter
 from jaxnav.networks.neighbors import raw_neighbors
 from jaxnav.networks.normalizer import CLIP, RunningStats
 from jaxnav.sim.observation import NEIGHBOR_FEATURES
@@ -247,9 +250,12 @@ def main(argv: list[str]) -> int:
             "unknown option (run_dir, checkpoint, out, onnx, hide_beyond_goal, velocity_filter, "
             "goal_frame, open_space)",
         )
-    for key, choices in (("onnx", ("true", "false")), ("velocity_filter", ("on", "off"))):
-        if opts[key] not in choices:
-            raise ConfigError(key, f"expected {' or '.join(choices)}, got {opts[key]!r}")
+    if opts["onnx"] not in ("true", "false"):
+        raise ConfigError("onnx", f"expected true or false, got {opts['onnx']!r}")
+    try:
+        spec = parse_filter(opts["velocity_filter"])
+    except ValueError as e:
+        raise ConfigError("velocity_filter", str(e)) from None
     if not opts["run_dir"]:
         raise ConfigError("run_dir", "give the run directory: run_dir=runs/...")
     hide = None
@@ -259,7 +265,6 @@ def main(argv: list[str]) -> int:
         except ValueError:
             raise ConfigError("hide_beyond_goal", "expected degrees, e.g. 45") from None
     cfg, env, algo, state = load_run(opts["run_dir"], opts["checkpoint"])
-    spec = FilterSpec() if opts["velocity_filter"] == "on" else None
     bearing = None
     if opts["goal_frame"] != "off":
         try:

@@ -138,6 +138,9 @@ def test_export_can_switch_hide_beyond_goal_on_for_the_same_weights(full_run, tm
     assert e.value.key == "open_space"
     with pytest.raises(ConfigError, match=r"expected off, on or HORIZON\[:MARGIN"):
         export_main([f"run_dir={full_run}", f"out={tmp_path}", "open_space=wide"])
+    with pytest.raises(ConfigError, match="HORIZON:MARGIN:WALL_HORIZON") as e:
+        export_main([f"run_dir={full_run}", f"out={tmp_path}", "velocity_filter=1:0.1"])
+    assert e.value.key == "velocity_filter"
 
 
 def test_damaged_and_half_written_checkpoints_are_skipped(tmp_path):

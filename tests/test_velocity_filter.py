@@ -207,8 +207,13 @@ def test_eval_cli_velocity_filter_choices():
     on = with_filter(orca, "on")
     assert on.velocity_filter == FilterSpec() and on.name == "orca+filter"
     assert with_filter(on, "off").velocity_filter is None
-    with pytest.raises(ConfigError, match="expected policy, on or off"):
-        with_filter(orca, "yes")
+    tuned = with_filter(orca, "0.75:0.05:0.5")
+    assert tuned.velocity_filter == FilterSpec(horizon=0.75, wall_horizon=0.5)
+    assert tuned.name == "orca+filter0.75:0.05:0.5"
+    assert with_filter(orca, "1:0.1:0.4:r").velocity_filter.reciprocal
+    for bad in ("yes", "1:0.1", "1:0.1:0.4:x", "a:b:c", "-1:0.1:0.5"):
+        with pytest.raises(ConfigError, match="velocity_filter"):
+            with_filter(orca, bad)
 
 
 def test_export_writes_the_deploy_sections_for_a_holonomic_policy(tmp_path):

@@ -82,6 +82,26 @@ class FilterSpec:
         return cls(**{k: v if k == "reciprocal" else float(v) for k, v in data.items()})
 
 
+def parse_choice(text: str) -> FilterSpec | None:
+    """``off`` -> None, ``on`` -> the default spec, ``HORIZON:MARGIN:WALL_HORIZON[:r]``
+    (s, m, s; ``:r`` the reciprocal check) -> that spec (ValueError otherwise)."""
+    if text == "off":
+        return None
+    if text == "on":
+        return FilterSpec()
+    parts = text.split(":")
+    reciprocal = len(parts) == 4 and parts[3] == "r"
+    if len(parts) != 3 + reciprocal:
+        raise ValueError(f"expected on, off or HORIZON:MARGIN:WALL_HORIZON[:r], got {text!r}")
+    try:
+        horizon, margin, wall = (float(x) for x in parts[:3])
+    except ValueError:
+        raise ValueError(
+            f"expected on, off or HORIZON:MARGIN:WALL_HORIZON[:r], got {text!r}"
+        ) from None
+    return FilterSpec(horizon=horizon, margin=margin, wall_horizon=wall, reciprocal=reciprocal)
+
+
 def supports(kinematics: str, actions: str) -> bool:
     """Whether a robot of ``kinematics`` (``diff``/``holonomic``) with ``actions``
     (``continuous``, ``discrete``, ``discrete5``, ...) can take the filter: it picks

@@ -3,7 +3,7 @@
     python -m jaxnav.eval policy=RUN_DIR|PATH/policy.npz[,...] | baseline=NAME[,...] \\
         suite=NAME[,NAME...] [episodes=N] [seed=S] [out=DIR] [robustness=true] [gif=K] \\
         [embedding=pca|tsne|none] [probe=true] [astar=true] [checkpoint=latest|best|STEP] \\
-        [replay=failures.npz] [sensors=policy|perfect] [velocity_filter=policy|on|off] \\
+        [replay=failures.npz] [sensors=policy|perfect] [velocity_filter=policy|on|off|H:M:W] \\
         [goal_frame=policy|off|DEGREES] [open_space=policy|off|on|H[:M[:DETOUR[:NEAR]]]] \\
         [route=off|astar[:LOOKAHEAD[:INFLATE]]] [env.section.key=value ...]
 
@@ -17,7 +17,8 @@ keeps the sensors it trained with; ``robustness=true`` always starts from perfec
 ``sensors`` do not apply to it. ``velocity_filter``: ``policy`` (the default) passes a
 policy's actions through the safety filter its policy.json names (as the robot side
 does), ``off`` evaluates the bare network, ``on`` puts the default filter
-(:mod:`jaxnav.deploy.velocity_filter`) behind every controller, baselines included.
+(:mod:`jaxnav.deploy.velocity_filter`) behind every controller, baselines included
+(``HORIZON:MARGIN:WALL_HORIZON[:r]``, s, m, s: that filter).
 ``goal_frame``: ``policy`` (the default) runs a policy's network in the goal frame its
 policy.json names (:mod:`jaxnav.deploy.goal_frame`), ``off`` in the robot's own frame,
 ``DEGREES`` in the goal frame of that bearing; it applies to trained policies only (the
@@ -91,20 +92,22 @@ def _env_overrides(rest: list[str]) -> dict:
 
 
 def with_filter(loaded, choice: str):
-    """``loaded`` with the velocity filter of ``velocity_filter=choice`` (policy|on|off);
-    a changed filter shows in its table label (``+filter``, ``-filter``)."""
+    """``loaded`` with the velocity filter of ``velocity_filter=choice``
+    (policy|on|off|HORIZON:MARGIN:WALL_HORIZON[:r]); a changed filter shows in its table
+    label (``+filter``, ``+filter0.75:0.05:0.5``, ``-filter``)."""
     import dataclasses
 
-    from jaxnav.deploy.velocity_filter import FilterSpec
+    from jaxnav.deploy.velocity_filter import parse_choice
 
-    if choice not in ("policy", "on", "off"):
-        raise ConfigError("velocity_filter", f"expected policy, on or off, got {choice!r}")
     if choice == "policy":
         return loaded
-    spec = FilterSpec() if choice == "on" else None
+    try:
+        spec = parse_choice(choice)
+    except ValueError as e:
+        raise ConfigError("velocity_filter", f"{e} (or policy)") from None
     if spec == loaded.velocity_filter:
         return loaded
-    tag = "+filter" if spec is not None else "-filter"
+    tag = "-filter" if spec is None else "+filter" if choice == "on" else f"+filter{choice}"
     return dataclasses.replace(loaded, name=loaded.name + tag, velocity_filter=spec)
 
 
