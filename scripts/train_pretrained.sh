@@ -51,9 +51,11 @@ if [ "$WHICH" = all ] || [ "$WHICH" = multirobot-anyn ]; then
     n=multirobot-anyn
     train $n configs/multirobot_anyn.yaml
     # the same weights with the lidar returns beyond the goal hidden, behind the
-    # velocity filter and straight to the goal where the way is clear (the model card's
-    # "Known failure modes" says why): evaluated and shipped so
-    python -m jaxnav.export run_dir="$OUT/$n" hide_beyond_goal=45 velocity_filter=on open_space=on
+    # velocity filter (0.75 s horizon, RESULTS round 18) and straight to the goal where
+    # the way is clear (the model card's "Known failure modes" says why): evaluated and
+    # shipped so
+    python -m jaxnav.export run_dir="$OUT/$n" hide_beyond_goal=45 \
+        velocity_filter=0.75:0.05:0.5 open_space=on
     suites=crossing-1,crossing-2,crossing-4,crossing-6,crossing-10
     suites+=,circle-4,circle-10,circle-20,crowd-5,crowd-10,crowd-20
     $EVAL policy="$OUT/$n/policy.npz" baseline=orca env.dynamics=cadrl episodes=100 astar=false \

@@ -75,6 +75,10 @@ def test_open_way_takes_the_point_a_lookahead_ahead_and_tells_the_way_beyond():
     point, beyond = _carrot(padded, OPEN, lookahead=3.0, valid=valid)
     np.testing.assert_allclose(point, [2.5, 0.0], atol=1e-9)
     assert beyond == pytest.approx(0.0, abs=1e-9)
+    for xp in (np, jnp):  # a one-point plan: that point
+        point, beyond = _carrot([[0.5, 0.2]], OPEN, xp=xp)
+        np.testing.assert_allclose(point, [0.5, 0.2], atol=1e-6)
+        assert beyond == 0.0
 
 
 def test_a_return_on_the_way_stops_the_carrot_its_width_short():

@@ -140,6 +140,7 @@ def carrot(plan, valid, pos, yaw, scan, beam_angles, width, lookahead: float, xp
     pick = xp.where(by_disc >= 0, by_disc, xp.where(by_line >= 0, by_line, nearest))
     step = xp.sqrt(((plan[:, 1:] - plan[:, :-1]) ** 2).sum(-1)) * valid[:, 1:]  # (N, P-1)
     # beyond[p] = the length of the steps after point p (padding repeats the goal: 0)
-    tail = xp.concatenate([xp.cumsum(step[:, ::-1], axis=1)[:, ::-1], 0 * step[:, :1]], 1)
+    last = xp.zeros_like(dist[:, :1])  # the goal's (and a one-point plan's)
+    tail = xp.concatenate([xp.cumsum(step[:, ::-1], axis=1)[:, ::-1], last], axis=1)
     point = xp.take_along_axis(plan, pick[:, None, None], axis=1)[:, 0]
     return point, xp.take_along_axis(tail, pick[:, None], axis=1)[:, 0]
