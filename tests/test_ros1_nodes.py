@@ -171,15 +171,36 @@ def _drive(roscore, tmp_path, cfg, nodes):
     return rec["phases"], between
 
 
+def _cfg(**over) -> dict:
+    """The driver's config: this scan, pose, velocity and goal unless ``over`` says."""
+    return {
+        **SCAN,
+        "speed": SPEED,
+        "t0": 100.0,
+        "pose": POSE,
+        "vel": VEL,
+        "goal": GOAL,
+        "connect_timeout": 40.0,
+        "scans": {"clear": CLEAR},
+        "phases": [["clear", 3.0, "clear"]],
+        **over,
+    }
+
+
+def _runner_commands(runner, count, pose, vel, goal, others=None) -> np.ndarray:
+    """(count, 2) the commands ``runner`` sends on ``count`` ticks of the clear scan."""
+    scan = runner.scan(
+        CLEAR, SCAN["angle_min"], SCAN["angle_increment"], SCAN["range_min"], SCAN["range_max"]
+    )
+    out = []
+    for _ in range(count):
+        c = runner.step(scan, pose, vel, goal, others)
+        out.append((c.v, c.w))
+    return np.asarray(out)
+
+
 def test_policy_node_and_monitor_on_a_real_master(roscore, tiny_policy, tmp_path):
-    cfg = dict(
-        SCAN,
-        speed=SPEED,
-        t0=100.0,
-        pose=POSE,
-        vel=VEL,
-        goal=GOAL,
-        connect_timeout=40.0,
+    cfg = _cfg(
         scans={"clear": CLEAR, "near": NEAR},
         # (name, sim seconds, scan): the obstacle comes, goes, then the scan stops
         phases=[["clear", 3.0, "clear"], ["near", 1.5, "near"], ["after", 1.0, "clear"]]
@@ -238,20 +259,7 @@ def test_policy_node_tracks_the_neighbours_it_is_given(roscore, tmp_path):
 
     pose, vel, goal = [0.5, -0.25, 0.3], [0.2, 0.1], [3.5, 0.5]
     other = {"topic": "/r2/odom", "pose": [1.6, 0.2, 1.0], "twist": [-0.4, 0.1, 0.0]}
-    cfg = dict(
-        SCAN,
-        speed=SPEED,
-        t0=100.0,
-        pose=pose,
-        vel=vel,
-        goal=goal,
-        holonomic=True,
-        monitor=False,
-        neighbors=[other],
-        connect_timeout=40.0,
-        scans={"clear": CLEAR},
-        phases=[["clear", 3.0, "clear"]],
-    )
+    cfg = _cfg(pose=pose, vel=vel, goal=goal, holonomic=True, monitor=False, neighbors=[other])
     nodes = [
         (
             "ros1_policy_node.py",
@@ -269,14 +277,7 @@ def test_policy_node_tracks_the_neighbours_it_is_given(roscore, tmp_path):
 
     def expected(others):
         runner = PolicyRunner(load_policy("multirobot-anyn"), radius=0.3, max_v=1.0)
-        scan = runner.scan(
-            CLEAR, SCAN["angle_min"], SCAN["angle_increment"], SCAN["range_min"], SCAN["range_max"]
-        )
-        out = []
-        for _ in range(len(cmd)):
-            c = runner.step(scan, pose, vel, goal, others)
-            out.append((c.v, c.w))
-        return np.asarray(out)
+        return _runner_commands(runner, len(cmd), pose, vel, goal, others)
 
     track = np.asarray([track_from_odometry(*other["pose"], *other["twist"][:2], 0.4)])
     want = expected(track)
@@ -292,20 +293,9 @@ def test_policy_node_follows_the_plan_it_is_given(roscore, tmp_path):
 
     # the plan leaves to the left and comes back: the carrot lies off the goal's bearing
     plan = [POSE[:2], [0.5, 1.5], [2.5, 1.5], GOAL]
-    cfg = dict(
-        SCAN,
-        speed=SPEED,
-        t0=100.0,
-        pose=POSE,
-        vel=VEL,
-        goal=GOAL,
-        plan=plan,
-        monitor=False,
-        connect_timeout=40.0,
-        scans={"clear": CLEAR},
-        phases=[["clear", 3.0, "clear"]],
-    )
-    node = ("ros1_policy_node.py", "_policy:=turtlebot3-generalist", "_scan_topic:=/scan_raw")
+    cfg = _cfg(plan=plan, monitor=False)
+    # a node name of its own: the other tests' private parameters outlive their nodes
+    node = ("ros1_policy_node.py", "__name:=jaxnav_route", "_scan_topic:=/scan_raw")
     ph, between = _drive(roscore, tmp_path, cfg, [(*node, "_plan_topic:=/plan", "_lookahead:=1.2")])
     cmd = between("cmd", ph["goal"], ph["end"])
     assert len(cmd) >= 10, cmd
@@ -314,14 +304,7 @@ def test_policy_node_follows_the_plan_it_is_given(roscore, tmp_path):
         runner = PolicyRunner(load_policy("turtlebot3-generalist"), route=route)
         if route is not None:
             runner.set_plan(np.asarray(plan))
-        scan = runner.scan(
-            CLEAR, SCAN["angle_min"], SCAN["angle_increment"], SCAN["range_min"], SCAN["range_max"]
-        )
-        out = []
-        for _ in range(len(cmd)):
-            c = runner.step(scan, POSE, VEL, GOAL)
-            out.append((c.v, c.w))
-        return np.asarray(out)
+        return _runner_commands(runner, len(cmd), POSE, VEL, GOAL)
 
     want = expected(RouteSpec(lookahead=1.2))
     np.testing.assert_allclose(cmd[:, 2:], want, atol=1e-5)
