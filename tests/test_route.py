@@ -3,6 +3,7 @@ evaluation's plans and its routed controller against the robot side's PolicyRunn
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import jax
@@ -222,3 +223,38 @@ def test_runner_route_needs_a_plan_that_ends_at_the_goal():
     multi = load_policy("multirobot-anyn")  # hides the returns beyond its goal
     with pytest.raises(ValueError, match="hides the returns"):
         PolicyRunner(multi, route=RouteSpec())
+
+
+def test_eval_cli_route_choices():
+    from jaxnav.config import ConfigError
+    from jaxnav.eval.cli import with_route
+    from jaxnav.eval.controller import load_controller
+
+    dwa = load_controller(baseline="dwa")
+    assert with_route(dwa, "off") is dwa
+    routed = with_route(dwa, "astar")
+    assert routed.route == RouteSpec() and routed.name == "dwa+astar"
+    assert with_route(dwa, "astar:2:0.3").name == "dwa+astar:2:0.3"
+    assert with_route(routed, "off").route is None
+    with pytest.raises(ConfigError, match="astar:LOOKAHEAD"):
+        with_route(dwa, "nav2")
+
+
+def test_evaluation_with_a_route_steers_through_the_plan(corridor_episode):
+    """``evaluate_suite`` with a route: the plans go into the jitted rollout, and a
+    controller that reads its goal from the observation (the greedy baseline) drives
+    another way than without them where a wall hides the goal."""
+    from jaxnav.config import SensorConfig, to_dict
+    from jaxnav.eval.controller import load_controller
+    from jaxnav.eval.evaluate import evaluate_suite
+    from jaxnav.eval.suites import get_suite
+
+    straight = load_controller(baseline="straight")
+    perfect = {"sensors": to_dict(SensorConfig()), "max_steps": 30}
+    runs = [
+        evaluate_suite(s, get_suite("corridor"), 4, 0, perfect, astar=False, keep_paths=0)
+        for s in (straight, dataclasses.replace(straight, route=RouteSpec()))
+    ]
+    a, b = (r.traj.pos[:, :, 0] for r in runs)
+    np.testing.assert_allclose(a[:, 0], b[:, 0])  # the same worlds and starts
+    assert np.abs(a - b).max() > 0.2
