@@ -134,7 +134,7 @@ def test_the_carrot_turns_with_the_robot_and_numpy_equals_jax():
 
 @pytest.fixture(scope="module")
 def corridor_episode():
-    """Four corridor episodes of the generalist's env, their plans (inflate 0.1 m)."""
+    """Four corridor episodes of the generalist's env, their plans (the default margin)."""
     from jaxnav.config import SensorConfig, to_dict
     from jaxnav.eval.controller import load_controller
     from jaxnav.eval.plans import initial_worlds, plan_routes

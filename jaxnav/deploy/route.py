@@ -49,7 +49,7 @@ class RouteSpec:
     """
 
     lookahead: float = 1.5
-    inflate: float = 0.1
+    inflate: float = 0.2  # benchmarks/RESULTS.md round 18: 0.1 m fails under sensor faults
     spacing: float = 0.1
 
     def __post_init__(self) -> None:
