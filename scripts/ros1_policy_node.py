@@ -109,7 +109,7 @@ def main() -> int:
         route = RouteSpec(lookahead=num["lookahead"], inflate=num["plan_margin"])
     except ValueError as e:  # "lookahead must be a positive number of metres, got -1.0"
         name = "lookahead" if str(e).startswith("lookahead") else "plan_margin"
-        print(f"error: ~{name}: {e}", file=sys.stderr)
+        print(f"error: ~{name}: {str(e).replace('inflate', 'plan_margin')}", file=sys.stderr)
         return 2
     try:
         runner = PolicyRunner(
