@@ -22,7 +22,8 @@ import numpy as np
 from jaxnav.deploy.neighbors import NEIGHBOR_FEATURES, neighbor_slots
 
 
-def _wrap(a: np.ndarray) -> np.ndarray:
+def wrap_angle(a: np.ndarray) -> np.ndarray:
+    """Angles (rad) wrapped to [-pi, pi) (NumPy or jax arrays)."""
     return (a + math.pi) % (2 * math.pi) - math.pi
 
 
@@ -40,7 +41,7 @@ def scan_readings(
     ``range_min`` are invalid and become NaN (many drivers report 0 for "no data").
     """
     r = np.asarray(ranges, np.float64)
-    ang = _wrap(angle_min + angle_increment * np.arange(r.shape[0]))
+    ang = wrap_angle(angle_min + angle_increment * np.arange(r.shape[0]))
     valid = ~np.isnan(r) & (np.isinf(r) | (r >= max(range_min, 1e-9)))
     m = np.where(np.isposinf(r) | (r > range_max), np.inf, r)
     m = np.where(np.isneginf(r), 0.0, m)
@@ -82,13 +83,13 @@ def resample_scan(
     if b == 1:
         k = np.zeros(ang.shape, np.int64)
         if not full_circle:
-            valid &= np.abs(_wrap(ang - beam_angles[0])) <= math.pi / 2
+            valid &= np.abs(wrap_angle(ang - beam_angles[0])) <= math.pi / 2
     elif full_circle:
         inc = beam_angles[1] - beam_angles[0]
         k = np.floor((ang - beam_angles[0] + inc / 2) % (2 * math.pi) / inc).astype(np.int64) % b
     else:
         inc = beam_angles[1] - beam_angles[0]
-        k = np.floor((_wrap(ang - beam_angles[0] + math.pi) - math.pi + inc / 2) / inc).astype(
+        k = np.floor((wrap_angle(ang - beam_angles[0] + math.pi) - math.pi + inc / 2) / inc).astype(
             np.int64
         )
         valid &= (k >= 0) & (k < b)
@@ -193,7 +194,7 @@ class ObservationBuilder:
         gx, gy = float(goal_robot[0]), float(goal_robot[1])
         dist, bearing = math.hypot(gx, gy), math.atan2(gy, gx)
         if self.hide_cone > 0:  # policy.json observation.hide_beyond_goal
-            toward = np.abs(_wrap(self.beam_angles - bearing)) < self.hide_cone
+            toward = np.abs(wrap_angle(self.beam_angles - bearing)) < self.hide_cone
             beyond = lidar * self.max_range > dist + self.radius
             lidar = np.where(toward[None] & beyond, 1.0, lidar)
         obs[lo:hi] = lidar.reshape(-1)

@@ -35,6 +35,8 @@ import math
 
 import numpy as np
 
+from jaxnav.deploy.observation import wrap_angle
+
 
 @dataclasses.dataclass(frozen=True)
 class RouteSpec:
@@ -99,11 +101,6 @@ def densify(path: np.ndarray, spacing: float) -> np.ndarray:
     return np.concatenate([out, path[-1:]])
 
 
-def _wrap(a):
-    """Angles (rad) wrapped to [-pi, pi) (NumPy or jax arrays)."""
-    return (a + math.pi) % (2 * math.pi) - math.pi
-
-
 def carrot(plan, valid, pos, yaw, scan, beam_angles, width, lookahead: float, xp=np):
     """Each robot's carrot: ``(point, beyond)``, (N, 2) m in the plan's frame and (N,) m,
     the plan's length from it to the goal.
@@ -123,7 +120,7 @@ def carrot(plan, valid, pos, yaw, scan, beam_angles, width, lookahead: float, xp
     bearing = xp.arctan2(d[..., 1], d[..., 0]) - yaw[:, None]
     b = beam_angles.shape[0]
     spacing = xp.abs(beam_angles[1] - beam_angles[0]) if b > 1 else 2 * math.pi
-    off = _wrap(bearing[..., None] - beam_angles)  # (N, P, B) each beam off each bearing
+    off = wrap_angle(bearing[..., None] - beam_angles)  # (N, P, B) each beam off each bearing
     # the one or two beams that bracket the bearing (one a whole spacing off: not)
     near = xp.abs(off) < 0.999 * spacing
     reach = xp.min(xp.where(near, scan[:, None, :], xp.inf), axis=-1)
