@@ -36,13 +36,24 @@ def initial_worlds(env, params, keys: jax.Array):
     return jax.device_get(jax.jit(jax.vmap(one))(keys))
 
 
-def plan_path(world: dict[str, np.ndarray], start, goal, radius: float, spec: RouteSpec):
+def plan_path(
+    world: dict[str, np.ndarray],
+    start,
+    goal,
+    radius: float,
+    spec: RouteSpec,
+    fields: dict | None = None,
+):
     """(K, 2) the polyline (m) a robot of ``radius`` (m) plans from ``start`` to ``goal``
-    on one world's static map (see the module docstring)."""
+    on one world's static map (see the module docstring). ``fields``: a cache of that
+    world's clearance fields by inflation, shared by its robots."""
     from jaxnav.eval.shortest_path import clearance_field, shortest_path_length
 
+    fields = {} if fields is None else fields
     for inflate in dict.fromkeys((radius + spec.inflate, radius)):
-        field, origin = clearance_field(world, RESOLUTION, inflate=inflate)
+        if inflate not in fields:
+            fields[inflate] = clearance_field(world, RESOLUTION, inflate=inflate)
+        field, origin = fields[inflate]
         # a start the margin crowds (robots start 0.2 m off obstacles) joins the plan
         # at the nearest free cell
         snap = inflate - radius + 2 * RESOLUTION
@@ -66,10 +77,10 @@ def plan_routes(env, params, keys: jax.Array, spec: RouteSpec) -> tuple[np.ndarr
     e_count, n_count = np.shape(agents.pos)[:2]
     plans: dict[tuple[int, int], np.ndarray] = {}
     for e in range(e_count):
-        one = {k: v[e] for k, v in maps.items()}
+        one, fields = {k: v[e] for k, v in maps.items()}, {}
         for n in range(n_count):
             start, goal = np.asarray(agents.pos[e, n]), np.asarray(agents.goal[e, n])
-            path = plan_path(one, start, goal, float(agents.radius[e, n]), spec)
+            path = plan_path(one, start, goal, float(agents.radius[e, n]), spec, fields)
             plans[(e, n)] = densify(path, spec.spacing)
     p = max(len(v) for v in plans.values())
     points = np.zeros((e_count, n_count, p, 2), np.float32)
