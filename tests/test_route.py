@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxnav.deploy.route import RouteSpec, carrot, densify, parse_choice
+from jaxnav.deploy.route import RouteSpec, carrot, densify, parse_choice, rotate_in_place
 
 B = 36
 ANGLES = -math.pi + 2 * math.pi / B * np.arange(B)  # a full circle, as the simulator's
@@ -56,9 +56,12 @@ def test_parse_choice():
     assert parse_choice("astar") == RouteSpec()
     assert parse_choice("astar:2.5") == RouteSpec(lookahead=2.5)
     assert parse_choice("astar:2:0.3") == RouteSpec(lookahead=2.0, inflate=0.3)
-    for bad in ("on", "astar:x", "astar:1:2:3", "astar:-1", "astar:1:-0.1", "astar:nan"):
+    assert parse_choice("astar:2:0.3:90") == RouteSpec(2.0, 0.3, rotate=90.0)
+    assert parse_choice("astar:2:0.3:inf").rotate == math.inf
+    bad = ("on", "astar:x", "astar:1:2:3:4", "astar:-1", "astar:1:-0.1", "astar:nan")
+    for text in bad + ("astar:1:0.2:0", "astar:1:0.2:nan"):
         with pytest.raises(ValueError):
-            parse_choice(bad)
+            parse_choice(text)
 
 
 def test_open_way_takes_the_point_a_lookahead_ahead_and_tells_the_way_beyond():
@@ -132,6 +135,19 @@ def test_the_carrot_turns_with_the_robot_and_numpy_equals_jax():
         assert a[1] == pytest.approx(b[1], abs=1e-4)
 
 
+def test_a_carrot_far_off_the_heading_turns_the_robot_in_place_towards_it():
+    action = np.array([[0.4, 0.2], [0.4, 0.2], [0.4, -0.3], [0.1, 0.9]], np.float32)
+    bearing = np.array([0.5, 1.2, -2.0, math.pi])  # rad: within 60 degrees, then beyond
+    stop = np.array([-1.0, -1.0, -0.5, -1.0])  # the a0 of 0 m/s (min_v 0; reversing)
+    want = [[0.4, 0.2], [-1.0, 1.0], [-0.5, -1.0], [-1.0, 1.0]]
+    for xp in (np, jnp):
+        out = rotate_in_place(xp.asarray(action), xp.asarray(bearing), 60.0, xp.asarray(stop), xp)
+        np.testing.assert_allclose(np.asarray(out), want, atol=1e-7)
+        assert out.dtype == action.dtype
+    never = rotate_in_place(action, bearing, math.inf, stop)
+    np.testing.assert_array_equal(never, action)
+
+
 @pytest.fixture(scope="module")
 def corridor_episode():
     """Four corridor episodes of the generalist's env, their plans (the default margin)."""
@@ -176,7 +192,8 @@ def test_plans_run_from_start_to_goal_clear_of_the_walls(corridor_episode):
 
 def test_routed_controller_shows_the_carrot_as_the_runner_does(corridor_episode):
     """The evaluation's routed goal (jax) equals PolicyRunner's (NumPy) on the same scan,
-    pose and plan, and differs from the real goal where a wall hides it."""
+    pose and plan, and differs from the real goal where a wall hides it; both turn in
+    place where the carrot lies beyond ``rotate``."""
     from jaxnav.deploy import PolicyRunner, load_policy
     from jaxnav.eval.controller import routed
     from jaxnav.wrappers import innermost_state
@@ -184,9 +201,13 @@ def test_routed_controller_shows_the_carrot_as_the_runner_does(corridor_episode)
     env, params, keys, spec, points, valid, _, _, _ = corridor_episode
     bare = env.unwrapped
     g = bare.layout.slices["goal"][0]
-    runner = PolicyRunner(load_policy("turtlebot3-generalist"), route=spec)
+    policy = load_policy("turtlebot3-generalist")
+    runner = PolicyRunner(policy, route=spec)
+    turning = dataclasses.replace(spec, rotate=30.0)
+    turner = PolicyRunner(policy, route=turning, limit_acceleration=False)
+    max_w = policy.meta["robot"]["max_w"]
     lo, hi = bare.layout.slices["lidar"]
-    moved = 0
+    moved = turned = 0
     for e in range(4):
         obs, state = env.reset(jax.random.split(keys[e])[0], params)
         sim = innermost_state(state)
@@ -196,12 +217,25 @@ def test_routed_controller_shows_the_carrot_as_the_runner_does(corridor_episode)
         pose = (float(a.pos[0, 0]), float(a.pos[0, 1]), float(a.theta[0]))
         goal = np.asarray(a.goal[0], float)
         runner.set_plan(points[e, 0][valid[e, 0]])
+        turner.set_plan(points[e, 0][valid[e, 0]])
         scan = np.asarray(obs[0, lo:hi]) * params.lidar.max_range
         target = runner._target(scan, pose, goal, runner.builder.goal_in_robot_frame(pose, goal))
         d = math.hypot(*target)
         np.testing.assert_allclose(feats, [d, target[0] / d, target[1] / d], atol=1e-4)
         moved += abs(feats[1] - float(obs[0, g + 1])) > 0.05
-    assert moved >= 1
+        # turning in place beyond 30 degrees: the same decision on both sides
+        bearing = math.atan2(target[1], target[0])
+        fixed = lambda k, o, s, p: jnp.full((o.shape[0], 2), 0.5)  # noqa: E731
+        act = routed(fixed, bare, (points[e], valid[e]), turning)(None, obs, sim, params)
+        cmd = turner.step(scan, pose, (0.0, 0.0), goal)
+        if abs(bearing) > math.radians(30):
+            turned += 1
+            np.testing.assert_allclose(act[0], [-1.0, math.copysign(1.0, bearing)])
+            assert cmd.v == 0.0 and cmd.w == pytest.approx(math.copysign(max_w, bearing))
+        else:
+            np.testing.assert_allclose(act[0], [0.5, 0.5])
+            assert cmd.v > 0.0
+    assert moved >= 1 and 1 <= turned < 4
 
 
 def test_runner_route_needs_a_plan_that_ends_at_the_goal():

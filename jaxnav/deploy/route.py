@@ -48,11 +48,14 @@ class RouteSpec:
             carrot, and by evaluation's planner (:mod:`jaxnav.eval.plans`; where no path
             keeps it, a narrow door, the plan keeps the radius alone).
         spacing: the longest step between the plan's points (m).
+        rotate: a diff-drive robot whose carrot lies more than this many degrees off its
+            heading turns in place towards it (:func:`rotate_in_place`); inf: never.
     """
 
     lookahead: float = 1.5
     inflate: float = 0.2  # benchmarks/RESULTS.md round 18: 0.1 m fails under sensor faults
     spacing: float = 0.1
+    rotate: float = math.inf
 
     def __post_init__(self) -> None:
         for name in ("lookahead", "spacing"):
@@ -61,26 +64,31 @@ class RouteSpec:
                 raise ValueError(f"{name} must be a positive number of metres, got {v!r}")
         if not (math.isfinite(self.inflate) and self.inflate >= 0):
             raise ValueError(f"inflate must be >= 0 m, got {self.inflate!r}")
+        if not self.rotate > 0:  # inf: never; nan is refused too
+            raise ValueError(f"rotate must be > 0 degrees (inf: never), got {self.rotate!r}")
+
+
+_FORM = "astar:LOOKAHEAD[:INFLATE[:ROTATE]]"
 
 
 def parse_choice(text: str) -> RouteSpec | None:
-    """``off`` -> None, ``astar`` -> the default spec, ``astar:LOOKAHEAD[:INFLATE]`` (m)
-    -> that spec (ValueError otherwise)."""
+    """``off`` -> None, ``astar`` -> the default spec, ``astar:LOOKAHEAD[:INFLATE[:ROTATE]]``
+    (m, m, degrees; ROTATE may be ``inf``) -> that spec (ValueError otherwise)."""
     if text == "off":
         return None
     head, _, rest = text.partition(":")
     if head != "astar":
-        raise ValueError(f"expected off, astar or astar:LOOKAHEAD[:INFLATE] (m), got {text!r}")
+        raise ValueError(f"expected off, astar or {_FORM}, got {text!r}")
     if not rest:
         return RouteSpec()
     parts = rest.split(":")
-    if len(parts) > 2:
-        raise ValueError(f"expected astar:LOOKAHEAD[:INFLATE] (m), got {text!r}")
+    if len(parts) > 3:
+        raise ValueError(f"expected {_FORM}, got {text!r}")
     try:
         values = [float(p) for p in parts]
     except ValueError:
-        raise ValueError(f"expected astar:LOOKAHEAD[:INFLATE] (m), got {text!r}") from None
-    names = ("lookahead", "inflate")
+        raise ValueError(f"expected {_FORM}, got {text!r}") from None
+    names = ("lookahead", "inflate", "rotate")
     return RouteSpec(**dict(zip(names, values, strict=False)))
 
 
@@ -141,3 +149,21 @@ def carrot(plan, valid, pos, yaw, scan, beam_angles, width, lookahead: float, xp
     tail = xp.concatenate([xp.cumsum(step[:, ::-1], axis=1)[:, ::-1], last], axis=1)
     point = xp.take_along_axis(plan, pick[:, None, None], axis=1)[:, 0]
     return point, xp.take_along_axis(tail, pick[:, None], axis=1)[:, 0]
+
+
+def rotate_in_place(action, bearing, rotate: float, stop, xp=np):
+    """Continuous diff-drive actions (N, 2) (normalized, as the env and
+    :meth:`~jaxnav.deploy.Policy.act` give them), with each robot whose carrot lies at
+    ``bearing`` (N,) rad more than ``rotate`` degrees off its heading turning in place
+    towards it at its top turn rate: ``(stop, +-1)``, ``stop`` (N,) the a0 that commands
+    0 m/s.
+
+    Why: a policy trained on goals ahead of it turns towards one behind it while it
+    drives, in an arc, and in a corridor or a doorway the arc meets a wall (round 19's
+    pictures). A disc turning in place sweeps no new ground, so the turn is safe
+    whatever the scan shows (moving obstacles aside), as Nav2's regulated pure pursuit
+    rotates to the path's heading first.
+    """
+    turn = xp.abs(bearing) > math.radians(rotate)
+    spin = xp.stack([stop + 0.0 * bearing, xp.where(bearing >= 0, 1.0, -1.0)], axis=-1)
+    return xp.where(turn[:, None], spin.astype(action.dtype), action)

@@ -14,7 +14,7 @@ import numpy as np
 
 from jaxnav.deploy.observation import ObservationBuilder
 from jaxnav.deploy.policy import Policy
-from jaxnav.deploy.route import RouteSpec, carrot, densify
+from jaxnav.deploy.route import RouteSpec, carrot, densify, rotate_in_place
 from jaxnav.deploy.shield import shield
 
 # where PolicyRunner's acceleration limit starts each tick (nav2's velocity smoother
@@ -118,6 +118,13 @@ class PolicyRunner:
                 "them beyond the carrot; run it without a route"
             )
         self.route = route
+        # turning in place towards the carrot (route.rotate): continuous diff drive only
+        self._turns = (
+            route is not None
+            and math.isfinite(route.rotate)
+            and self.kinematics == "diff"
+            and not self.policy.discrete
+        )
         self._plan: np.ndarray | None = None  # (P, 2) odometry frame, steps <= spacing
 
     def set_plan(self, path_xy: np.ndarray | None) -> None:
@@ -166,10 +173,14 @@ class PolicyRunner:
         slots = None
         if others is not None:
             slots = self.builder.neighbors_from_tracks(pose_xy_yaw, velocity, others)
-        obs = self.builder.build(
-            scan_m, self._target(scan_m, pose_xy_yaw, goal_xy, goal), velocity, slots
-        )
+        target = self._target(scan_m, pose_xy_yaw, goal_xy, goal)
+        obs = self.builder.build(scan_m, target, velocity, slots)
         action = self.policy.act(obs)
+        if target is not goal and self._turns:  # following a plan: turn first, if far off
+            r = self.policy.meta["robot"]
+            stop = 2.0 * (0.0 - r["min_v"]) / max(self.builder.max_v - r["min_v"], 1e-9) - 1.0
+            bearing = np.asarray([math.atan2(target[1], target[0])])
+            action = rotate_in_place(action[None], bearing, self.route.rotate, stop)[0]
         v, w = (float(x) for x in self.policy.command_of(action, self.builder.max_v))
         self.builder.record_action(action)
         if self.acc is not None:

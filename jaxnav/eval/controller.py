@@ -22,6 +22,7 @@ the policy was trained with; :data:`BASELINES` is the registry of classical plan
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -32,7 +33,7 @@ import jax.numpy as jnp
 from jaxnav.config import ConfigError, EnvConfig, NetworkConfig, from_dict
 from jaxnav.deploy import goal_frame
 from jaxnav.deploy.open_space import OpenSpaceSpec, open_space
-from jaxnav.deploy.route import RouteSpec, carrot
+from jaxnav.deploy.route import RouteSpec, carrot, rotate_in_place
 from jaxnav.deploy.velocity_filter import FilterSpec, filter_velocity, supports
 
 Controller = Callable[[jax.Array, jax.Array, Any, Any], jax.Array]
@@ -180,6 +181,8 @@ def routed(controller: Controller, env, plan: tuple, spec: RouteSpec) -> Control
         ConfigError: ``route`` for a policy that hides the returns beyond its goal (it
             would hide them beyond the real goal, not the carrot).
     """
+    from jaxnav.deploy.observation import wrap_angle
+    from jaxnav.sim.dynamics import speed_to_action
     from jaxnav.sim.geometry import norm, to_frame
     from jaxnav.sim.raycast import beam_offsets
 
@@ -190,6 +193,8 @@ def routed(controller: Controller, env, plan: tuple, spec: RouteSpec) -> Control
             "(they are hidden beyond the real goal): set route=off",
         )
     points, valid = plan
+    # turning in place: continuous diff drive only (a holonomic robot need not turn)
+    turns = math.isfinite(spec.rotate) and env.kind == "diff" and env.actions == "continuous"
     g = env.layout.slices["goal"][0]
     lo, hi = env.layout.slices["lidar"]
     beams = env.num_beams
@@ -212,7 +217,11 @@ def routed(controller: Controller, env, plan: tuple, spec: RouteSpec) -> Control
         b_c = b_c + jnp.arctan2(obs[:, g + 2], obs[:, g + 1]) - b_true
         feats = jnp.stack([d_c, jnp.cos(b_c), jnp.sin(b_c)], axis=-1)
         state = state.replace(agents=a.replace(goal=c))
-        return controller(key, obs.at[:, g : g + 3].set(feats), state, params)
+        action = controller(key, obs.at[:, g : g + 3].set(feats), state, params)
+        if not turns:
+            return action
+        stop = speed_to_action(0.0, params.robot.min_v, a.max_v)
+        return rotate_in_place(action, wrap_angle(b_c), spec.rotate, stop, jnp)
 
     return act
 
