@@ -2,14 +2,15 @@
 policies", rounds 18 and 19).
 
     python benchmarks/route.py                                 # the round-19 sweep
-    python benchmarks/route.py --specs off,astar:2.5:0.1:90 --suites corridor,stage3
+    python benchmarks/route.py --specs off,astar:2.5:0.2:0.1:90 --suites corridor,stage3
     python benchmarks/route.py --policy runs/x/policy.npz --seed 0   # the frozen suites
     python benchmarks/route.py --faults ""                     # round 18: clean only
 
 It evaluates one policy (default the shipped ``turtlebot3-generalist``) with each route
-setting (``off``, or ``astar:LOOKAHEAD:INFLATE[:ROTATE]`` in m, m, degrees: a shortest
-path on the static map, the carrot LOOKAHEAD ahead on it given as the goal, a turn in
-place where it lies more than ROTATE off the heading; :mod:`jaxnav.deploy.route`) on
+setting (``off``, or ``astar:LOOKAHEAD:INFLATE:CLEAR:ROTATE`` in m, m, m, degrees: a
+shortest path on the static map INFLATE off it, the carrot LOOKAHEAD ahead on it given
+as the goal where the way is CLEAR of the scan, a turn in place where it lies more than
+ROTATE off the heading; :mod:`jaxnav.deploy.route`) on
 each suite, perfect sensors, ``--seed 1`` by default: other worlds than the frozen ones
 the model card reports, so that the setting is not chosen on the worlds it is judged
 on. It prints a Markdown table of success / collision
@@ -31,9 +32,13 @@ import dataclasses
 import time
 
 SUITES = "random-obstacles,stage1,stage2,stage3,stage5,turtlebot3-world,rooms,corridor"
-SPECS = "off,astar:1.5:0.2:inf,astar:1.5:0.2:120,astar:1.5:0.2:90,astar:1.5:0.2:60"
+SPECS = ",".join(
+    ["off", "astar:1.5:0.2:0.2:inf"]  # round 18's choice: the scan kept as clear as the plan
+    + [f"astar:1.5:0.2:{c}:inf" for c in (0.1, 0.05)]
+    + [f"astar:1.5:0.2:0.1:{r}" for r in (90, 60)]
+)
 FAULTS = "drift,offset,latency,combined"
-FAULT_SUITES = "turtlebot3-world,corridor"
+FAULT_SUITES = "turtlebot3-world,random-obstacles"
 FAULT_LIMIT = 5.0  # points of success a setting may lose to one fault on one suite
 
 
@@ -59,7 +64,7 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--policy", default="turtlebot3-generalist")
     p.add_argument("--suites", default=SUITES)
-    p.add_argument("--specs", default=SPECS, help="off or astar:LOOKAHEAD:INFLATE[:ROTATE]")
+    p.add_argument("--specs", default=SPECS, help="off or astar:LOOKAHEAD:INFLATE:CLEAR:ROTATE")
     p.add_argument("--faults", default=FAULTS, help="robustness-sweep faults, or empty")
     p.add_argument("--fault-suites", default=FAULT_SUITES)
     p.add_argument("--episodes", type=int, default=100)

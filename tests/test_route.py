@@ -56,10 +56,12 @@ def test_parse_choice():
     assert parse_choice("astar") == RouteSpec()
     assert parse_choice("astar:2.5") == RouteSpec(lookahead=2.5)
     assert parse_choice("astar:2:0.3") == RouteSpec(lookahead=2.0, inflate=0.3)
-    assert parse_choice("astar:2:0.3:90") == RouteSpec(2.0, 0.3, rotate=90.0)
-    assert parse_choice("astar:2:0.3:inf").rotate == math.inf
-    bad = ("on", "astar:x", "astar:1:2:3:4", "astar:-1", "astar:1:-0.1", "astar:nan")
-    for text in bad + ("astar:1:0.2:0", "astar:1:0.2:nan"):
+    assert parse_choice("astar:2:0.3").scan_margin == pytest.approx(0.15)  # half the plan's
+    assert parse_choice("astar:2:0.3:0.1:90") == RouteSpec(2.0, 0.3, 0.1, rotate=90.0)
+    assert parse_choice("astar:2:0.3:0:inf").rotate == math.inf
+    assert parse_choice("astar:2:0.3:0:inf").scan_margin == 0.0
+    bad = ("on", "astar:x", "astar:1:2:3:4:5", "astar:-1", "astar:1:-0.1", "astar:nan")
+    for text in bad + ("astar:1:0.2:-0.1", "astar:1:0.2:0.1:0", "astar:1:0.2:0.1:nan"):
         with pytest.raises(ValueError):
             parse_choice(text)
 

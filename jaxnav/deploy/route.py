@@ -44,36 +44,55 @@ class RouteSpec:
 
     Attributes:
         lookahead: the farthest the carrot may be from the robot (m).
-        inflate: the margin (m) kept beyond the robot's radius: by the way to the
-            carrot, and by evaluation's planner (:mod:`jaxnav.eval.plans`; where no path
-            keeps it, a narrow door, the plan keeps the radius alone).
+        inflate: the margin (m) evaluation's planner keeps beyond the robot's radius
+            (:mod:`jaxnav.eval.plans`; where no path keeps it, a narrow door, the plan
+            keeps the radius alone), as a costmap's inflation does.
+        clear: the margin (m) beyond the robot's radius that the way to the carrot keeps
+            from the scan's returns; None: half of ``inflate`` (:attr:`scan_margin`).
+            Keep it below the planner's margin: a plan passing a
+            pillar at exactly this margin fails the test under a scan that reads 3%
+            short or 0.05 rad off, and the carrot then stops beside the pillar
+            (RESULTS round 19: turtlebot3-world with every fault, 0.81 at 0.2 m, 0.965
+            at 0.1 m).
         spacing: the longest step between the plan's points (m).
         rotate: a diff-drive robot whose carrot lies more than this many degrees off its
             heading turns in place towards it (:func:`rotate_in_place`); inf: never.
     """
 
     lookahead: float = 1.5
-    inflate: float = 0.2  # benchmarks/RESULTS.md round 18: 0.1 m fails under sensor faults
+    # benchmarks/RESULTS.md round 18: 0.1 m (with the scan kept 0.1 m clear) fails under
+    # sensor faults
+    inflate: float = 0.2
+    clear: float | None = None
     spacing: float = 0.1
     rotate: float = math.inf
+
+    @property
+    def scan_margin(self) -> float:
+        """The margin (m) the way to the carrot keeps from the scan: ``clear``, or half
+        of ``inflate``."""
+        return self.inflate / 2 if self.clear is None else self.clear
 
     def __post_init__(self) -> None:
         for name in ("lookahead", "spacing"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a positive number of metres, got {v!r}")
-        if not (math.isfinite(self.inflate) and self.inflate >= 0):
-            raise ValueError(f"inflate must be >= 0 m, got {self.inflate!r}")
+        for name in ("inflate", "clear"):
+            v = getattr(self, name)
+            if v is not None and not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be >= 0 m, got {v!r}")
         if not self.rotate > 0:  # inf: never; nan is refused too
             raise ValueError(f"rotate must be > 0 degrees (inf: never), got {self.rotate!r}")
 
 
-_FORM = "astar:LOOKAHEAD[:INFLATE[:ROTATE]]"
+_FORM = "astar:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE]]]"
 
 
 def parse_choice(text: str) -> RouteSpec | None:
-    """``off`` -> None, ``astar`` -> the default spec, ``astar:LOOKAHEAD[:INFLATE[:ROTATE]]``
-    (m, m, degrees; ROTATE may be ``inf``) -> that spec (ValueError otherwise)."""
+    """``off`` -> None, ``astar`` -> the default spec,
+    ``astar:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE]]]`` (m, m, m, degrees; ROTATE may be
+    ``inf``) -> that spec (ValueError otherwise)."""
     if text == "off":
         return None
     head, _, rest = text.partition(":")
@@ -82,13 +101,13 @@ def parse_choice(text: str) -> RouteSpec | None:
     if not rest:
         return RouteSpec()
     parts = rest.split(":")
-    if len(parts) > 3:
+    if len(parts) > 4:
         raise ValueError(f"expected {_FORM}, got {text!r}")
     try:
         values = [float(p) for p in parts]
     except ValueError:
         raise ValueError(f"expected {_FORM}, got {text!r}") from None
-    names = ("lookahead", "inflate", "rotate")
+    names = ("lookahead", "inflate", "clear", "rotate")
     return RouteSpec(**dict(zip(names, values, strict=False)))
 
 

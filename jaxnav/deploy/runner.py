@@ -217,7 +217,7 @@ class PolicyRunner:
             np.asarray([pose_xy_yaw[2]], np.float64),
             scan[None],
             np.asarray(b.beam_angles, np.float64),
-            np.asarray([b.radius + self.route.inflate]),
+            np.asarray([b.radius + self.route.scan_margin]),
             self.route.lookahead,
         )
         rel = b.goal_in_robot_frame(pose_xy_yaw, point[0])
