@@ -27,8 +27,10 @@ warning), ``~plan_topic`` (nav_msgs/Path in the odometry frame, a global planner
 plan such as move_base's ``~plan``; unset by default: the policy then steers to the goal
 itself; set, it steers to the carrot on the latest plan that ends at the goal,
 ``jaxnav.deploy.route``), ``~lookahead`` and ``~plan_margin`` (m: how far ahead the
-carrot may be and the margin kept beyond the robot's radius on the way to it; the
-defaults are ``RouteSpec``'s, which the evaluation's ``route=astar`` uses). Topic
+carrot may be and the margin kept beyond the robot's radius on the way to it, from the
+scan; keep it below your planner's inflation beyond the radius) and ``~rotate``
+(degrees: a carrot farther off the heading is turned to in place; inf: never); the
+defaults are ``RouteSpec``'s, which the evaluation's ``route=astar`` uses. Topic
 names are relative, so
 namespaces and remapping (``scan:=/scan_raw``) work too. The control timer runs at the
 policy's own rate (``policy.json`` action.dt) on ROS time, so ``/use_sim_time`` (a bag
@@ -90,7 +92,8 @@ def main() -> int:
         ("neighbor_radius", None),
         ("track_timeout", 0.5),
         ("lookahead", RouteSpec.lookahead),
-        ("plan_margin", RouteSpec.inflate),
+        ("plan_margin", RouteSpec().scan_margin),
+        ("rotate", RouteSpec.rotate),
     ):
         value = rospy.get_param(f"~{name}", default)
         try:
@@ -106,10 +109,13 @@ def main() -> int:
         return 2
     plan_topic = str(rospy.get_param("~plan_topic", ""))
     try:  # checked even without a plan topic: a typo should not wait for one
-        route = RouteSpec(lookahead=num["lookahead"], inflate=num["plan_margin"])
+        route = RouteSpec(
+            lookahead=num["lookahead"], clear=num["plan_margin"], rotate=num["rotate"]
+        )
     except ValueError as e:  # "lookahead must be a positive number of metres, got -1.0"
-        name = "lookahead" if str(e).startswith("lookahead") else "plan_margin"
-        print(f"error: ~{name}: {str(e).replace('inflate', 'plan_margin')}", file=sys.stderr)
+        field = str(e).split()[0]
+        name = {"clear": "plan_margin"}.get(field, field)
+        print(f"error: ~{name}: {str(e).replace('clear', 'plan_margin')}", file=sys.stderr)
         return 2
     try:
         runner = PolicyRunner(

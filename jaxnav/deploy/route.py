@@ -12,6 +12,11 @@ points within ``lookahead`` m of the robot and clear, the one farthest along the
 A point is clear when the robot's disc, grown by a margin (beams sample a wall end
 seen edge-on only every beam spacing), could drive straight to it without touching a
 return of the scan, and the beams that bracket its bearing read at least its distance.
+The margin is smaller than the planner's inflation (by default half of it): the plan
+passes obstacles at the planner's margin, and a test as strict as the plan fails the
+plan's own points past a pillar whenever the scan reads a little short. The carrot then
+falls back to the plan's point beside the robot, whose bearing swings from step to
+step, and the robot turns into the pillar (RESULTS round 19).
 A beam at max range counts as a return there, so the lookahead should stay below the
 lidar's range. With none clear (a wall beside the start, a corner), the farthest point whose
 line alone is free is taken, and failing that the plan's nearest point.
@@ -23,6 +28,9 @@ a goal a lookahead away beside a wall is one the policy never learned to approac
 plan ends at the goal, so once the goal is within reach and clear the policy sees its
 real goal. The rule keeps no state: the same scan and pose give the same carrot,
 on the robot and in evaluation.
+
+A diff-drive robot may also turn in place to a carrot far off its heading
+(``RouteSpec.rotate``, off by default: :func:`rotate_in_place`).
 
 One implementation for NumPy (the robot side, :class:`jaxnav.deploy.PolicyRunner`) and
 jax.numpy (the evaluation, :func:`jaxnav.eval.controller.routed`): ``xp``.
@@ -49,14 +57,15 @@ class RouteSpec:
             keeps the radius alone), as a costmap's inflation does.
         clear: the margin (m) beyond the robot's radius that the way to the carrot keeps
             from the scan's returns; None: half of ``inflate`` (:attr:`scan_margin`).
-            Keep it below the planner's margin: a plan passing a
-            pillar at exactly this margin fails the test under a scan that reads 3%
-            short or 0.05 rad off, and the carrot then stops beside the pillar
-            (RESULTS round 19: turtlebot3-world with every fault, 0.81 at 0.2 m, 0.965
-            at 0.1 m).
+            Keep it below the planner's margin: a plan passing a pillar at exactly this
+            margin fails the test under a scan that reads 3% short or 0.05 rad off (RESULTS
+            round 19: turtlebot3-world with every fault at once, 0.81 at 0.2 m, 0.965 at
+            0.1 m).
         spacing: the longest step between the plan's points (m).
         rotate: a diff-drive robot whose carrot lies more than this many degrees off its
-            heading turns in place towards it (:func:`rotate_in_place`); inf: never.
+            heading turns in place towards it (:func:`rotate_in_place`); inf: never
+            (round 19: 60 and 90 degrees cost the shipped generalist up to 6 points
+            under 80 ms latency).
     """
 
     lookahead: float = 1.5
