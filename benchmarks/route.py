@@ -7,10 +7,11 @@ policies", rounds 18 and 19).
     python benchmarks/route.py --faults ""                     # round 18: clean only
 
 It evaluates one policy (default the shipped ``turtlebot3-generalist``) with each route
-setting (``off``, or ``astar:LOOKAHEAD:INFLATE:CLEAR:ROTATE`` in m, m, m, degrees: a
-shortest path on the static map INFLATE off it, the carrot LOOKAHEAD ahead on it given
-as the goal where the way is CLEAR of the scan, a turn in place where it lies more than
-ROTATE off the heading; :mod:`jaxnav.deploy.route`) on
+setting (``off``, or ``astar:LOOKAHEAD:INFLATE:CLEAR:ROTATE[:DEVIATION]`` in m, m, m,
+degrees, m: a shortest path on the static map INFLATE off it, the carrot LOOKAHEAD ahead
+on it given as the goal where the way is CLEAR of the scan and strays at most DEVIATION
+from the plan, a turn in place where it lies more than ROTATE off the heading;
+:mod:`jaxnav.deploy.route`) on
 each suite, perfect sensors, ``--seed 1`` by default: other worlds than the frozen ones
 the model card reports, so that the setting is not chosen on the worlds it is judged
 on. It prints a Markdown table of success / collision
@@ -87,9 +88,8 @@ def main() -> None:
             t = res.traj
             success, collision = float(t.success.mean()), float((t.collision_kind > 0).mean())
             p90 = float(np.nanpercentile(res.metrics["extra_time"], 90))
-            cells.append(
-                f"{success:.3f} / {collision:.3f} / {1 - success - collision:.3f} / {p90:.1f}"
-            )
+            timeout = max(1.0 - success - collision, 0.0)  # not -0.000 from rounding
+            cells.append(f"{success:.3f} / {collision:.3f} / {timeout:.3f} / {p90:.1f}")
             rows[text].append((success, p90, collision))
             clean.setdefault(text, {})[name] = t.success
         print(f"| {text} | {' | '.join(cells)} | {time.perf_counter() - t0:.0f} |", flush=True)

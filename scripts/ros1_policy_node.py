@@ -28,9 +28,11 @@ plan such as move_base's ``~plan``; unset by default: the policy then steers to 
 itself; set, it steers to the carrot on the latest plan that ends at the goal,
 ``jaxnav.deploy.route``), ``~lookahead`` and ``~plan_margin`` (m: how far ahead the
 carrot may be and the margin kept beyond the robot's radius on the way to it, from the
-scan; keep it below your planner's inflation beyond the radius) and ``~rotate``
-(degrees: a carrot farther off the heading is turned to in place; inf: never); the
-defaults are ``RouteSpec``'s, which the evaluation's ``route=astar`` uses. Topic
+scan; keep it below your planner's inflation beyond the radius), ``~rotate``
+(degrees: a carrot farther off the heading is turned to in place; inf: never) and
+``~plan_deviation`` (m: how far the plan may stray from the way to the carrot; inf:
+unchecked); the defaults are ``RouteSpec``'s, which the evaluation's ``route=astar``
+uses. Topic
 names are relative, so
 namespaces and remapping (``scan:=/scan_raw``) work too. The control timer runs at the
 policy's own rate (``policy.json`` action.dt) on ROS time, so ``/use_sim_time`` (a bag
@@ -94,6 +96,7 @@ def main() -> int:
         ("lookahead", RouteSpec.lookahead),
         ("plan_margin", RouteSpec().scan_margin),
         ("rotate", RouteSpec.rotate),
+        ("plan_deviation", RouteSpec.deviation),
     ):
         value = rospy.get_param(f"~{name}", default)
         try:
@@ -110,12 +113,15 @@ def main() -> int:
     plan_topic = str(rospy.get_param("~plan_topic", ""))
     try:  # checked even without a plan topic: a typo should not wait for one
         route = RouteSpec(
-            lookahead=num["lookahead"], clear=num["plan_margin"], rotate=num["rotate"]
+            lookahead=num["lookahead"],
+            clear=num["plan_margin"],
+            rotate=num["rotate"],
+            deviation=num["plan_deviation"],
         )
     except ValueError as e:  # "lookahead must be a positive number of metres, got -1.0"
         field = str(e).split()[0]
-        name = {"clear": "plan_margin"}.get(field, field)
-        print(f"error: ~{name}: {str(e).replace('clear', 'plan_margin')}", file=sys.stderr)
+        name = {"clear": "plan_margin", "deviation": "plan_deviation"}.get(field, field)
+        print(f"error: ~{name}: {name}{str(e)[len(field) :]}", file=sys.stderr)
         return 2
     try:
         runner = PolicyRunner(

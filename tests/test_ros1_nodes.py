@@ -323,6 +323,7 @@ def test_policy_node_follows_the_plan_it_is_given(roscore, tmp_path):
         ("_lookahead:=-1", ("~lookahead", "positive number of metres", "-1.0")),
         ("_plan_margin:=-0.1", ("~plan_margin: plan_margin must be >= 0 m", "-0.1")),
         ("_rotate:=0", ("~rotate: rotate must be > 0 degrees", "inf: never")),
+        ("_plan_deviation:=-1", ("~plan_deviation: plan_deviation must be > 0 m", "-1.0")),
     ],
 )
 def test_bad_parameter_is_one_line_and_exit_2(roscore, arg, words):

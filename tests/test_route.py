@@ -18,14 +18,16 @@ ANGLES = -math.pi + 2 * math.pi / B * np.arange(B)  # a full circle, as the simu
 OPEN = np.full(B, 3.5)  # nothing within range
 
 
-def _carrot(plan, scan, pos=(0.0, 0.0), yaw=0.0, width=0.1, lookahead=1.5, valid=None, xp=np):
+def _carrot(
+    plan, scan, pos=(0.0, 0.0), yaw=0.0, width=0.1, lookahead=1.5, valid=None, xp=np, dev=None
+):
     plan = np.asarray(plan, float)
     valid = np.ones(len(plan), bool) if valid is None else np.asarray(valid)
     args = (plan[None], valid[None], np.asarray([pos], float), np.asarray([yaw], float))
     args += (np.asarray(scan, float)[None], ANGLES, np.asarray([width], float))
     if xp is jnp:
         args = tuple(jnp.asarray(a) for a in args)
-    point, beyond = carrot(*args, lookahead, xp)
+    point, beyond = carrot(*args, lookahead, xp, deviation=dev)
     return np.asarray(point[0]), float(beyond[0])
 
 
@@ -60,8 +62,10 @@ def test_parse_choice():
     assert parse_choice("astar:2:0.3:0.1:90") == RouteSpec(2.0, 0.3, 0.1, rotate=90.0)
     assert parse_choice("astar:2:0.3:0:inf").rotate == math.inf
     assert parse_choice("astar:2:0.3:0:inf").scan_margin == 0.0
-    bad = ("on", "astar:x", "astar:1:2:3:4:5", "astar:-1", "astar:1:-0.1", "astar:nan")
-    for text in bad + ("astar:1:0.2:-0.1", "astar:1:0.2:0.1:0", "astar:1:0.2:0.1:nan"):
+    assert parse_choice("astar:2:0.3:0.1:inf:0.05").deviation == 0.05
+    bad = ("on", "astar:x", "astar:1:2:3:4:5:6", "astar:-1", "astar:1:-0.1", "astar:nan")
+    bad += ("astar:1:0.2:-0.1", "astar:1:0.2:0.1:0", "astar:1:0.2:0.1:nan")
+    for text in bad + ("astar:1:0.2:0.1:inf:0",):
         with pytest.raises(ValueError):
             parse_choice(text)
 
@@ -125,16 +129,35 @@ def test_out_of_sight_plans_fall_back_to_the_line_then_the_nearest_point():
     assert beyond == pytest.approx(3.4)
 
 
+def test_the_way_to_the_carrot_keeps_within_the_deviation_of_the_plan():
+    # a plan round a corner the scan does not see (a wall's end edge-on): 1 m ahead, then
+    # a quarter left. Unchecked, the carrot is the farthest point within 1.5 m, (1, 1.1);
+    # the corner (1, 0) lies y / sqrt(1 + y**2) off the way to (1, y): <= 0.1 for y <= 0.1
+    up = np.stack([np.ones(15), np.arange(1, 16) * 0.1], -1)
+    corner = np.concatenate([_line(0.0, 1.0), up])
+    for xp in (np, jnp):
+        point, _ = _carrot(corner, OPEN, xp=xp)
+        np.testing.assert_allclose(point, [1.0, 1.1], atol=1e-6)
+        point, beyond = _carrot(corner, OPEN, xp=xp, dev=0.1)
+        np.testing.assert_allclose(point, [1.0, 0.1], atol=1e-6)
+        assert beyond == pytest.approx(1.4, abs=1e-5)
+    # a robot 0.4 m off a straight plan may head back: the allowance starts at its offset
+    # (the plan's points lie at most 0.387 (1 - u) off the way, allowed 0.1 + 0.3 (1 - u))
+    point, _ = _carrot(_line(0.0, 4.0), OPEN, pos=(0.0, -0.4), dev=0.1)
+    np.testing.assert_allclose(point, [1.4, 0.0], atol=1e-9)  # the last within 1.5 m
+
+
 def test_the_carrot_turns_with_the_robot_and_numpy_equals_jax():
     rng = np.random.default_rng(3)
     plan = np.cumsum(rng.uniform(-0.1, 0.1, (60, 2)) + [0.08, 0.0], axis=0)
     for _ in range(5):
         scan = rng.uniform(0.3, 3.5, B)
         pos, yaw = rng.uniform(-0.5, 0.5, 2), rng.uniform(-math.pi, math.pi)
-        a = _carrot(plan, scan, pos, yaw, 0.15)
-        b = _carrot(plan, scan, pos, yaw, 0.15, xp=jnp)
-        np.testing.assert_allclose(a[0], b[0], atol=1e-5)
-        assert a[1] == pytest.approx(b[1], abs=1e-4)
+        for dev in (None, 0.1):
+            a = _carrot(plan, scan, pos, yaw, 0.15, dev=dev)
+            b = _carrot(plan, scan, pos, yaw, 0.15, xp=jnp, dev=dev)
+            np.testing.assert_allclose(a[0], b[0], atol=1e-5)
+            assert a[1] == pytest.approx(b[1], abs=1e-4)
 
 
 def test_a_carrot_far_off_the_heading_turns_the_robot_in_place_towards_it():

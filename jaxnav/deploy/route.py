@@ -29,8 +29,11 @@ plan ends at the goal, so once the goal is within reach and clear the policy see
 real goal. The rule keeps no state: the same scan and pose give the same carrot,
 on the robot and in evaluation.
 
-A diff-drive robot may also turn in place to a carrot far off its heading
-(``RouteSpec.rotate``, off by default: :func:`rotate_in_place`).
+Two options, off by default (RESULTS round 19): a diff-drive robot may turn in place
+to a carrot far off its heading (``RouteSpec.rotate``, :func:`rotate_in_place`), and
+the plan's points short of the carrot may be required to lie near the straight way to
+it (``RouteSpec.deviation``), a check on the plan alone, for wall ends the scan sees
+edge-on.
 
 One implementation for NumPy (the robot side, :class:`jaxnav.deploy.PolicyRunner`) and
 jax.numpy (the evaluation, :func:`jaxnav.eval.controller.routed`): ``xp``.
@@ -66,6 +69,9 @@ class RouteSpec:
             heading turns in place towards it (:func:`rotate_in_place`); inf: never
             (round 19: 60 and 90 degrees cost the shipped generalist up to 6 points
             under 80 ms latency).
+        deviation: the farthest (m) the plan's points between the robot and the carrot
+            may stray from the straight way to it (:func:`carrot`), so that the way does
+            not cut the corner a plan goes round at a wall's end; inf: unchecked.
     """
 
     lookahead: float = 1.5
@@ -75,6 +81,7 @@ class RouteSpec:
     clear: float | None = None
     spacing: float = 0.1
     rotate: float = math.inf
+    deviation: float = math.inf
 
     @property
     def scan_margin(self) -> float:
@@ -91,11 +98,13 @@ class RouteSpec:
             v = getattr(self, name)
             if v is not None and not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be >= 0 m, got {v!r}")
+        if not self.deviation > 0:  # inf: unchecked; nan is refused too
+            raise ValueError(f"deviation must be > 0 m (inf: unchecked), got {self.deviation!r}")
         if not self.rotate > 0:  # inf: never; nan is refused too
             raise ValueError(f"rotate must be > 0 degrees (inf: never), got {self.rotate!r}")
 
 
-_FORM = "astar:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE]]]"
+_FORM = "astar:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE[:DEVIATION]]]]"
 
 
 def parse_choice(text: str) -> RouteSpec | None:
@@ -110,13 +119,13 @@ def parse_choice(text: str) -> RouteSpec | None:
     if not rest:
         return RouteSpec()
     parts = rest.split(":")
-    if len(parts) > 4:
+    if len(parts) > 5:
         raise ValueError(f"expected {_FORM}, got {text!r}")
     try:
         values = [float(p) for p in parts]
     except ValueError:
         raise ValueError(f"expected {_FORM}, got {text!r}") from None
-    names = ("lookahead", "inflate", "clear", "rotate")
+    names = ("lookahead", "inflate", "clear", "rotate", "deviation")
     return RouteSpec(**dict(zip(names, values, strict=False)))
 
 
@@ -137,7 +146,9 @@ def densify(path: np.ndarray, spacing: float) -> np.ndarray:
     return np.concatenate([out, path[-1:]])
 
 
-def carrot(plan, valid, pos, yaw, scan, beam_angles, width, lookahead: float, xp=np):
+def carrot(
+    plan, valid, pos, yaw, scan, beam_angles, width, lookahead: float, xp=np, *, deviation=None
+):
     """Each robot's carrot: ``(point, beyond)``, (N, 2) m in the plan's frame and (N,) m,
     the plan's length from it to the goal.
 
@@ -150,6 +161,11 @@ def carrot(plan, valid, pos, yaw, scan, beam_angles, width, lookahead: float, xp
         width: (N,) the half-width of the way kept clear (m): each robot's radius plus
             a margin.
         lookahead: the farthest the carrot may be (m).
+        deviation: the farthest (m) the plan's points between the robot and the carrot
+            may lie from the straight way to it, or None (or inf): unchecked. The
+            allowance starts at the robot's own distance from the plan and narrows to
+            ``deviation`` at the carrot, so a robot off its plan may still head back to
+            it. O(P^2) a robot.
     """
     d = plan - pos[:, None, :]
     dist = xp.sqrt((d * d).sum(-1))  # (N, P)
@@ -165,18 +181,48 @@ def carrot(plan, valid, pos, yaw, scan, beam_angles, width, lookahead: float, xp
     ahead, across = scan[:, None, :] * xp.cos(off), scan[:, None, :] * xp.sin(off)
     along = ahead - xp.clip(ahead, 0.0, dist[..., None])
     blocked = along * along + across * across < (width * width)[:, None, None]
-    clear = line & ~blocked.any(-1)
     order = xp.arange(plan.shape[1])[None, :]
+    nearest = xp.argmin(xp.where(valid, dist, xp.inf), axis=1)
+    step = xp.sqrt(((plan[:, 1:] - plan[:, :-1]) ** 2).sum(-1)) * valid[:, 1:]  # (N, P-1)
+    if deviation is not None and math.isfinite(deviation):
+        line = line & _within(plan, pos, dist, step, nearest, deviation, xp)
+    clear = line & ~blocked.any(-1)
     by_disc = xp.max(xp.where(clear, order, -1), axis=1)  # (N,)
     by_line = xp.max(xp.where(line, order, -1), axis=1)
-    nearest = xp.argmin(xp.where(valid, dist, xp.inf), axis=1)
     pick = xp.where(by_disc >= 0, by_disc, xp.where(by_line >= 0, by_line, nearest))
-    step = xp.sqrt(((plan[:, 1:] - plan[:, :-1]) ** 2).sum(-1)) * valid[:, 1:]  # (N, P-1)
     # beyond[p] = the length of the steps after point p (padding repeats the goal: 0)
     last = xp.zeros_like(dist[:, :1])  # the goal's (and a one-point plan's)
     tail = xp.concatenate([xp.cumsum(step[:, ::-1], axis=1)[:, ::-1], last], axis=1)
     point = xp.take_along_axis(plan, pick[:, None, None], axis=1)[:, 0]
     return point, xp.take_along_axis(tail, pick[:, None], axis=1)[:, 0]
+
+
+def _within(plan, pos, dist, step, nearest, deviation: float, xp):
+    """(N, P) bool: the plan's points between the nearest one and point k all lie within
+    the allowance of the straight way from the robot to k (see :func:`carrot`).
+
+    Why the plan and not the scan: a plan pulled taut round a wall's end passes it at
+    the planner's margin, and a straight way that strays ``deviation`` from the plan
+    passes it at that margin less ``deviation``. The scan sees a wall's end edge-on only
+    where a beam falls on it, so the straight way can cut the corner unseen.
+    """
+    arc = xp.concatenate([xp.zeros_like(dist[:, :1]), xp.cumsum(step, axis=1)], axis=1)
+    # (N, 1): the nearest point's arc length, and the robot's distance from it
+    start = xp.take_along_axis(arc, nearest[:, None], axis=1)
+    off = xp.take_along_axis(dist, nearest[:, None], axis=1)
+    chord = plan - pos[:, None, :]  # (N, P, 2) the way to each candidate k
+    w = chord[:, :, None, :]  # (N, P_j, 1, 2) each plan point j from the robot
+    a = chord[:, None, :, :]  # (N, 1, P_k, 2)
+    t = xp.clip((w * a).sum(-1) / xp.maximum((a * a).sum(-1), 1e-12), 0.0, 1.0)
+    gap = w - t[..., None] * a
+    stray = xp.sqrt((gap * gap).sum(-1))  # (N, P_j, P_k) point j from the way to k
+    # the allowance narrows from the robot's own offset to ``deviation`` along the plan
+    span = xp.maximum(arc[:, None, :] - start[:, :, None], 1e-9)  # (N, 1, P_k)
+    u = xp.clip((arc[:, :, None] - start[:, :, None]) / span, 0.0, 1.0)  # (N, P_j, P_k)
+    allow = deviation + xp.maximum(off[:, :, None] - deviation, 0.0) * (1.0 - u)
+    j = xp.arange(plan.shape[1])
+    between = (j[None, :, None] > nearest[:, None, None]) & (j[None, :, None] < j[None, None, :])
+    return ~(between & (stray > allow)).any(axis=1)
 
 
 def rotate_in_place(action, bearing, rotate: float, stop, xp=np):

@@ -219,6 +219,7 @@ class PolicyRunner:
             np.asarray(b.beam_angles, np.float64),
             np.asarray([b.radius + self.route.scan_margin]),
             self.route.lookahead,
+            deviation=self.route.deviation,
         )
         rel = b.goal_in_robot_frame(pose_xy_yaw, point[0])
         d = math.hypot(*rel)

@@ -5,7 +5,8 @@
         [embedding=pca|tsne|none] [probe=true] [astar=true] [checkpoint=latest|best|STEP] \\
         [replay=failures.npz] [sensors=policy|perfect] [velocity_filter=policy|on|off|H:M:W] \\
         [goal_frame=policy|off|DEGREES] [open_space=policy|off|on|H[:M[:DETOUR[:NEAR]]]] \\
-        [route=off|astar[:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE]]]]] [env.section.key=value ...]
+        [route=off|astar[:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE[:DEVIATION]]]]]] \\
+        [env.section.key=value ...]
 
 ``policy`` and ``baseline`` may both be given (comma-separated lists): every controller
 runs every suite on the same worlds, side by side. ``env.*`` overrides apply to every
@@ -27,11 +28,12 @@ open-space rule its policy.json names (:mod:`jaxnav.deploy.open_space`: straight
 goal where the way is clear), ``off`` runs the network everywhere, ``on`` or
 ``HORIZON[:MARGIN[:DETOUR[:NEAR]]]`` (s, m, degrees, m) that rule; trained policies only.
 ``route``: ``off`` (the default) lets every controller steer to its goal itself;
-``astar[:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE]]]]`` plans each robot's shortest path on the
-static map before the episode (obstacles inflated by its radius plus INFLATE m) and
-gives every controller, baselines included, the carrot LOOKAHEAD m ahead on it as its
-goal, the way to it CLEAR m of the scan beyond the radius (default INFLATE / 2); a
-diff-drive robot turns in place to a carrot more than ROTATE degrees off its heading
+``astar[:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE[:DEVIATION]]]]]`` plans each robot's shortest
+path on the static map before the episode (obstacles inflated by its radius plus INFLATE
+m) and gives every controller, baselines included, the carrot LOOKAHEAD m ahead on it as
+its goal, the way to it CLEAR m of the scan beyond the radius (default INFLATE / 2) and
+within DEVIATION m of the plan (default inf: unchecked); a diff-drive robot turns in
+place to a carrot more than ROTATE degrees off its heading (default inf: never)
 (:mod:`jaxnav.deploy.route`: a global planner in front of a local one).
 """
 
@@ -161,8 +163,8 @@ def with_open_space(loaded, choice: str):
 
 def with_route(loaded, choice: str):
     """``loaded`` following the route of ``route=choice`` (off or
-    astar[:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE]]]]), baselines included; a route shows in
-    its table label (``+astar``, ``+astar2:0.2:0.1:90``)."""
+    astar[:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE[:DEVIATION]]]]]), baselines included; a
+    route shows in its table label (``+astar``, ``+astar2:0.2:0.1:90``)."""
     import dataclasses
 
     from jaxnav.deploy.route import parse_choice

@@ -208,7 +208,18 @@ def routed(controller: Controller, env, plan: tuple, spec: RouteSpec) -> Control
         scan = obs[:, lo:hi].reshape(obs.shape[0], -1, beams)[:, -1] * params.lidar.max_range
         angles = beam_offsets(beams, params.lidar.fov)
         width = a.radius + spec.scan_margin
-        c, beyond = carrot(points, valid, a.pos, a.theta, scan, angles, width, spec.lookahead, jnp)
+        c, beyond = carrot(
+            points,
+            valid,
+            a.pos,
+            a.theta,
+            scan,
+            angles,
+            width,
+            spec.lookahead,
+            jnp,
+            deviation=spec.deviation,
+        )
         d_true, b_true = goal_features(a.goal, a)
         d_c, b_c = goal_features(c, a)
         d_c = d_c + beyond  # the way left to the goal, through the carrot
