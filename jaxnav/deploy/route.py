@@ -109,8 +109,8 @@ _FORM = "astar:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE[:DEVIATION]]]]"
 
 def parse_choice(text: str) -> RouteSpec | None:
     """``off`` -> None, ``astar`` -> the default spec,
-    ``astar:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE]]]`` (m, m, m, degrees; ROTATE may be
-    ``inf``) -> that spec (ValueError otherwise)."""
+    ``astar:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE[:DEVIATION]]]]`` (m, m, m, degrees, m;
+    ROTATE and DEVIATION may be ``inf``) -> that spec (ValueError otherwise)."""
     if text == "off":
         return None
     head, _, rest = text.partition(":")

@@ -178,6 +178,7 @@ class PolicyRunner:
         action = self.policy.act(obs)
         if target is not goal and self._turns:  # following a plan: turn first, if far off
             r = self.policy.meta["robot"]
+            # the a0 of 0 m/s: command_of's affine map inverted (sim's speed_to_action)
             stop = 2.0 * (0.0 - r["min_v"]) / max(self.builder.max_v - r["min_v"], 1e-9) - 1.0
             bearing = np.asarray([math.atan2(target[1], target[0])])
             action = rotate_in_place(action[None], bearing, self.route.rotate, stop)[0]
