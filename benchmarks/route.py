@@ -7,17 +7,17 @@ policies", rounds 18 and 19).
     python benchmarks/route.py --faults ""                     # round 18: clean only
 
 It evaluates one policy (default the shipped ``turtlebot3-generalist``) with each route
-setting (``off``, or ``astar:LOOKAHEAD:INFLATE:CLEAR:ROTATE[:DEVIATION]`` in m, m, m,
-degrees, m: a shortest path on the static map INFLATE off it, the carrot LOOKAHEAD ahead
-on it given as the goal where the way is CLEAR of the scan and strays at most DEVIATION
-from the plan, a turn in place where it lies more than ROTATE off the heading;
-:mod:`jaxnav.deploy.route`) on
-each suite, perfect sensors, ``--seed 1`` by default: other worlds than the frozen ones
-the model card reports, so that the setting is not chosen on the worlds it is judged
-on. It prints a Markdown table of success / collision
-/ timeout per episode and the 90th-percentile extra time (s), and the seconds each row
-took. With ``--faults``, a second table: the change of success (points) under each
-sensor fault of the robustness sweep on each of ``--fault-suites``, on the same worlds.
+setting (``off``, or ``astar:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE[:DEVIATION]]]]`` in m, m,
+m, degrees, m, as ``route=`` takes it: a shortest path on the static map INFLATE off the
+obstacles, the carrot LOOKAHEAD ahead on it given as the goal where the way is CLEAR of
+the scan and strays at most DEVIATION from the plan, a turn in place where it lies more
+than ROTATE off the heading; :mod:`jaxnav.deploy.route`) on each suite, perfect sensors,
+``--seed 1`` by default: other worlds than the frozen ones the model card reports, so
+that the setting is not chosen on the worlds it is judged on. It prints a Markdown table
+of success / collision / timeout per episode and the 90th-percentile extra time (s), and
+the seconds each row took. With ``--faults``, a second table: the change of success
+(points) under each sensor fault of the robustness sweep on each of ``--fault-suites``,
+on the same worlds.
 
 The setting chosen: those whose every fault costs at most :data:`FAULT_LIMIT` points
 (issue 15's robustness target; added in round 19, after round 18's choice failed it),
@@ -65,7 +65,7 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--policy", default="turtlebot3-generalist")
     p.add_argument("--suites", default=SUITES)
-    p.add_argument("--specs", default=SPECS, help="off or astar:LOOKAHEAD:INFLATE:CLEAR:ROTATE")
+    p.add_argument("--specs", default=SPECS, help="off or astar:L[:I[:C[:R[:D]]]] (route=)")
     p.add_argument("--faults", default=FAULTS, help="robustness-sweep faults, or empty")
     p.add_argument("--fault-suites", default=FAULT_SUITES)
     p.add_argument("--episodes", type=int, default=100)
@@ -114,12 +114,13 @@ def main() -> None:
             cells.sort(key=lambda c: (fault_suites.index(c[0]), faults.index(c[1])))
             out = " | ".join(f"{d:+.1f}" for *_, d in cells)
             print(f"| {text} | {out} | {time.perf_counter() - t0:.0f} |", flush=True)
-    kept = {k: v for k, v in rows.items() if worst.get(k, 0.0) >= -FAULT_LIMIT}
+    kept = [k for k in rows if worst.get(k, 0.0) >= -FAULT_LIMIT]
     if not kept:
         print(f"\nno setting keeps every fault within {FAULT_LIMIT} points")
         return
     print(f"\nwithin {FAULT_LIMIT} points under every fault: {', '.join(kept)}")
-    print(f"chosen: {choose_safe(kept)}")
+    # the first row (off) stays the collision reference even where a fault drops it
+    print(f"chosen: {choose_safe(rows, among=kept)}")
 
 
 if __name__ == "__main__":

@@ -89,17 +89,19 @@ SAFE_SLACK = 0.002  # mean collision rate a setting may add over the first row's
 SAFE_TIE = 0.005  # success within half a point of the best is a tie, broken by p90
 
 
-def choose_safe(rows: dict[str, list[tuple[float, float, float]]]) -> str:
+def choose_safe(rows: dict[str, list[tuple[float, float, float]]], among=None) -> str:
     """The choice of ``rows`` {setting: [(success, p90 s, collision) per suite]} by the
     collision-first rule (fixed in RESULTS round 17, before its sweep ran): only the
     settings whose mean collision rate is at most the first row's (the shipped setting)
     plus :data:`SAFE_SLACK`; among them the highest mean success; among those within
-    :data:`SAFE_TIE` of it, the lowest mean p90."""
+    :data:`SAFE_TIE` of it, the lowest mean p90. ``among``: the settings that may be
+    chosen (default all; the first row stays the reference either way)."""
     import numpy as np
 
     mean = lambda v, i: float(np.nanmean([r[i] for r in v]))
     first = next(iter(rows))
-    safe = [k for k, v in rows.items() if mean(v, 2) <= mean(rows[first], 2) + SAFE_SLACK]
+    candidates = rows if among is None else among
+    safe = [k for k in candidates if mean(rows[k], 2) <= mean(rows[first], 2) + SAFE_SLACK]
     best = max(mean(rows[k], 0) for k in safe)
     tied = [k for k in safe if mean(rows[k], 0) >= best - SAFE_TIE]
     return min(tied, key=lambda k: mean(rows[k], 1))

@@ -142,9 +142,11 @@ def test_the_way_to_the_carrot_keeps_within_the_deviation_of_the_plan():
         np.testing.assert_allclose(point, [1.0, 0.1], atol=1e-6)
         assert beyond == pytest.approx(1.4, abs=1e-5)
     # a robot 0.4 m off a straight plan may head back: the allowance starts at its offset
-    # (the plan's points lie at most 0.387 (1 - u) off the way, allowed 0.1 + 0.3 (1 - u))
-    point, _ = _carrot(_line(0.0, 4.0), OPEN, pos=(0.0, -0.4), dev=0.1)
-    np.testing.assert_allclose(point, [1.4, 0.0], atol=1e-9)  # the last within 1.5 m
+    # (the plan's points lie at most 0.385 (1 - u) off the way, allowed 0.1 + 0.3 (1 - u);
+    # a constant 0.1 m would stop it at (0.2, 0))
+    for xp in (np, jnp):
+        point, _ = _carrot(_line(0.0, 4.0), OPEN, pos=(0.0, -0.4), dev=0.1, xp=xp)
+        np.testing.assert_allclose(point, [1.4, 0.0], atol=1e-6)  # the last within 1.5 m
 
 
 def test_the_carrot_turns_with_the_robot_and_numpy_equals_jax():
@@ -227,7 +229,7 @@ def test_routed_controller_shows_the_carrot_as_the_runner_does(corridor_episode)
     bare = env.unwrapped
     g = bare.layout.slices["goal"][0]
     policy = load_policy("turtlebot3-generalist")
-    runner = PolicyRunner(policy, route=spec)
+    runner = PolicyRunner(policy, route=spec, limit_acceleration=False)
     turning = dataclasses.replace(spec, rotate=30.0)
     turner = PolicyRunner(policy, route=turning, limit_acceleration=False)
     max_w = policy.meta["robot"]["max_w"]
@@ -252,14 +254,16 @@ def test_routed_controller_shows_the_carrot_as_the_runner_does(corridor_episode)
         bearing = math.atan2(target[1], target[0])
         fixed = lambda k, o, s, p: jnp.full((o.shape[0], 2), 0.5)  # noqa: E731
         act = routed(fixed, bare, (points[e], valid[e]), turning)(None, obs, sim, params)
-        cmd = turner.step(scan, pose, (0.0, 0.0), goal)
+        runner.reset()
+        turner.reset()
+        cmd, plain = (r.step(scan, pose, (0.0, 0.0), goal) for r in (turner, runner))
         if abs(bearing) > math.radians(30):
             turned += 1
             np.testing.assert_allclose(act[0], [-1.0, math.copysign(1.0, bearing)])
             assert cmd.v == 0.0 and cmd.w == pytest.approx(math.copysign(max_w, bearing))
-        else:
+        else:  # the policy's own command
             np.testing.assert_allclose(act[0], [0.5, 0.5])
-            assert cmd.v > 0.0
+            assert (cmd.v, cmd.w) == (plain.v, plain.w)
     assert moved >= 1 and 1 <= turned < 4
 
 

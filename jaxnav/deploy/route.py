@@ -65,8 +65,9 @@ class RouteSpec:
             round 19: turtlebot3-world with every fault at once, 0.81 at 0.2 m, 0.965 at
             0.1 m).
         spacing: the longest step between the plan's points (m).
-        rotate: a diff-drive robot whose carrot lies more than this many degrees off its
-            heading turns in place towards it (:func:`rotate_in_place`); inf: never
+        rotate: a diff-drive robot with continuous actions whose carrot lies more than
+            this many degrees off its heading turns in place towards it
+            (:func:`rotate_in_place`; :func:`turns_in_place`); inf: never
             (round 19: 60 and 90 degrees cost the shipped generalist up to 6 points
             under 80 ms latency).
         deviation: the farthest (m) the plan's points between the robot and the carrot
@@ -96,12 +97,15 @@ class RouteSpec:
                 raise ValueError(f"{name} must be a positive number of metres, got {v!r}")
         for name in ("inflate", "clear"):
             v = getattr(self, name)
-            if v is not None and not (math.isfinite(v) and v >= 0):
+            if name == "clear" and v is None:  # half of inflate
+                continue
+            if v is None or not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be >= 0 m, got {v!r}")
-        if not self.deviation > 0:  # inf: unchecked; nan is refused too
-            raise ValueError(f"deviation must be > 0 m (inf: unchecked), got {self.deviation!r}")
-        if not self.rotate > 0:  # inf: never; nan is refused too
-            raise ValueError(f"rotate must be > 0 degrees (inf: never), got {self.rotate!r}")
+        # inf: never / unchecked; nan and None are refused
+        for name, unit, inf in (("rotate", "degrees", "never"), ("deviation", "m", "unchecked")):
+            v = getattr(self, name)
+            if v is None or not v > 0:
+                raise ValueError(f"{name} must be > 0 {unit} (inf: {inf}), got {v!r}")
 
 
 _FORM = "astar:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE[:DEVIATION]]]]"
@@ -223,6 +227,13 @@ def _within(plan, pos, dist, step, nearest, deviation: float, xp):
     j = xp.arange(plan.shape[1])
     between = (j[None, :, None] > nearest[:, None, None]) & (j[None, :, None] < j[None, None, :])
     return ~(between & (stray > allow)).any(axis=1)
+
+
+def turns_in_place(spec: RouteSpec | None, kinematics: str, continuous: bool) -> bool:
+    """Whether a robot following ``spec`` may turn in place (:func:`rotate_in_place`):
+    a finite ``spec.rotate``, diff drive (a holonomic robot need not turn) and
+    continuous actions (a discrete table may hold no pure turn)."""
+    return spec is not None and math.isfinite(spec.rotate) and kinematics == "diff" and continuous
 
 
 def rotate_in_place(action, bearing, rotate: float, stop, xp=np):

@@ -14,7 +14,7 @@ import numpy as np
 
 from jaxnav.deploy.observation import ObservationBuilder
 from jaxnav.deploy.policy import Policy
-from jaxnav.deploy.route import RouteSpec, carrot, densify, rotate_in_place
+from jaxnav.deploy.route import RouteSpec, carrot, densify, rotate_in_place, turns_in_place
 from jaxnav.deploy.shield import shield
 
 # where PolicyRunner's acceleration limit starts each tick (nav2's velocity smoother
@@ -119,12 +119,7 @@ class PolicyRunner:
             )
         self.route = route
         # turning in place towards the carrot (route.rotate): continuous diff drive only
-        self._turns = (
-            route is not None
-            and math.isfinite(route.rotate)
-            and self.kinematics == "diff"
-            and not self.policy.discrete
-        )
+        self._turns = turns_in_place(route, self.kinematics, not self.policy.discrete)
         self._plan: np.ndarray | None = None  # (P, 2) odometry frame, steps <= spacing
 
     def set_plan(self, path_xy: np.ndarray | None) -> None:

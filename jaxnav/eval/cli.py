@@ -32,8 +32,9 @@ goal where the way is clear), ``off`` runs the network everywhere, ``on`` or
 path on the static map before the episode (obstacles inflated by its radius plus INFLATE
 m) and gives every controller, baselines included, the carrot LOOKAHEAD m ahead on it as
 its goal, the way to it CLEAR m of the scan beyond the radius (default INFLATE / 2) and
-within DEVIATION m of the plan (default inf: unchecked); a diff-drive robot turns in
-place to a carrot more than ROTATE degrees off its heading (default inf: never)
+within DEVIATION m of the plan (default inf: unchecked); a diff-drive robot with
+continuous actions turns in place to a carrot more than ROTATE degrees off its heading
+(default inf: never)
 (:mod:`jaxnav.deploy.route`: a global planner in front of a local one).
 """
 
@@ -164,7 +165,7 @@ def with_open_space(loaded, choice: str):
 def with_route(loaded, choice: str):
     """``loaded`` following the route of ``route=choice`` (off or
     astar[:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE[:DEVIATION]]]]]), baselines included; a
-    route shows in its table label (``+astar``, ``+astar2:0.2:0.1:90``)."""
+    route shows in its table label (``+astar``, ``+astar:2:0.2:0.1:90``)."""
     import dataclasses
 
     from jaxnav.deploy.route import parse_choice

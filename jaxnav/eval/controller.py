@@ -22,7 +22,6 @@ the policy was trained with; :data:`BASELINES` is the registry of classical plan
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -33,7 +32,7 @@ import jax.numpy as jnp
 from jaxnav.config import ConfigError, EnvConfig, NetworkConfig, from_dict
 from jaxnav.deploy import goal_frame
 from jaxnav.deploy.open_space import OpenSpaceSpec, open_space
-from jaxnav.deploy.route import RouteSpec, carrot, rotate_in_place
+from jaxnav.deploy.route import RouteSpec, carrot, rotate_in_place, turns_in_place
 from jaxnav.deploy.velocity_filter import FilterSpec, filter_velocity, supports
 
 Controller = Callable[[jax.Array, jax.Array, Any, Any], jax.Array]
@@ -193,8 +192,7 @@ def routed(controller: Controller, env, plan: tuple, spec: RouteSpec) -> Control
             "(they are hidden beyond the real goal): set route=off",
         )
     points, valid = plan
-    # turning in place: continuous diff drive only (a holonomic robot need not turn)
-    turns = math.isfinite(spec.rotate) and env.kind == "diff" and env.actions == "continuous"
+    turns = turns_in_place(spec, env.kind, env.actions == "continuous")
     g = env.layout.slices["goal"][0]
     lo, hi = env.layout.slices["lidar"]
     beams = env.num_beams

@@ -8,7 +8,8 @@ the route's ``inflate`` margin, as a costmap's inflation keeps a planned path of
 walls. Pedestrians and the other robots are not on the map: the local planner (the
 policy) avoids them. Where no path keeps the margin (a door narrower than the robot
 plus twice the margin), the plan keeps the radius alone; where there is none at all,
-the plan is the straight line to the goal (the controller then runs as without a plan).
+the plan is the straight line to the goal (the carrot then lies on the goal's bearing,
+as without a plan; a controller that turns in place still does).
 """
 
 from __future__ import annotations
