@@ -135,18 +135,16 @@ def test_the_way_to_the_carrot_keeps_within_the_deviation_of_the_plan():
     # the corner (1, 0) lies y / sqrt(1 + y**2) off the way to (1, y): <= 0.1 for y <= 0.1
     up = np.stack([np.ones(15), np.arange(1, 16) * 0.1], -1)
     corner = np.concatenate([_line(0.0, 1.0), up])
-    for xp in (np, jnp):
-        point, _ = _carrot(corner, OPEN, xp=xp)
-        np.testing.assert_allclose(point, [1.0, 1.1], atol=1e-6)
-        point, beyond = _carrot(corner, OPEN, xp=xp, dev=0.1)
-        np.testing.assert_allclose(point, [1.0, 0.1], atol=1e-6)
-        assert beyond == pytest.approx(1.4, abs=1e-5)
+    point, _ = _carrot(corner, OPEN)  # (jax: the parity test below)
+    np.testing.assert_allclose(point, [1.0, 1.1], atol=1e-9)
+    point, beyond = _carrot(corner, OPEN, dev=0.1)
+    np.testing.assert_allclose(point, [1.0, 0.1], atol=1e-9)
+    assert beyond == pytest.approx(1.4, abs=1e-9)
     # a robot 0.4 m off a straight plan may head back: the allowance starts at its offset
     # (the plan's points lie at most 0.385 (1 - u) off the way, allowed 0.1 + 0.3 (1 - u);
     # a constant 0.1 m would stop it at (0.2, 0))
-    for xp in (np, jnp):
-        point, _ = _carrot(_line(0.0, 4.0), OPEN, pos=(0.0, -0.4), dev=0.1, xp=xp)
-        np.testing.assert_allclose(point, [1.4, 0.0], atol=1e-6)  # the last within 1.5 m
+    point, _ = _carrot(_line(0.0, 4.0), OPEN, pos=(0.0, -0.4), dev=0.1)
+    np.testing.assert_allclose(point, [1.4, 0.0], atol=1e-9)  # the last within 1.5 m
 
 
 def test_the_carrot_turns_with_the_robot_and_numpy_equals_jax():
