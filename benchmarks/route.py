@@ -99,7 +99,7 @@ def main() -> None:
         print(f"| --- |{' ---: |' * (len(cols) + 1)}")
         for text in rows:
             loaded = dataclasses.replace(base, route=parse_choice(text))
-            t0, cells = time.perf_counter(), []
+            t0, delta = time.perf_counter(), {}
             for f in faults:
                 names = list(COMBINED) if f == "combined" else [f]
                 res = _row(loaded, fault_suites, args.episodes, args.seed, sensors(names))
@@ -108,11 +108,9 @@ def main() -> None:
                     if base_s is None:  # a fault suite outside --suites: its clean run
                         base_s = _row(loaded, [n], args.episodes, args.seed, sensors([]))[0]
                         base_s = clean[text][n] = base_s.traj.success
-                    d = paired_delta(base_s, r.traj.success)["mean"]
-                    cells.append((n, f, d))
+                    d = delta[f"{n} {f}"] = paired_delta(base_s, r.traj.success)["mean"]
                     worst[text] = min(worst.get(text, 0.0), d)
-            cells.sort(key=lambda c: (fault_suites.index(c[0]), faults.index(c[1])))
-            out = " | ".join(f"{d:+.1f}" for *_, d in cells)
+            out = " | ".join(f"{delta[c]:+.1f}" for c in cols)
             print(f"| {text} | {out} | {time.perf_counter() - t0:.0f} |", flush=True)
     kept = [k for k in rows if worst.get(k, 0.0) >= -FAULT_LIMIT]
     if not kept:

@@ -118,8 +118,11 @@ class PolicyRunner:
                 "them beyond the carrot; run it without a route"
             )
         self.route = route
-        # turning in place towards the carrot (route.rotate): continuous diff drive only
+        # turning in place towards the carrot (route.rotate): continuous diff drive only,
+        # at the a0 of 0 m/s (command_of's affine map inverted, as sim's speed_to_action)
         self._turns = turns_in_place(route, self.kinematics, not self.policy.discrete)
+        min_v = float(r["min_v"])
+        self._stop = 2.0 * (0.0 - min_v) / max(self.builder.max_v - min_v, 1e-9) - 1.0
         self._plan: np.ndarray | None = None  # (P, 2) odometry frame, steps <= spacing
 
     def set_plan(self, path_xy: np.ndarray | None) -> None:
@@ -172,11 +175,8 @@ class PolicyRunner:
         obs = self.builder.build(scan_m, target, velocity, slots)
         action = self.policy.act(obs)
         if target is not goal and self._turns:  # following a plan: turn first, if far off
-            r = self.policy.meta["robot"]
-            # the a0 of 0 m/s: command_of's affine map inverted (sim's speed_to_action)
-            stop = 2.0 * (0.0 - r["min_v"]) / max(self.builder.max_v - r["min_v"], 1e-9) - 1.0
             bearing = np.asarray([math.atan2(target[1], target[0])])
-            action = rotate_in_place(action[None], bearing, self.route.rotate, stop)[0]
+            action = rotate_in_place(action[None], bearing, self.route.rotate, self._stop)[0]
         v, w = (float(x) for x in self.policy.command_of(action, self.builder.max_v))
         self.builder.record_action(action)
         if self.acc is not None:
