@@ -3,6 +3,7 @@
     python -m jaxnav.export run_dir=RUN [checkpoint=best|latest|STEP] [out=DIR] [onnx=true]
         [hide_beyond_goal=DEGREES] [velocity_filter=off|on|H:M:W[:r]] [goal_frame=off|DEGREES]
         [open_space=off|on|HORIZON[:MARGIN[:DETOUR[:NEAR]]]]
+        [route=off|astar[:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE[:DEVIATION]]]]]]
 
 (also run automatically at the end of training). ``velocity_filter=on`` (holonomic
 policies) writes the default safety filter of :mod:`jaxnav.deploy.velocity_filter` into
@@ -18,6 +19,10 @@ which bearing suits a policy; the ONNX graph stays the bare network).
 degrees, m) records the open-space rule of :mod:`jaxnav.deploy.open_space`: the robot then
 drives straight to its goal wherever the way there is clear, and runs the network
 elsewhere (``python benchmarks/open_space.py`` measures the settings).
+``route=astar[:...]`` records how the policy follows a global plan when it is given one
+(:mod:`jaxnav.deploy.route`; ``python benchmarks/route.py --policy ...`` picks the
+setting): :class:`jaxnav.deploy.PolicyRunner`, the ROS 1 node and the evaluation's
+``route=policy`` then use it.
 ``hide_beyond_goal`` exports the same weights with ``env.observation.hide_beyond_goal``
 set (0 turns it off): the evaluation, the deploy builder and the ROS nodes then hide the
 returns beyond the goal for a policy trained without (``multirobot-anyn`` ships so; see
@@ -57,6 +62,8 @@ from jaxnav.config import Config, to_dict
 from jaxnav.deploy import goal_frame
 from jaxnav.deploy.open_space import OpenSpaceSpec, parse_choice
 from jaxnav.deploy.policy import HEAD_RULES, check_metadata, weights_sha256  # the loader's
+from jaxnav.deploy.route import RouteSpec
+from jaxnav.deploy.route import parse_choice as parse_route
 from jaxnav.deploy.velocity_filter import FilterSpec, supports
 from jaxnav.deploy.velocity_filter import parse_choice as parse_filter
 from jaxnav.networks.neighbors import raw_neighbors
@@ -165,7 +172,7 @@ def export_policy(
 ) -> Path:
     """Write ``<out>.npz`` and ``<out>.json``; ``normalize``: whether the policy used
     ``obs_stats`` (identity normalizer otherwise); ``deploy``: policy.json's deploy-time
-    sections, ``velocity_filter``, ``goal_frame`` and ``open_space``
+    sections, ``velocity_filter``, ``goal_frame``, ``open_space`` and ``route``
     (:func:`deploy_sections`; None: none). Returns the npz path."""
     out = Path(out)
     if normalize and cfg.network.neighbors != "flat":  # what the learner's normalize did
@@ -187,10 +194,14 @@ def deploy_sections(
     velocity_filter: FilterSpec | None = None,
     goal_frame_deg: float | None = None,
     rule: OpenSpaceSpec | None = None,
+    route: RouteSpec | None = None,
 ) -> dict[str, Any]:
     """policy.json's deploy-time sections: the velocity filter's settings, the goal
-    frame's bearing (degrees) and the open-space rule, each left out when None."""
+    frame's bearing (degrees), the open-space rule and the route setting, each left out
+    when None."""
     out: dict[str, Any] = {}
+    if route is not None:
+        out["route"] = route.to_dict()
     if rule is not None:
         out["open_space"] = rule.to_dict()
     if velocity_filter is not None:
@@ -242,13 +253,14 @@ def main(argv: list[str]) -> int:
             "velocity_filter": "off",
             "goal_frame": "off",
             "open_space": "off",
+            "route": "off",
         },
     )
     if rest:
         raise ConfigError(
             rest[0].split("=")[0],
             "unknown option (run_dir, checkpoint, out, onnx, hide_beyond_goal, velocity_filter, "
-            "goal_frame, open_space)",
+            "goal_frame, open_space, route)",
         )
     if opts["onnx"] not in ("true", "false"):
         raise ConfigError("onnx", f"expected true or false, got {opts['onnx']!r}")
@@ -289,10 +301,20 @@ def main(argv: list[str]) -> int:
     if hide is not None:  # the observation's layout and size are unchanged by it
         o = dataclasses.replace(cfg.env.observation, hide_beyond_goal=hide)
         cfg = dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, observation=o))
+    try:
+        route = parse_route(opts["route"])
+    except ValueError as e:
+        raise ConfigError("route", str(e)) from None
+    if route is not None and cfg.env.observation.hide_beyond_goal > 0:
+        raise ConfigError(
+            "route",
+            "this policy hides the returns beyond its goal, which would hide them beyond the "
+            "carrot: leave it off (or export with hide_beyond_goal=0)",
+        )
     out = Path(opts["out"] or opts["run_dir"])
     out.mkdir(parents=True, exist_ok=True)
     name = "policy" if opts["checkpoint"] == "latest" else f"policy_{opts['checkpoint']}"
-    deploy = deploy_sections(spec, bearing, rule)
+    deploy = deploy_sections(spec, bearing, rule, route)
     for path in export_seeds(out / name, cfg, env, algo, state, deploy):
         print(f"wrote {path} and {path.with_suffix('.json')}")
         if opts["onnx"] == "true":

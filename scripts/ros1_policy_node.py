@@ -31,8 +31,8 @@ carrot may be and the margin kept beyond the robot's radius on the way to it, fr
 scan; keep it below your planner's inflation beyond the radius), ``~rotate``
 (degrees: a carrot farther off the heading is turned to in place; inf: never) and
 ``~plan_deviation`` (m: how far the plan may stray from the way to the carrot; inf:
-unchecked); the defaults are ``RouteSpec``'s, which the evaluation's ``route=astar``
-uses. Topic
+unchecked); each left unset is the policy's own setting (policy.json's ``route``, what
+``route=policy`` evaluates), or without one ``RouteSpec``'s default (``route=astar``). Topic
 names are relative, so
 namespaces and remapping (``scan:=/scan_raw``) work too. The control timer runs at the
 policy's own rate (``policy.json`` action.dt) on ROS time, so ``/use_sim_time`` (a bag
@@ -47,9 +47,18 @@ the interpreter that has rospy (Debian: ``/usr/bin/python3``) and this repositor
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 import threading
+
+# ROS parameter -> the RouteSpec field it sets
+ROUTE_PARAMS = {
+    "lookahead": "lookahead",
+    "plan_margin": "clear",
+    "rotate": "rotate",
+    "plan_deviation": "deviation",
+}
 
 
 def main() -> int:
@@ -93,10 +102,6 @@ def main() -> int:
         ("max_v", None),
         ("neighbor_radius", None),
         ("track_timeout", 0.5),
-        ("lookahead", RouteSpec.lookahead),
-        ("plan_margin", RouteSpec().scan_margin),
-        ("rotate", RouteSpec.rotate),
-        ("plan_deviation", RouteSpec.deviation),
     ):
         value = rospy.get_param(f"~{name}", default)
         try:
@@ -111,16 +116,23 @@ def main() -> int:
         print(f"error: ~policy: {e}".splitlines()[0], file=sys.stderr)
         return 2
     plan_topic = str(rospy.get_param("~plan_topic", ""))
-    try:  # checked even without a plan topic: a typo should not wait for one
-        route = RouteSpec(
-            lookahead=num["lookahead"],
-            clear=num["plan_margin"],
-            rotate=num["rotate"],
-            deviation=num["plan_deviation"],
-        )
+    # the route's parameters override the policy's own setting (policy.json's route,
+    # RouteSpec's defaults without one); checked even without a plan topic: a typo
+    # should not wait for one
+    given = {}
+    for name, field in ROUTE_PARAMS.items():
+        if rospy.has_param(f"~{name}"):
+            value = rospy.get_param(f"~{name}")
+            try:
+                given[field] = float(value)
+            except (TypeError, ValueError):
+                print(f"error: ~{name}: {value!r} is not a number", file=sys.stderr)
+                return 2
+    try:
+        route = dataclasses.replace(policy.route or RouteSpec(), **given)
     except ValueError as e:  # "lookahead must be a positive number of metres, got -1.0"
         field = str(e).split()[0]
-        name = {"clear": "plan_margin", "deviation": "plan_deviation"}.get(field, field)
+        name = {v: k for k, v in ROUTE_PARAMS.items()}.get(field, field)
         print(f"error: ~{name}: {name}{str(e)[len(field) :]}", file=sys.stderr)
         return 2
     try:

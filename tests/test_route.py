@@ -42,6 +42,28 @@ def _wall_scan(x: float) -> np.ndarray:
     return np.where(c > 1e-6, np.minimum(x / np.maximum(c, 1e-6), 3.5), 3.5)
 
 
+def test_route_spec_round_trips_through_policy_json_and_names_bad_keys():
+    spec = RouteSpec(lookahead=2.0, clear=0.05, rotate=60.0)
+    assert spec.to_dict() == {
+        "lookahead": 2.0,
+        "inflate": 0.2,
+        "clear": 0.05,
+        "spacing": 0.1,
+        "rotate": 60.0,
+    }
+    assert RouteSpec.from_dict(spec.to_dict()) == spec
+    assert RouteSpec.from_dict({}) == RouteSpec()  # keys left out keep their defaults
+    assert RouteSpec().to_dict() == {"lookahead": 1.5, "inflate": 0.2, "spacing": 0.1}
+    for data, msg in (
+        ({"look": 1.0}, "route.look is not a key"),
+        ({"rotate": "60"}, "route.rotate must be a number"),
+        ({"deviation": None}, "route.deviation must be a number"),
+        ({"lookahead": -1}, "route.lookahead must be a positive number"),
+    ):
+        with pytest.raises(ValueError, match=msg):
+            RouteSpec.from_dict(data)
+
+
 def test_densify_keeps_the_points_and_bounds_the_steps():
     path = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 0.33]])
     pts = densify(path, 0.25)
@@ -269,9 +291,13 @@ def test_runner_route_needs_a_plan_that_ends_at_the_goal():
     from jaxnav.deploy import PolicyRunner, load_policy
 
     policy = load_policy("turtlebot3-generalist")
-    plain = PolicyRunner(policy)
+    plain = PolicyRunner(policy, route=None)
     with pytest.raises(ValueError, match="no route"):
         plain.set_plan(np.zeros((2, 2)))
+    with pytest.raises(ValueError, match="'policy' or None"):
+        PolicyRunner(policy, route="astar")
+    # by default the runner follows a plan as the policy's policy.json says (RESULTS round 19)
+    assert policy.route == RouteSpec(clear=0.1) == PolicyRunner(policy).route
     runner = PolicyRunner(policy, route=RouteSpec())
     goal_robot = np.array([3.0, 0.0])
     runner.set_plan(np.array([[0.0, 0.0], [0.0, 2.0], [3.0, 2.0]]))  # ends elsewhere
@@ -284,6 +310,14 @@ def test_runner_route_needs_a_plan_that_ends_at_the_goal():
     multi = load_policy("multirobot-anyn")  # hides the returns beyond its goal
     with pytest.raises(ValueError, match="hides the returns"):
         PolicyRunner(multi, route=RouteSpec())
+    assert multi.route is None and PolicyRunner(multi).route is None
+    from jaxnav.deploy import PolicyFileError
+    from jaxnav.deploy.policy import check_metadata
+
+    with pytest.raises(PolicyFileError, match="route cannot go with observation.hide_beyond_goal"):
+        check_metadata({**multi.meta, "route": {}})
+    with pytest.raises(PolicyFileError, match="route.look is not a key"):
+        check_metadata({**policy.meta, "route": {"look": 1.0}})
 
 
 def test_eval_cli_route_choices():
@@ -299,6 +333,10 @@ def test_eval_cli_route_choices():
     assert with_route(routed, "off").route is None
     with pytest.raises(ConfigError, match="astar:LOOKAHEAD"):
         with_route(dwa, "nav2")
+    assert with_route(dwa, "policy") is dwa  # a baseline has no route of its own
+    gen = load_controller(policy="turtlebot3-generalist")
+    own = with_route(gen, "policy")
+    assert own.route == gen.policy_route == RouteSpec(clear=0.1) and own.name.endswith("+route")
 
 
 def test_evaluation_with_a_route_steers_through_the_plan(corridor_episode):

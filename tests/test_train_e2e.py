@@ -141,6 +141,29 @@ def test_export_can_switch_hide_beyond_goal_on_for_the_same_weights(full_run, tm
     with pytest.raises(ConfigError, match="HORIZON:MARGIN:WALL_HORIZON") as e:
         export_main([f"run_dir={full_run}", f"out={tmp_path}", "velocity_filter=1:0.1"])
     assert e.value.key == "velocity_filter"
+    # the route setting a plan is followed with travels in policy.json
+    from jaxnav.deploy import RouteSpec
+
+    assert (
+        export_main([f"run_dir={full_run}", f"out={tmp_path}", "route=astar:1.5:0.2:0.1:60"]) == 0
+    )
+    policy = load_policy(tmp_path / "policy.npz")
+    assert policy.meta["route"] == {
+        "lookahead": 1.5,
+        "inflate": 0.2,
+        "clear": 0.1,
+        "spacing": 0.1,
+        "rotate": 60.0,
+    }
+    assert policy.route == RouteSpec(clear=0.1, rotate=60.0)
+    with pytest.raises(ConfigError, match="astar:LOOKAHEAD") as e:
+        export_main([f"run_dir={full_run}", f"out={tmp_path}", "route=nav2"])
+    assert e.value.key == "route"
+    with pytest.raises(ConfigError, match="beyond the carrot") as e:
+        export_main(
+            [f"run_dir={full_run}", f"out={tmp_path}", "route=astar", "hide_beyond_goal=45"]
+        )
+    assert e.value.key == "route"
 
 
 def test_damaged_and_half_written_checkpoints_are_skipped(tmp_path):

@@ -30,6 +30,7 @@ from jaxnav.deploy.neighbors import (
     neighbor_layers,
 )
 from jaxnav.deploy.open_space import OpenSpaceSpec, open_space
+from jaxnav.deploy.route import RouteSpec
 from jaxnav.deploy.velocity_filter import FilterSpec, filter_velocity, supports
 
 SUPPORTED_FORMATS = (1, 2)  # jaxnav.export writes the newest
@@ -139,6 +140,7 @@ def check_metadata(meta: dict, where: str = "policy.json") -> None:
     velocity_filter(meta, where)
     goal_frame_bearing(meta, where)
     open_space_spec(meta, where)
+    route_spec(meta, where)
 
 
 def goal_frame_bearing(meta: dict, where: str = "policy.json") -> float | None:
@@ -165,6 +167,27 @@ def open_space_spec(meta: dict, where: str = "policy.json") -> OpenSpaceSpec | N
     """The ``open_space`` section of ``meta`` (None when absent or null); PolicyFileError
     for bad values or a policy that is not holonomic and continuous."""
     return _holonomic_section(meta, "open_space", OpenSpaceSpec.from_dict, where)
+
+
+def route_spec(meta: dict, where: str = "policy.json") -> RouteSpec | None:
+    """The ``route`` section of ``meta``: how the policy follows a global plan when it is
+    given one (:mod:`jaxnav.deploy.route`; the setting its evaluation chose), None when
+    absent or null; PolicyFileError for bad values or a policy that hides the returns
+    beyond its goal (they would hide those beyond the carrot)."""
+    data = meta.get("route")
+    if data is None:
+        return None
+    if not isinstance(data, dict):
+        raise PolicyFileError(f"{where}: route must be a mapping, got {data!r}")
+    if meta.get("observation", {}).get("hide_beyond_goal", 0.0) > 0:
+        raise PolicyFileError(
+            f"{where}: route cannot go with observation.hide_beyond_goal > 0 (the returns "
+            "beyond the carrot would be hidden); remove one"
+        )
+    try:
+        return RouteSpec.from_dict(data)
+    except ValueError as e:
+        raise PolicyFileError(f"{where}: {e}") from None
 
 
 def velocity_filter(meta: dict, where: str = "policy.json") -> FilterSpec | None:
@@ -229,7 +252,9 @@ class Policy:
     frame (:mod:`jaxnav.deploy.goal_frame`), ``raw_action`` in the observation's own.
     ``open_space`` is policy.json's open-space rule (None without one): ``act`` and
     ``command`` send the go-to-goal command where the way is clear
-    (:mod:`jaxnav.deploy.open_space`), before the velocity filter."""
+    (:mod:`jaxnav.deploy.open_space`), before the velocity filter. ``route`` is
+    policy.json's route setting (None without one): the one
+    :class:`~jaxnav.deploy.PolicyRunner` follows a plan with unless told another."""
 
     def __init__(self, arrays: dict[str, np.ndarray], meta: dict, source: str = "policy.npz"):
         check_metadata(meta, str(Path(source).with_suffix(".json")))
@@ -251,6 +276,7 @@ class Policy:
         self.velocity_filter = velocity_filter(meta, str(Path(source).with_suffix(".json")))
         self.goal_frame = goal_frame_bearing(meta, str(Path(source).with_suffix(".json")))
         self.open_space = open_space_spec(meta, str(Path(source).with_suffix(".json")))
+        self.route = route_spec(meta, str(Path(source).with_suffix(".json")))
         o = meta["observation"]  # the beams' angles (rad), as ObservationBuilder lays them
         self._beam_angles = (
             o["lidar_angle_min"] + o["lidar_angle_increment"] * np.arange(o["num_beams"])

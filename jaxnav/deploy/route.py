@@ -43,6 +43,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
@@ -106,6 +108,32 @@ class RouteSpec:
             v = getattr(self, name)
             if v is None or not v > 0:
                 raise ValueError(f"{name} must be > 0 {unit} (inf: {inf}), got {v!r}")
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> RouteSpec:
+        """A spec from policy.json's ``route`` mapping: the fields above (``rotate`` in
+        degrees), each optional; a key left out keeps its default (``rotate`` and
+        ``deviation`` off, ``clear`` half of ``inflate``). ValueError names an unknown
+        or non-numeric key (JSON has no inf: leave the key out)."""
+        known = [f.name for f in dataclasses.fields(cls)]
+        unknown = sorted(set(data) - set(known))
+        if unknown:
+            raise ValueError(f"route.{unknown[0]} is not a key (known: {', '.join(known)})")
+        out = {}
+        for k, v in data.items():
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise ValueError(f"route.{k} must be a number, got {v!r}")
+            out[k] = float(v)
+        try:
+            return cls(**out)
+        except ValueError as e:
+            raise ValueError(f"route.{e}") from None
+
+    def to_dict(self) -> dict[str, float]:
+        """policy.json's ``route`` mapping (the infinite and derived fields left out)."""
+        return {
+            k: v for k, v in dataclasses.asdict(self).items() if v is not None and math.isfinite(v)
+        }
 
 
 _FORM = "astar:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE[:DEVIATION]]]]"

@@ -78,7 +78,8 @@ class PolicyRunner:
     ``route`` (a :class:`~jaxnav.deploy.route.RouteSpec`) makes it a local planner: given
     a global plan (:meth:`set_plan`, e.g. a Nav2 / move_base path), the policy steers to
     the carrot on it (:mod:`jaxnav.deploy.route`) instead of the goal itself, as
-    ``python -m jaxnav.eval ... route=astar`` evaluates it.
+    ``python -m jaxnav.eval ... route=astar`` evaluates it. The default, ``"policy"``, is
+    policy.json's ``route`` section (no route without one); None: no route.
     """
 
     def __init__(
@@ -90,7 +91,7 @@ class PolicyRunner:
         limit_from: str = "odometry",
         radius: float | None = None,
         max_v: float | None = None,
-        route: RouteSpec | None = None,
+        route: RouteSpec | str | None = "policy",
     ) -> None:
         if limit_from not in LIMIT_FROM:
             raise ValueError(
@@ -112,6 +113,10 @@ class PolicyRunner:
         self.goal_tolerance = float(goal_tolerance)
         self.dt = float(policy.meta["action"]["dt"])
         self.kinematics = str(policy.meta["action"]["kinematics"])  # "diff" or "holonomic"
+        if isinstance(route, str):
+            if route != "policy":
+                raise ValueError(f"route: expected a RouteSpec, 'policy' or None, got {route!r}")
+            route = policy.route
         if route is not None and self.builder.hide_cone > 0:
             raise ValueError(
                 "route: this policy hides the returns beyond its goal, which would hide "

@@ -2,10 +2,11 @@
 
     python -m jaxnav.eval policy=RUN_DIR|PATH/policy.npz[,...] | baseline=NAME[,...] \\
         suite=NAME[,NAME...] [episodes=N] [seed=S] [out=DIR] [robustness=true] [gif=K] \\
-        [embedding=pca|tsne|none] [probe=true] [astar=true] [checkpoint=latest|best|STEP] \\
+        [embedding=pca|tsne|none] [probe=true] [astar=true] [ceiling=false] \\
+        [checkpoint=latest|best|STEP] \\
         [replay=failures.npz] [sensors=policy|perfect] [velocity_filter=policy|on|off|H:M:W] \\
         [goal_frame=policy|off|DEGREES] [open_space=policy|off|on|H[:M[:DETOUR[:NEAR]]]] \\
-        [route=off|astar[:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE[:DEVIATION]]]]]] \\
+        [route=off|policy|astar[:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE[:DEVIATION]]]]]] \\
         [env.section.key=value ...]
 
 ``policy`` and ``baseline`` may both be given (comma-separated lists): every controller
@@ -28,6 +29,8 @@ open-space rule its policy.json names (:mod:`jaxnav.deploy.open_space`: straight
 goal where the way is clear), ``off`` runs the network everywhere, ``on`` or
 ``HORIZON[:MARGIN[:DETOUR[:NEAR]]]`` (s, m, degrees, m) that rule; trained policies only.
 ``route``: ``off`` (the default) lets every controller steer to its goal itself;
+``policy`` follows a plan with the setting a policy's policy.json names (``route``: the
+one its evaluation chose; off for baselines and policies without one);
 ``astar[:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE[:DEVIATION]]]]]`` plans each robot's shortest
 path on the static map before the episode (obstacles inflated by its radius plus INFLATE
 m) and gives every controller, baselines included, the carrot LOOKAHEAD m ahead on it as
@@ -36,6 +39,9 @@ within DEVIATION m of the plan (default inf: unchecked); a diff-drive robot with
 continuous actions turns in place to a carrot more than ROTATE degrees off its heading
 (default inf: never)
 (:mod:`jaxnav.deploy.route`: a global planner in front of a local one).
+``ceiling=true`` bounds, on each suite whose pedestrians ignore the robot (``stage4``,
+``replay``), the success any controller at the robot's top speed could reach
+(:mod:`jaxnav.eval.feasibility`; about 0.15 s per episode), beside each controller's.
 """
 
 from __future__ import annotations
@@ -61,6 +67,7 @@ OPTIONS = {
     "embedding": "pca",
     "probe": "true",
     "astar": "true",
+    "ceiling": "false",
     "checkpoint": "latest",
     "replay": "",
     "sensors": "policy",
@@ -163,21 +170,26 @@ def with_open_space(loaded, choice: str):
 
 
 def with_route(loaded, choice: str):
-    """``loaded`` following the route of ``route=choice`` (off or
-    astar[:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE[:DEVIATION]]]]]), baselines included; a
-    route shows in its table label (``+astar``, ``+astar:2:0.2:0.1:90``)."""
+    """``loaded`` following the route of ``route=choice`` (off, policy: its policy.json's
+    ``route`` setting, off without one, or astar[:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE[:
+    DEVIATION]]]]]), baselines included; a route shows in its table label (``+astar``,
+    ``+astar:2:0.2:0.1:90``, ``+route`` for the policy's own)."""
     import dataclasses
 
     from jaxnav.deploy.route import parse_choice
 
-    try:
-        spec = parse_choice(choice)
-    except ValueError as e:
-        raise ConfigError("route", str(e)) from None
+    if choice == "policy":
+        spec = loaded.policy_route
+        tag = "+route"
+    else:
+        try:
+            spec = parse_choice(choice)
+        except ValueError as e:
+            raise ConfigError("route", f"{e} (or policy)") from None
+        tag = "+astar" if choice == "astar" else f"+{choice}"
     if spec == loaded.route:
         return loaded
-    tag = "" if spec is None else "+astar" if choice == "astar" else f"+{choice}"
-    return dataclasses.replace(loaded, name=loaded.name + tag, route=spec)
+    return dataclasses.replace(loaded, name=loaded.name + ("" if spec is None else tag), route=spec)
 
 
 def main(argv: list[str]) -> int:
@@ -203,7 +215,7 @@ def main(argv: list[str]) -> int:
         raise ConfigError("gif", f"must be >= 0, got {gif}")
     if opts["embedding"] not in ("pca", "tsne", "none"):
         raise ConfigError("embedding", f"expected pca, tsne or none, got {opts['embedding']!r}")
-    flags = {k: _bool(opts, k) for k in ("robustness", "probe", "astar")}
+    flags = {k: _bool(opts, k) for k in ("robustness", "probe", "astar", "ceiling")}
     if bool(opts["suite"]) == bool(opts["replay"]):
         raise ConfigError("suite", "give suite=NAME[,NAME...] (or replay=failures.npz)")
 
@@ -249,7 +261,7 @@ def run(controllers, suites, groups, out, episodes, seed, overrides, gif, opts, 
     from jaxnav.eval.report import console_table, result_record, write_json, write_markdown
 
     embed = opts["embedding"] != "none"
-    records, failed, pics, rows = [], [], {}, []
+    records, failed, pics, rows, ceilings = [], [], {}, [], {}
     for loaded in controllers:
         jobs = [(s.name, s) for s in suites] + [(f"{g.suite}@replay", g) for g in groups]
         for name, job in jobs:
@@ -275,6 +287,10 @@ def run(controllers, suites, groups, out, episodes, seed, overrides, gif, opts, 
                 found = probe(loaded, res.env, res.traj, res.keys)
                 if found is not None:
                     extra["vulnerability"] = found
+            if flags["ceiling"]:
+                found = _ceiling(res, ceilings)
+                if found is not None:
+                    extra["ceiling"] = found
             rec = result_record(res, extra)
             records.append(rec)
             rows.append({"controller": loaded.name, "suite": name, **_family(job), **res.aggregate})
@@ -308,6 +324,13 @@ def run(controllers, suites, groups, out, episodes, seed, overrides, gif, opts, 
                 files.append(_embedding(res.traj, out / f"embedding_{stem}.png", opts))
             pics[f"{loaded.name} on {name}"] = [str(f) for f in files]
             print(console_table([rec]).splitlines()[-1], flush=True)
+            if "ceiling" in extra:
+                c = extra["ceiling"]
+                print(
+                    f"  {name}: success ceiling {c['success']:.3f} for any controller at this "
+                    f"top speed (trapped {c['trapped']:.3f}, too far {c['too_far']:.3f})",
+                    flush=True,
+                )
     if len(rows) > 0:
         chart = pictures.plot_comparison(rows, out / "comparison.png", "controllers side by side")
         pics = {"comparison": [str(chart)], **pics}
@@ -332,6 +355,29 @@ def run(controllers, suites, groups, out, episodes, seed, overrides, gif, opts, 
         )
     )
     return 0
+
+
+def _ceiling(res, cache: dict) -> dict | None:
+    """The success ceiling of ``res``'s worlds (:mod:`jaxnav.eval.feasibility`), once per
+    suite and robot; None where it does not apply (no pedestrians, or ones that react)."""
+    import numpy as np
+
+    from jaxnav.eval.feasibility import NON_REACTIVE, success_ceiling
+
+    sc, t = res.env.scenario, res.traj
+    if sc.max_pedestrians == 0 or sc.pedestrian_motion not in NON_REACTIVE:
+        return None
+    key = (res.suite, t.radius.tobytes(), t.max_v.tobytes(), t.ped_pos.shape, t.dt)
+    if key not in cache:
+        start = time.perf_counter()
+        c = success_ceiling(t)
+        cache[key] = {
+            "success": c.rate,
+            "trapped": float(np.mean(c.trapped >= 0)),
+            "too_far": float(np.mean(c.too_far)),
+            "seconds": round(time.perf_counter() - start, 1),
+        }
+    return cache[key]
 
 
 def _family(job) -> dict:

@@ -64,6 +64,8 @@ class Loaded:
         route: how it follows a global plan (:mod:`jaxnav.deploy.route`; the CLI's
             ``route=``): its goal is then the carrot on each episode's plan. None: it
             steers to its goal itself.
+        policy_route: policy.json's ``route`` setting (``route=policy`` selects it),
+            None without one.
     """
 
     name: str
@@ -76,6 +78,7 @@ class Loaded:
     goal_frame: float | None = None
     open_space: OpenSpaceSpec | None = None
     route: RouteSpec | None = None
+    policy_route: RouteSpec | None = None
 
     def controller(self, env, plan: tuple | None = None) -> Controller:
         """Its controller for the bare ``env``: steering to the carrot on ``plan`` (one
@@ -388,6 +391,7 @@ def _policy_file(path: Path) -> Loaded:
         pol.velocity_filter,
         pol.goal_frame,
         pol.open_space,
+        policy_route=pol.route,
     )
 
 

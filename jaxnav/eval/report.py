@@ -183,6 +183,26 @@ def write_markdown(path: Path, records: list[dict], meta: dict, pictures: dict) 
             cells = [robustness_cell(n, r["robustness"][n]) for n in names]
             out.append(f"| {r['controller']} | {r['suite']} | " + " | ".join(cells) + " |")
         out.append("")
+    bounded = [r for r in records if r.get("ceiling")]
+    if bounded:
+        out += [
+            "## Success ceiling",
+            "",
+            "The most any controller at the robot's top speed could reach on these worlds, "
+            "knowing the pedestrians' future (a sound upper bound, "
+            "`jaxnav.eval.feasibility`): *trapped*, every way collides; *too far*, the "
+            "time limit runs out first.",
+            "",
+            "| controller | suite | success | ceiling | trapped | too far |",
+            "| --- | --- | ---: | ---: | ---: | ---: |",
+        ]
+        for r in bounded:
+            c = r["ceiling"]
+            out.append(
+                f"| {r['controller']} | {r['suite']} | {r['aggregate']['success']['mean']:.3f} | "
+                f"{c['success']:.3f} | {c['trapped']:.3f} | {c['too_far']:.3f} |"
+            )
+        out.append("")
     probes = [r for r in records if r.get("vulnerability")]
     if probes:
         out += [

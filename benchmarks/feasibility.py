@@ -1,0 +1,96 @@
+"""How much success can any controller reach on a suite with moving obstacles? A sound
+upper bound beside what real controllers reach on the same worlds (RESULTS "Success
+ceilings").
+
+    python benchmarks/feasibility.py                                # stage4 and replay
+    python benchmarks/feasibility.py --suites stage4 --episodes 50 --controllers stand
+    python benchmarks/feasibility.py --speeds 0.22,0.5,1.0          # a faster robot's ceiling
+
+For each suite (its pedestrians must ignore the robot: ``constant``, ``waypoints`` or
+``replay`` motion) the frozen worlds are run once per controller (perfect sensors) and
+:func:`jaxnav.eval.feasibility.success_ceiling` bounds, from the recorded pedestrian
+tracks, the success of every controller whose speed never exceeds the robot's top
+speed: holonomic or differential drive, knowing the future. The table gives the bound,
+how the infeasible episodes are lost (every way collides / out of time) and each
+controller's success with a 95% Wilson interval / collisions (``stand``'s collisions:
+how often the pedestrians walk into a robot that does nothing). ``--speeds`` repeats the bound for
+other top speeds on the same tracks (the suite's time limit stays the burger's).
+The seconds the bound took are printed apart from the rollouts'.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+CONTROLLERS = "stand,straight,orca,dwa,turtlebot3-generalist"
+
+
+def main() -> None:
+    import dataclasses
+
+    import numpy as np
+
+    from jaxnav.config import SensorConfig
+    from jaxnav.eval.controller import load_controller
+    from jaxnav.eval.evaluate import rollout_suite
+    from jaxnav.eval.feasibility import NON_REACTIVE, success_ceiling
+    from jaxnav.eval.metrics import wilson_interval
+    from jaxnav.eval.suites import get_suite, suite_env
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--suites", default="stage4,replay")
+    ap.add_argument("--episodes", type=int, default=200)
+    ap.add_argument("--seed", type=int, default=0, help="0: the frozen worlds the cards use")
+    ap.add_argument("--controllers", default=CONTROLLERS, help="baselines or policy names")
+    ap.add_argument("--speeds", default="", help="extra top speeds (m/s) for the bound")
+    ap.add_argument("--resolution", type=float, default=0.02, help="grid cell (m)")
+    ap.add_argument("--window", type=int, default=8, help="longest dilation (steps)")
+    args = ap.parse_args()
+
+    names = [c for c in args.controllers.split(",") if c]
+    speeds = [float(s) for s in args.speeds.split(",") if s]
+    head = ["suite", "bound", "trapped", "too far", "bound s"]
+    head += [f"bound @ {s:g} m/s" for s in speeds] + names
+    print("| " + " | ".join(head) + " |")
+    print("|" + " --- |" * len(head))
+    for name in args.suites.split(","):
+        suite = get_suite(name)
+        cells, traj0, walls = [], None, 0.0
+        for c in names:
+            baseline = c in ("stand", "straight", "orca", "dwa")
+            loaded = load_controller(**({"baseline": c} if baseline else {"policy": c}))
+            cfg = suite_env(suite, loaded.env)
+            if cfg.scenario.pedestrian_motion not in NON_REACTIVE:
+                raise SystemExit(
+                    f"{name}: pedestrian_motion={cfg.scenario.pedestrian_motion} reacts to "
+                    f"the robot; the bound needs one of {', '.join(NON_REACTIVE)}"
+                )
+            cfg = dataclasses.replace(cfg, sensors=SensorConfig())
+            traj, _, wall, _ = rollout_suite(loaded, cfg, suite.keys(args.episodes, args.seed))
+            walls += wall
+            traj0 = traj if traj0 is None else traj0
+            if not np.allclose(traj.ped_pos, traj0.ped_pos, atol=1e-5):
+                raise SystemExit(f"{name}: the pedestrian tracks differ between controllers")
+            rate = float(np.mean(traj.success))
+            lo, hi = wilson_interval(rate, traj.success.size)
+            hit = float(np.mean(traj.collision_kind > 0))
+            cells.append(f"{rate:.3f} [{lo:.2f}, {hi:.2f}] / {hit:.3f}")
+        t = time.perf_counter()
+        ceiling = success_ceiling(traj0, args.resolution, args.window)
+        bound_s = time.perf_counter() - t
+        row = [
+            f"{name} ({traj0.success.size})",
+            f"**{ceiling.rate:.3f}**",
+            f"{np.mean(ceiling.trapped >= 0):.3f}",
+            f"{np.mean(ceiling.too_far):.3f}",
+            f"{bound_s:.0f}",
+        ]
+        for s in speeds:
+            row.append(f"{success_ceiling(traj0, args.resolution, args.window, s).rate:.3f}")
+        print("| " + " | ".join(row + cells) + " |", flush=True)
+        print(f"<!-- {name}: rollouts {walls:.0f} s, compile included -->", flush=True)
+
+
+if __name__ == "__main__":
+    main()

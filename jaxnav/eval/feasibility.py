@@ -1,0 +1,199 @@
+"""How well could any controller do? A sound upper bound on success among moving obstacles.
+
+A suite whose pedestrians ignore the robot (``pedestrian_motion`` ``constant``,
+``waypoints`` or ``replay``: they bounce off the static map only) fixes their tracks
+before the robot moves, so whether *some* controller could reach the goal in time is a
+question about the map, the tracks and the robot's top speed alone. This module answers
+it from above: an episode it calls infeasible is lost by **every** controller whose
+speed never exceeds ``max_v`` (holonomic or differential drive, with any sensing,
+knowing the future), so the fraction it calls feasible bounds the success any policy
+can reach on those worlds. It says nothing about how to reach the bound.
+
+The reasoning is a reachable set on a grid, over-approximated so that no point a robot
+could occupy is ever dropped:
+
+* ``R_0`` is the cell holding the start. After k steps a robot is within ``v * i * dt``
+  of where it was i steps earlier, so ``R_k`` lies in the intersection over
+  ``i = 1..window`` of ``R_{k-i}`` dilated by ``v * i * dt``. A cell joins a dilation if
+  its centre is within ``v * i * dt + h * sqrt(2)`` of a centre in ``R_{k-i}`` (h the
+  cell size: two points of two cells are at most half a diagonal from their centres).
+  The long steps keep the set's growth close to ``v`` (one cell per step alone would
+  be ``h`` per step too fast); the one-step term keeps it out of walls.
+* A cell leaves ``R_k`` only if *all* of it collides after step k: its centre's
+  clearance from the static map (inflated by the robot's radius) is below
+  ``-h / sqrt(2)``, or a pedestrian's disc (plus the robot's radius) covers it.
+  Collisions between the step's ends (the simulator's swept test) are ignored, which
+  keeps the bound an upper one.
+* Step k can arrive if a cell of ``R_{k-1}`` lies within ``tolerance + v * dt + h /
+  sqrt(2)`` of the goal (the simulator counts an arrival anywhere along the step).
+
+An episode is **feasible** if some step up to the time limit can arrive; otherwise it is
+*trapped* (the set emptied: every way collides) or *too far* (the time ran out first).
+Other robots are not obstacles here (they could give way), which only loosens the bound.
+
+Cost: one Euclidean distance transform of the grid per step (scipy); a 4 x 4 m world
+at 2 cm over 273 steps takes about 0.3 s.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from jaxnav.eval.trajectory import Trajectories
+
+# Pedestrian models whose tracks do not depend on the robots (see jaxnav.sim.pedestrians).
+NON_REACTIVE = ("constant", "waypoints", "replay")
+
+
+@dataclasses.dataclass(frozen=True)
+class Ceiling:
+    """Per-agent verdicts of :func:`success_ceiling`.
+
+    Attributes:
+        arrival: (E, N) int, the earliest step any controller could arrive (a lower
+            bound on the true earliest), -1 where none can.
+        trapped: (E, N) int, the step after which every way has collided, -1 where
+            some way survives (an infeasible agent that is not trapped runs out of time).
+        max_v: (E, N) top speed the bound assumed (m/s).
+    """
+
+    arrival: np.ndarray
+    trapped: np.ndarray
+    max_v: np.ndarray
+
+    @property
+    def feasible(self) -> np.ndarray:
+        """(E, N) bool, some controller might arrive."""
+        return self.arrival >= 0
+
+    @property
+    def too_far(self) -> np.ndarray:
+        """(E, N) bool, infeasible without being trapped: the time limit runs out first."""
+        return (self.arrival < 0) & (self.trapped < 0)
+
+    @property
+    def rate(self) -> float:
+        """The bound on success: the fraction of agents some controller might bring
+        home."""
+        return float(np.mean(self.feasible))
+
+
+def _cell_centres(bounds: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    xmin, ymin, xmax, ymax = (float(v) for v in bounds)
+    nx = max(int(np.ceil((xmax - xmin) / h - 1e-9)), 1)
+    ny = max(int(np.ceil((ymax - ymin) / h - 1e-9)), 1)
+    return xmin + (np.arange(nx) + 0.5) * h, ymin + (np.arange(ny) + 0.5) * h
+
+
+def reachable_arrival(
+    world: dict[str, np.ndarray],
+    start: np.ndarray,
+    goal: np.ndarray,
+    radius: float,
+    max_v: float,
+    dt: float,
+    tolerance: float,
+    ped_pos: np.ndarray,
+    ped_radius: np.ndarray,
+    ped_mask: np.ndarray,
+    resolution: float = 0.02,
+    window: int = 8,
+    sets: list | None = None,
+) -> tuple[int, int]:
+    """The earliest step one robot could arrive, by the reachable-set bound above.
+
+    Args:
+        world: one episode's static map (as :func:`jaxnav.eval.rollout.static_world`
+            gives it, no episode axis).
+        start, goal: (2,) m. radius: robot radius (m). max_v: top speed (m/s).
+        dt: s per step. tolerance: arrival distance (m).
+        ped_pos: (T+1, M, 2) pedestrian centres at the start and after each step (T
+            steps: the time limit). ped_radius, ped_mask: (M,).
+        resolution: grid cell size h (m). Smaller is tighter and slower.
+        window: the longest dilation, in steps (see the module docstring).
+        sets: if a list, each step's reachable cells ``(ny, nx)`` bool are appended
+            (index k: after step k), with the grid's origin and h first as a tuple.
+
+    Returns:
+        ``(arrival, trapped)``: the earliest step that can arrive (-1: none within T) and
+        the step at which every way has collided (-1: never).
+    """
+    from scipy.ndimage import distance_transform_edt
+
+    from jaxnav.eval.shortest_path import clearance_field
+
+    h = float(resolution)
+    half = h / np.sqrt(2.0)
+    field, origin = clearance_field(world, h, inflate=radius)
+    static_free = field >= -half  # the cell may hold a collision-free centre
+    xs, ys = _cell_centres(np.asarray(world["bounds"]), h)
+    gx, gy = np.meshgrid(xs, ys)  # (ny, nx)
+    ny, nx = static_free.shape
+    ix = int(np.clip(np.floor((start[0] - origin[0]) / h), 0, nx - 1))
+    iy = int(np.clip(np.floor((start[1] - origin[1]) / h), 0, ny - 1))
+    reach = np.zeros((ny, nx), bool)
+    reach[iy, ix] = True
+    goal_dist = np.hypot(gx - goal[0], gy - goal[1])
+    arrive_within = tolerance + max_v * dt + half
+    peds = np.asarray(ped_pos)[:, np.asarray(ped_mask, bool)]  # (T+1, M', 2)
+    reach_r = np.asarray(ped_radius)[np.asarray(ped_mask, bool)] + radius  # (M',)
+    if sets is not None:
+        sets.append((origin, h))
+        sets.append(reach.copy())
+    history: list[np.ndarray] = []  # distance (cells) to R_{k-1}, R_{k-2}, ...
+    for k in range(1, peds.shape[0]):
+        if np.any(goal_dist[reach] <= arrive_within):
+            return k, -1
+        history.insert(0, distance_transform_edt(~reach))
+        del history[window:]
+        nxt = static_free.copy()
+        for i, dist in enumerate(history, start=1):
+            nxt &= dist <= (max_v * i * dt + 2 * half) / h
+        for (px, py), r in zip(peds[k], reach_r):
+            nxt &= np.hypot(gx - px, gy - py) + half >= r
+        reach = nxt
+        if sets is not None:
+            sets.append(reach.copy())
+        if not reach.any():
+            return -1, k
+    return -1, -1
+
+
+def success_ceiling(
+    traj: Trajectories, resolution: float = 0.02, window: int = 8, max_v: float | None = None
+) -> Ceiling:
+    """The bound for every agent of recorded episodes (any controller's: only the map,
+    the starts, goals and radii, the pedestrian tracks and the time limit are read).
+
+    The caller vouches that the pedestrians did not react to the robots
+    (:data:`NON_REACTIVE`); with a reacting crowd the tracks would be the recorded
+    controller's, not fixed. ``max_v``: assume this top speed (m/s) instead of each
+    agent's own.
+    """
+    e_count, _, n_count, _ = traj.pos.shape
+    arrival = np.full((e_count, n_count), -1, int)
+    trapped = np.full((e_count, n_count), -1, int)
+    speeds = np.asarray(traj.max_v, float) if max_v is None else np.full((e_count, n_count), max_v)
+    for e in range(e_count):
+        world = {k: v[e] for k, v in traj.world.items()}
+        for n in range(n_count):
+            arrival[e, n], trapped[e, n] = reachable_arrival(
+                world,
+                traj.start[e, n],
+                traj.goal[e, n],
+                float(traj.radius[e, n]),
+                float(speeds[e, n]),
+                traj.dt,
+                traj.goal_tolerance,
+                traj.ped_pos[e],
+                traj.ped_radius[e],
+                traj.ped_mask[e],
+                resolution,
+                window,
+            )
+    return Ceiling(arrival, trapped, speeds)
+
+
+__all__ = ["NON_REACTIVE", "Ceiling", "reachable_arrival", "success_ceiling"]
