@@ -142,18 +142,39 @@ def reachable_arrival(
     if sets is not None:
         sets.append((origin, h))
         sets.append(reach.copy())
-    history: list[np.ndarray] = []  # distance (cells) to R_{k-1}, R_{k-2}, ...
+    # Every dilation reaches at most `most` cells, so each step is computed on the box
+    # around the set grown by that much (its distances are exact there: the box holds
+    # every cell of the set) and the rest of the grid is left alone.
+    most = int(np.ceil((max_v * window * dt + 2 * half) / h)) + 1
+    history: list[tuple] = []  # (box, distance in cells to R_{k-i}) for i = 1, 2, ...
     for k in range(1, peds.shape[0]):
         if np.any(goal_dist[reach] <= arrive_within):
             return k, -1
-        history.insert(0, distance_transform_edt(~reach))
+        ys, xs = np.nonzero(reach)
+        box = (
+            max(ys.min() - most, 0),
+            min(ys.max() + most + 1, ny),
+            max(xs.min() - most, 0),
+            min(xs.max() + most + 1, nx),
+        )
+        y0, y1, x0, x1 = box
+        history.insert(0, (box, distance_transform_edt(~reach[y0:y1, x0:x1])))
         del history[window:]
-        nxt = static_free.copy()
-        for i, dist in enumerate(history, start=1):
-            nxt &= dist <= (max_v * i * dt + 2 * half) / h
+        nxt = static_free[y0:y1, x0:x1].copy()
+        for i, ((a0, a1, b0, b1), dist) in enumerate(history, start=1):
+            near = np.zeros_like(nxt)  # outside an older box: farther than any dilation
+            oy0, oy1, ox0, ox1 = max(y0, a0), min(y1, a1), max(x0, b0), min(x1, b1)
+            if oy0 < oy1 and ox0 < ox1:
+                near[oy0 - y0 : oy1 - y0, ox0 - x0 : ox1 - x0] = (
+                    dist[oy0 - a0 : oy1 - a0, ox0 - b0 : ox1 - b0]
+                    <= (max_v * i * dt + 2 * half) / h
+                )
+            nxt &= near
+        cx, cy = gx[y0:y1, x0:x1], gy[y0:y1, x0:x1]
         for (px, py), r in zip(peds[k], reach_r):
-            nxt &= np.hypot(gx - px, gy - py) + half >= r
-        reach = nxt
+            nxt &= np.hypot(cx - px, cy - py) + half >= r
+        reach = np.zeros_like(reach)
+        reach[y0:y1, x0:x1] = nxt
         if sets is not None:
             sets.append(reach.copy())
         if not reach.any():
