@@ -15,13 +15,16 @@ how the infeasible episodes are lost (every way collides / out of time) and each
 controller's success with a 95% Wilson interval / collisions (``stand``'s collisions:
 how often the pedestrians walk into a robot that does nothing). ``--speeds`` repeats the bound for
 other top speeds on the same tracks (the suite's time limit stays the burger's).
-The seconds the bound took are printed apart from the rollouts'.
+The seconds the bound took are printed apart from the rollouts'. ``--pictures DIR``
+draws, with the last controller's robot, one episode every controller loses (trapped)
+and one the last controller lost that the bound leaves open.
 """
 
 from __future__ import annotations
 
 import argparse
 import time
+from pathlib import Path
 
 CONTROLLERS = "stand,straight,orca,dwa,turtlebot3-generalist"
 
@@ -46,6 +49,7 @@ def main() -> None:
     ap.add_argument("--speeds", default="", help="extra top speeds (m/s) for the bound")
     ap.add_argument("--resolution", type=float, default=0.02, help="grid cell (m)")
     ap.add_argument("--window", type=int, default=8, help="longest dilation (steps)")
+    ap.add_argument("--pictures", default="", help="folder for two reachable-set pictures")
     args = ap.parse_args()
 
     names = [c for c in args.controllers.split(",") if c]
@@ -70,6 +74,7 @@ def main() -> None:
             traj, _, wall, _ = rollout_suite(loaded, cfg, suite.keys(args.episodes, args.seed))
             walls += wall
             traj0 = traj if traj0 is None else traj0
+            last = (c, traj)
             if not np.allclose(traj.ped_pos, traj0.ped_pos, atol=1e-5):
                 raise SystemExit(f"{name}: the pedestrian tracks differ between controllers")
             rate = float(np.mean(traj.success))
@@ -90,6 +95,51 @@ def main() -> None:
             row.append(f"{success_ceiling(traj0, args.resolution, args.window, s).rate:.3f}")
         print("| " + " | ".join(row + cells) + " |", flush=True)
         print(f"<!-- {name}: rollouts {walls:.0f} s, compile included -->", flush=True)
+        if args.pictures:
+            _pictures(Path(args.pictures), name, *last, ceiling, args)
+
+
+def _pictures(out: Path, suite: str, controller: str, traj, ceiling, args) -> None:
+    """A trapped episode and one ``controller`` lost although the bound leaves it open."""
+    import numpy as np
+
+    from jaxnav.eval.feasibility import reachable_arrival
+    from jaxnav.eval.pictures import plot_reachable
+
+    out.mkdir(parents=True, exist_ok=True)
+    trapped = np.flatnonzero(ceiling.trapped[:, 0] >= 0)
+    lost = np.flatnonzero(ceiling.feasible[:, 0] & (traj.collision_kind[:, 0] > 0))
+    for kind, found in (("trapped", trapped), ("open", lost)):
+        if not found.size:
+            continue
+        e = int(found[0])
+        sets: list = []
+        reachable_arrival(
+            {k: v[e] for k, v in traj.world.items()},
+            traj.start[e, 0],
+            traj.goal[e, 0],
+            float(traj.radius[e, 0]),
+            float(traj.max_v[e, 0]),
+            traj.dt,
+            traj.goal_tolerance,
+            traj.ped_pos[e],
+            traj.ped_radius[e],
+            traj.ped_mask[e],
+            args.resolution,
+            args.window,
+            sets=sets,
+        )
+        hit = int(traj.steps[e, 0])
+        if kind == "trapped":
+            end = int(ceiling.trapped[e, 0])
+            steps, what = [max(end // 3, 1), max(2 * end // 3, 1), end], "every way collides"
+        else:
+            end = hit
+            steps = [max(hit - 10, 1), max(hit - 5, 1), hit]
+            what = f"{controller} collides; some way arrives from step {ceiling.arrival[e, 0]}"
+        path = out / f"reachable_{suite}_{kind}_{e}.png"
+        title = f"{suite}, episode {e}: {what} (step {end})"
+        print(f"wrote {plot_reachable(traj, e, sets, steps, path, title)}")
 
 
 if __name__ == "__main__":

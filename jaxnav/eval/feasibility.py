@@ -114,7 +114,8 @@ def reachable_arrival(
         resolution: grid cell size h (m). Smaller is tighter and slower.
         window: the longest dilation, in steps (see the module docstring).
         sets: if a list, each step's reachable cells ``(ny, nx)`` bool are appended
-            (index k: after step k), with the grid's origin and h first as a tuple.
+            (index k: after step k), with the grid's origin and h first as a tuple; the
+            steps then go on past the earliest arrival, to the time limit (pictures).
 
     Returns:
         ``(arrival, trapped)``: the earliest step that can arrive (-1: none within T) and
@@ -147,9 +148,12 @@ def reachable_arrival(
     # every cell of the set) and the rest of the grid is left alone.
     most = int(np.ceil((max_v * window * dt + 2 * half) / h)) + 1
     history: list[tuple] = []  # (box, distance in cells to R_{k-i}) for i = 1, 2, ...
+    arrival = -1
     for k in range(1, peds.shape[0]):
-        if np.any(goal_dist[reach] <= arrive_within):
-            return k, -1
+        if arrival < 0 and np.any(goal_dist[reach] <= arrive_within):
+            arrival = k
+            if sets is None:
+                return k, -1
         ys, xs = np.nonzero(reach)
         box = (
             max(ys.min() - most, 0),
@@ -178,8 +182,8 @@ def reachable_arrival(
         if sets is not None:
             sets.append(reach.copy())
         if not reach.any():
-            return -1, k
-    return -1, -1
+            return (arrival, -1) if arrival >= 0 else (-1, k)
+    return arrival, -1
 
 
 def success_ceiling(

@@ -23,6 +23,7 @@ __all__ = [
     "pca_2d",
     "plot_comparison",
     "plot_embedding",
+    "plot_reachable",
     "plot_trajectories",
     "save_gif",
 ]
@@ -204,6 +205,51 @@ def _draw_episode(
         if traj.collision_kind[e, n] > 0:
             ax.plot(*p[-1], "X", color="red", ms=12, mec="black", mew=0.8)
     return lc
+
+
+def plot_reachable(
+    traj: Trajectories, e: int, sets: list, steps: list[int], path: str | Path, title: str = ""
+) -> Path:
+    """Panels of episode ``e`` at each of ``steps``: the cells any controller could occupy
+    then (``sets`` from :func:`jaxnav.eval.feasibility.reachable_arrival`, its robot 0),
+    the pedestrians there and where the recorded robot was (a cross once it collided)."""
+    import matplotlib.patches as mpatches
+
+    plt = _pyplot()
+    (origin, h), reach = sets[0], sets[1:]
+    fig, axes = plt.subplots(
+        1, len(steps), figsize=(4.2 * len(steps), 4.6), squeeze=False, layout="constrained"
+    )
+    col, r = COLORS[0], float(traj.radius[e, 0])
+    for ax, k in zip(axes[0], steps):
+        _draw_world(ax, traj.world, e)
+        cells = reach[min(k, len(reach) - 1)]
+        ny, nx = cells.shape
+        extent = (origin[0], origin[0] + nx * h, origin[1], origin[1] + ny * h)
+        ax.imshow(
+            np.where(cells, 1.0, np.nan), origin="lower", extent=extent, cmap="Blues",
+            vmin=0.0, vmax=1.6, alpha=0.8, interpolation="nearest",
+        )  # fmt: skip
+        for m in range(traj.ped_pos.shape[2]):
+            if traj.ped_mask[e, m]:
+                q = traj.ped_pos[e, k, m]
+                ax.add_patch(
+                    mpatches.Circle(q, traj.ped_radius[e, m], fc=_PED_MAP, ec="dimgray", lw=1)
+                )
+        stop = int(traj.steps[e, 0])
+        p = traj.pos[e, min(k, stop), 0]
+        ax.add_patch(mpatches.Circle(p, r, fill=False, ec=col, lw=1.5))
+        if k >= stop and traj.collision_kind[e, 0] > 0:
+            ax.plot(*p, "X", color="red", ms=11, mec="black", mew=0.8)
+        ax.plot(*traj.start[e, 0], "o", color=col, ms=7, mec="black", mew=0.8)
+        ax.plot(*traj.goal[e, 0], "*", color=col, ms=13, mec="black", mew=0.8)
+        ax.set_title(f"t = {k * traj.dt:.1f} s", fontsize=11)
+    handles = [
+        mpatches.Patch(color=plt.get_cmap("Blues")(0.6), label="reachable by any controller"),
+        mpatches.Patch(fc=_PED_MAP, ec="dimgray", label="pedestrian"),
+        mpatches.Patch(fill=False, ec=col, label="the recorded robot"),
+    ]
+    return _finish(fig, plt, Path(path), handles, 3, title)
 
 
 def plot_trajectories(
