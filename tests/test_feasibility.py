@@ -109,7 +109,7 @@ def stage4_straight():
     return traj, cfg
 
 
-def test_the_simulators_robots_stay_inside_the_reachable_sets(stage4_straight):
+def test_the_simulators_robots_stay_inside_the_reachable_sets(stage4_straight, tmp_path):
     """Soundness: a real diff-drive robot's every position before it collided lies in a
     cell of that step's set, and a real arrival is never earlier than the bound's."""
     from jaxnav.eval.feasibility import success_ceiling
@@ -140,6 +140,10 @@ def test_the_simulators_robots_stay_inside_the_reachable_sets(stage4_straight):
         for k in range(min(last + 1, len(reach))):
             ix, iy = np.floor((t.pos[e, k, 0] - origin) / h).astype(int)
             assert reach[k][iy, ix], (e, k)
+    from jaxnav.eval.pictures import plot_reachable
+
+    png = plot_reachable(t, e, sets, [1, 10, len(reach) - 1], tmp_path / "reach.png", "x")
+    assert png.stat().st_size > 1000
     assert 0.0 < ceiling.rate <= 1.0
     slower = success_ceiling(t, max_v=0.5 * V)
     assert np.all(slower.arrival[slower.feasible] >= ceiling.arrival[slower.feasible])

@@ -41,7 +41,8 @@ continuous actions turns in place to a carrot more than ROTATE degrees off its h
 (:mod:`jaxnav.deploy.route`: a global planner in front of a local one).
 ``ceiling=true`` bounds, on each suite whose pedestrians ignore the robot (``stage4``,
 ``replay``), the success any controller at the robot's top speed could reach
-(:mod:`jaxnav.eval.feasibility`; about 0.15 s per episode), beside each controller's.
+(:mod:`jaxnav.eval.feasibility`; about 0.1 s per stage4 episode, 1 s per replay one),
+beside each controller's.
 """
 
 from __future__ import annotations

@@ -31,8 +31,9 @@ An episode is **feasible** if some step up to the time limit can arrive; otherwi
 *trapped* (the set emptied: every way collides) or *too far* (the time ran out first).
 Other robots are not obstacles here (they could give way), which only loosens the bound.
 
-Cost: one Euclidean distance transform of the grid per step (scipy); a 4 x 4 m world
-at 2 cm over 273 steps takes about 0.3 s.
+Cost: one Euclidean distance transform per step (scipy), on the box around the set
+grown by the longest dilation: about 0.08 s for a stage4 episode (4 x 4 m at 2 cm, 273
+steps) and 1 s for a replay one (8 x 8 m, 546 steps) on a shared 2-core CPU.
 """
 
 from __future__ import annotations
