@@ -10,8 +10,9 @@ For each suite (its pedestrians must ignore the robot: ``constant``, ``waypoints
 ``replay`` motion) the frozen worlds are run once per controller (perfect sensors) and
 :func:`jaxnav.eval.feasibility.success_ceiling` bounds, from the recorded pedestrian
 tracks, the success of every controller whose speed never exceeds the robot's top
-speed: holonomic or differential drive, knowing the future. The table gives the bound,
-how the infeasible episodes are lost (every way collides / out of time) and each
+speed (and, for a forward-only diff drive such as the burger, whose turns never exceed
+its top turn rate; the ``holonomic`` column drops that), knowing the future. The table
+gives the bound, how the infeasible episodes are lost (every way collides / out of time) and each
 controller's success with a 95% Wilson interval / collisions (``stand``'s collisions:
 how often the pedestrians walk into a robot that does nothing). ``--speeds`` repeats the bound for
 other top speeds on the same tracks (the suite's time limit stays the burger's).
@@ -37,7 +38,7 @@ def main() -> None:
     from jaxnav.config import SensorConfig
     from jaxnav.eval.controller import load_controller
     from jaxnav.eval.evaluate import rollout_suite
-    from jaxnav.eval.feasibility import NON_REACTIVE, success_ceiling
+    from jaxnav.eval.feasibility import NON_REACTIVE, success_ceiling, turn_limit
     from jaxnav.eval.metrics import wilson_interval
     from jaxnav.eval.suites import get_suite, suite_env
 
@@ -54,7 +55,7 @@ def main() -> None:
 
     names = [c for c in args.controllers.split(",") if c]
     speeds = [float(s) for s in args.speeds.split(",") if s]
-    head = ["suite", "bound", "trapped", "too far", "bound s"]
+    head = ["suite", "bound", "trapped", "too far", "bound s", "holonomic"]
     head += [f"bound @ {s:g} m/s" for s in speeds] + names
     print("| " + " | ".join(head) + " |")
     print("|" + " --- |" * len(head))
@@ -74,7 +75,7 @@ def main() -> None:
             traj, _, wall, _ = rollout_suite(loaded, cfg, suite.keys(args.episodes, args.seed))
             walls += wall
             traj0 = traj if traj0 is None else traj0
-            last = (c, traj)
+            last, max_w = (c, traj), turn_limit(cfg)
             if not np.allclose(traj.ped_pos, traj0.ped_pos, atol=1e-5):
                 raise SystemExit(f"{name}: the pedestrian tracks differ between controllers")
             rate = float(np.mean(traj.success))
@@ -82,17 +83,20 @@ def main() -> None:
             hit = float(np.mean(traj.collision_kind > 0))
             cells.append(f"{rate:.3f} [{lo:.2f}, {hi:.2f}] / {hit:.3f}")
         t = time.perf_counter()
-        ceiling = success_ceiling(traj0, args.resolution, args.window)
+        ceiling = success_ceiling(traj0, args.resolution, args.window, max_w=max_w)
         bound_s = time.perf_counter() - t
+        holonomic = success_ceiling(traj0, args.resolution, args.window)
         row = [
             f"{name} ({traj0.success.size})",
             f"**{ceiling.rate:.3f}**",
             f"{np.mean(ceiling.trapped >= 0):.3f}",
             f"{np.mean(ceiling.too_far):.3f}",
             f"{bound_s:.0f}",
+            f"{holonomic.rate:.3f}",
         ]
-        for s in speeds:
-            row.append(f"{success_ceiling(traj0, args.resolution, args.window, s).rate:.3f}")
+        for v in speeds:
+            bound = success_ceiling(traj0, args.resolution, args.window, v, max_w)
+            row.append(f"{bound.rate:.3f}")
         print("| " + " | ".join(row + cells) + " |", flush=True)
         print(f"<!-- {name}: rollouts {walls:.0f} s, compile included -->", flush=True)
         if args.pictures:
@@ -128,6 +132,8 @@ def _pictures(out: Path, suite: str, controller: str, traj, ceiling, args) -> No
             args.resolution,
             args.window,
             sets=sets,
+            heading=None if ceiling.max_w is None else float(traj.theta[e, 0, 0]),
+            max_w=np.inf if ceiling.max_w is None else ceiling.max_w,
         )
         hit = int(traj.steps[e, 0])
         if kind == "trapped":

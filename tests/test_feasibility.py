@@ -95,6 +95,33 @@ def test_a_pedestrian_sweeping_the_room_catches_a_slow_robot():
     assert arrival == 1 and trapped == -1
 
 
+def test_heading_reach_by_hand():
+    from jaxnav.eval.feasibility import heading_reach
+
+    w = 2.84  # a burger's rad/s: pi / w = 1.106 s to face backwards
+    ahead, side, behind = heading_reach(np.array([0.0, np.pi / 2, np.pi]), 2.0, V, w)
+    assert ahead == pytest.approx(V * 2.0)
+    # sideways: v * (sin(pi/2) / w + t - pi / (2 w)); behind: v * (t - (pi - 1) / w)
+    assert side == pytest.approx(V * (1 / w + 2.0 - np.pi / (2 * w)))
+    assert behind == pytest.approx(V * (2.0 - (np.pi - 1) / w))
+    # before the heading can come within 90 degrees of a direction, none of it
+    assert heading_reach(np.array([np.pi]), 0.5, V, w)[0] == 0.0
+    arc = V * (np.sin(1.0) - np.sin(1.0 - w * 0.3)) / w  # still turning towards 1 rad
+    np.testing.assert_allclose(heading_reach(np.array([1.0, -1.0]), 0.3, V, w), [arc, arc])
+    assert heading_reach(np.array([3.0]), 1.0, V, np.inf)[0] == pytest.approx(V)
+
+
+def test_a_robot_facing_away_must_turn_first():
+    # 1 m behind the robot: holonomic 0.8 / 0.044 = 18.2 -> 19 steps; a burger turning in
+    # place first (1.106 s) and driving 3.64 s needs 24, and the bound counts the arc
+    start, goal = (2.0, 2.0), (1.0, 2.0)
+    holonomic, _ = _arrive(_world(), start, goal, _far_away(60))
+    diff, _ = _arrive(_world(), start, goal, _far_away(60), heading=0.0, max_w=2.84)
+    facing, _ = _arrive(_world(), start, goal, _far_away(60), heading=np.pi, max_w=2.84)
+    assert holonomic <= 19 and facing == holonomic
+    assert holonomic + 2 <= diff <= 24
+
+
 @pytest.fixture(scope="module")
 def stage4_straight():
     """Six stage4 worlds driven by the straight-line baseline on the simulator."""
@@ -112,10 +139,15 @@ def stage4_straight():
 def test_the_simulators_robots_stay_inside_the_reachable_sets(stage4_straight, tmp_path):
     """Soundness: a real diff-drive robot's every position before it collided lies in a
     cell of that step's set, and a real arrival is never earlier than the bound's."""
-    from jaxnav.eval.feasibility import success_ceiling
+    from jaxnav.eval.feasibility import success_ceiling, turn_limit
 
-    t, _ = stage4_straight
-    ceiling = success_ceiling(t)
+    t, cfg = stage4_straight
+    max_w = turn_limit(cfg)  # a burger: forward-only diff drive
+    assert max_w == pytest.approx(2.84)
+    ceiling = success_ceiling(t, max_w=max_w)
+    holonomic = success_ceiling(t)
+    assert np.all(ceiling.arrival[ceiling.feasible] >= holonomic.arrival[ceiling.feasible])
+    assert np.all(holonomic.feasible | ~ceiling.feasible)
     assert np.all(~t.success | (ceiling.feasible & (ceiling.arrival <= t.steps)))
     for e in range(t.num_episodes):
         sets: list = []
@@ -132,6 +164,8 @@ def test_the_simulators_robots_stay_inside_the_reachable_sets(stage4_straight, t
             t.ped_radius[e],
             t.ped_mask[e],
             sets=sets,
+            heading=float(t.theta[e, 0, 0]),
+            max_w=max_w,
         )
         (origin, h), reach = sets[0], sets[1:]
         # positions after steps 0..k-1 of a robot that collided at step k (it stays put
@@ -145,7 +179,7 @@ def test_the_simulators_robots_stay_inside_the_reachable_sets(stage4_straight, t
     png = plot_reachable(t, e, sets, [1, 10, len(reach) - 1], tmp_path / "reach.png", "x")
     assert png.stat().st_size > 1000
     assert 0.0 < ceiling.rate <= 1.0
-    slower = success_ceiling(t, max_v=0.5 * V)
+    slower = success_ceiling(t, max_v=0.5 * V, max_w=max_w)
     assert np.all(slower.arrival[slower.feasible] >= ceiling.arrival[slower.feasible])
 
 

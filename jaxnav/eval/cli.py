@@ -363,17 +363,19 @@ def _ceiling(res, cache: dict) -> dict | None:
     suite and robot; None where it does not apply (no pedestrians, or ones that react)."""
     import numpy as np
 
-    from jaxnav.eval.feasibility import NON_REACTIVE, success_ceiling
+    from jaxnav.eval.feasibility import NON_REACTIVE, success_ceiling, turn_limit
 
     sc, t = res.env.scenario, res.traj
     if sc.max_pedestrians == 0 or sc.pedestrian_motion not in NON_REACTIVE:
         return None
-    key = (res.suite, t.radius.tobytes(), t.max_v.tobytes(), t.ped_pos.shape, t.dt)
+    max_w = turn_limit(res.env)
+    key = (res.suite, t.radius.tobytes(), t.max_v.tobytes(), max_w, t.ped_pos.shape, t.dt)
     if key not in cache:
         start = time.perf_counter()
-        c = success_ceiling(t)
+        c = success_ceiling(t, max_w=max_w)
         cache[key] = {
             "success": c.rate,
+            "kinematics": "holonomic" if max_w is None else f"forward-only, max_w {max_w:g} rad/s",
             "trapped": float(np.mean(c.trapped >= 0)),
             "too_far": float(np.mean(c.too_far)),
             "seconds": round(time.perf_counter() - start, 1),

@@ -3,11 +3,12 @@
 A suite whose pedestrians ignore the robot (``pedestrian_motion`` ``constant``,
 ``waypoints`` or ``replay``: they bounce off the static map only) fixes their tracks
 before the robot moves, so whether *some* controller could reach the goal in time is a
-question about the map, the tracks and the robot's top speed alone. This module answers
+question about the map, the tracks and the robot's limits alone. This module answers
 it from above: an episode it calls infeasible is lost by **every** controller whose
-speed never exceeds ``max_v`` (holonomic or differential drive, with any sensing,
-knowing the future), so the fraction it calls feasible bounds the success any policy
-can reach on those worlds. It says nothing about how to reach the bound.
+speed never exceeds ``max_v`` (and, for a forward-only diff drive, whose turn rate never
+exceeds ``max_w``), with any sensing, knowing the future; so the fraction it calls
+feasible bounds the success any policy can reach on those worlds. It says nothing about
+how to reach the bound.
 
 The reasoning is a reachable set on a grid, over-approximated so that no point a robot
 could occupy is ever dropped:
@@ -26,6 +27,15 @@ could occupy is ever dropped:
   keeps the bound an upper one.
 * Step k can arrive if a cell of ``R_{k-1}`` lies within ``tolerance + v * dt + h /
   sqrt(2)`` of the goal (the simulator counts an arrival anywhere along the step).
+
+* A differential-drive robot that cannot reverse (``min_v >= 0``) turns at most
+  ``max_w``: its heading after s seconds is within ``max_w * s`` of the start's, so its
+  displacement from the start along any direction a off that heading is at most
+  ``v * integral_0^t max(cos(max(a - max_w * s, 0)), 0) ds`` (:func:`heading_reach`).
+  Every set is cut to those half-planes (72 directions): what lies behind the robot
+  is up to ``v * (pi - 1) / max_w`` nearer the start than a holonomic robot could go
+  (0.18 m for a burger), the turn it must make first.
+  With ``heading=None`` the robot is taken as holonomic.
 
 An episode is **feasible** if some step up to the time limit can arrive; otherwise it is
 *trapped* (the set emptied: every way collides) or *too far* (the time ran out first).
@@ -46,6 +56,8 @@ from jaxnav.eval.trajectory import Trajectories
 
 # Pedestrian models whose tracks do not depend on the robots (see jaxnav.sim.pedestrians).
 NON_REACTIVE = ("constant", "waypoints", "replay")
+# directions (rad, off the start heading) of the half-planes a diff-drive set is cut to
+_DIRECTIONS = np.linspace(-np.pi, np.pi, 72, endpoint=False)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -58,11 +70,14 @@ class Ceiling:
         trapped: (E, N) int, the step after which every way has collided, -1 where
             some way survives (an infeasible agent that is not trapped runs out of time).
         max_v: (E, N) top speed the bound assumed (m/s).
+        max_w: the top turn rate of a forward-only diff drive it assumed (rad/s), None
+            for a holonomic robot.
     """
 
     arrival: np.ndarray
     trapped: np.ndarray
     max_v: np.ndarray
+    max_w: float | None = None
 
     @property
     def feasible(self) -> np.ndarray:
@@ -88,6 +103,22 @@ def _cell_centres(bounds: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]
     return xmin + (np.arange(nx) + 0.5) * h, ymin + (np.arange(ny) + 0.5) * h
 
 
+def heading_reach(angle: np.ndarray, t: float, max_v: float, max_w: float) -> np.ndarray:
+    """The farthest (m) a forward-only diff-drive robot (speed <= ``max_v``, turn rate <=
+    ``max_w``) can be from its start after ``t`` s along directions ``angle`` (rad, off
+    its starting heading): ``max_v * integral_0^t max(cos(max(|angle| - max_w s, 0)), 0)
+    ds``, in closed form. Sound for any speed and turn profile (acceleration limits
+    only shrink it)."""
+    a = np.abs((np.asarray(angle, float) + np.pi) % (2 * np.pi) - np.pi)  # [0, pi]
+    if not np.isfinite(max_w):
+        return np.full_like(a, max_v * t)
+    facing = a / max_w  # s until the heading can point along the direction
+    s1 = np.clip((a - np.pi / 2) / max_w, 0.0, t)  # before it, the direction is behind
+    s2 = np.minimum(t, facing)
+    turning = (np.sin(a - max_w * s1) - np.sin(a - max_w * s2)) / max_w
+    return max_v * (np.where(s2 > s1, turning, 0.0) + np.maximum(t - facing, 0.0))
+
+
 def reachable_arrival(
     world: dict[str, np.ndarray],
     start: np.ndarray,
@@ -102,6 +133,8 @@ def reachable_arrival(
     resolution: float = 0.02,
     window: int = 8,
     sets: list | None = None,
+    heading: float | None = None,
+    max_w: float = np.inf,
 ) -> tuple[int, int]:
     """The earliest step one robot could arrive, by the reachable-set bound above.
 
@@ -117,6 +150,9 @@ def reachable_arrival(
         sets: if a list, each step's reachable cells ``(ny, nx)`` bool are appended
             (index k: after step k), with the grid's origin and h first as a tuple; the
             steps then go on past the earliest arrival, to the time limit (pictures).
+        heading, max_w: a forward-only diff-drive robot's starting heading (rad) and
+            top turn rate (rad/s): the sets are cut to what its turns allow
+            (:func:`heading_reach`). None: holonomic (or one that reverses).
 
     Returns:
         ``(arrival, trapped)``: the earliest step that can arrive (-1: none within T) and
@@ -176,6 +212,12 @@ def reachable_arrival(
                 )
             nxt &= near
         cx, cy = gx[y0:y1, x0:x1], gy[y0:y1, x0:x1]
+        if heading is not None:  # a cell stays if some point of it is within every bound
+            # a point of a cell projects at most half a diagonal beyond its centre
+            far = heading_reach(_DIRECTIONS, k * dt, max_v, max_w) + half
+            ux, uy = np.cos(heading + _DIRECTIONS), np.sin(heading + _DIRECTIONS)
+            along = (cx - start[0])[..., None] * ux + (cy - start[1])[..., None] * uy
+            nxt &= np.all(along <= far, axis=-1)
         for (px, py), r in zip(peds[k], reach_r):
             nxt &= np.hypot(cx - px, cy - py) + half >= r
         reach = np.zeros_like(reach)
@@ -187,16 +229,33 @@ def reachable_arrival(
     return arrival, -1
 
 
+def turn_limit(cfg) -> float | None:
+    """The top turn rate (rad/s) that :func:`reachable_arrival` may use for the robots of
+    env config ``cfg``: a forward-only diff drive's ``max_w``; None for a holonomic
+    robot or one that reverses (no heading cut)."""
+    from jaxnav.sim.dynamics import robot_limits
+
+    limits = robot_limits(cfg.dynamics, cfg.robot)
+    forward_only = limits.kind == "diff" and limits.min_v >= 0
+    return float(limits.max_w) if forward_only else None
+
+
 def success_ceiling(
-    traj: Trajectories, resolution: float = 0.02, window: int = 8, max_v: float | None = None
+    traj: Trajectories,
+    resolution: float = 0.02,
+    window: int = 8,
+    max_v: float | None = None,
+    max_w: float | None = None,
 ) -> Ceiling:
     """The bound for every agent of recorded episodes (any controller's: only the map,
-    the starts, goals and radii, the pedestrian tracks and the time limit are read).
+    the starts and their headings, goals and radii, the pedestrian tracks and the time
+    limit are read).
 
     The caller vouches that the pedestrians did not react to the robots
     (:data:`NON_REACTIVE`); with a reacting crowd the tracks would be the recorded
     controller's, not fixed. ``max_v``: assume this top speed (m/s) instead of each
-    agent's own.
+    agent's own. ``max_w``: the robots are forward-only diff drives with this top turn
+    rate (rad/s; :func:`turn_limit` of the env config), None: holonomic.
     """
     e_count, _, n_count, _ = traj.pos.shape
     arrival = np.full((e_count, n_count), -1, int)
@@ -218,8 +277,17 @@ def success_ceiling(
                 traj.ped_mask[e],
                 resolution,
                 window,
+                heading=None if max_w is None else float(traj.theta[e, 0, n]),
+                max_w=np.inf if max_w is None else max_w,
             )
-    return Ceiling(arrival, trapped, speeds)
+    return Ceiling(arrival, trapped, speeds, max_w)
 
 
-__all__ = ["NON_REACTIVE", "Ceiling", "reachable_arrival", "success_ceiling"]
+__all__ = [
+    "NON_REACTIVE",
+    "Ceiling",
+    "heading_reach",
+    "reachable_arrival",
+    "success_ceiling",
+    "turn_limit",
+]
