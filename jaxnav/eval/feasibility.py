@@ -27,14 +27,13 @@ could occupy is ever dropped:
   keeps the bound an upper one.
 * Step k can arrive if a cell of ``R_{k-1}`` lies within ``tolerance + v * dt + h /
   sqrt(2)`` of the goal (the simulator counts an arrival anywhere along the step).
-
 * A differential-drive robot that cannot reverse (``min_v >= 0``) turns at most
   ``max_w``: its heading after s seconds is within ``max_w * s`` of the start's, so its
   displacement from the start along any direction a off that heading is at most
   ``v * integral_0^t max(cos(max(a - max_w * s, 0)), 0) ds`` (:func:`heading_reach`).
   Every set is cut to those half-planes (72 directions): what lies behind the robot
   is up to ``v * (pi - 1) / max_w`` nearer the start than a holonomic robot could go
-  (0.18 m for a burger), the turn it must make first.
+  (0.17 m for a burger), the turn it must make first.
   With ``heading=None`` the robot is taken as holonomic.
 
 An episode is **feasible** if some step up to the time limit can arrive; otherwise it is
@@ -186,6 +185,9 @@ def reachable_arrival(
     most = int(np.ceil((max_v * window * dt + 2 * half) / h)) + 1
     history: list[tuple] = []  # (box, distance in cells to R_{k-i}) for i = 1, 2, ...
     arrival = -1
+    if heading is not None:  # the half-planes' normals, and the cells known inside them
+        ux, uy = np.cos(heading + _DIRECTIONS), np.sin(heading + _DIRECTIONS)
+        turned = np.zeros((ny, nx), bool)
     for k in range(1, peds.shape[0]):
         if arrival < 0 and np.any(goal_dist[reach] <= arrive_within):
             arrival = k
@@ -213,11 +215,16 @@ def reachable_arrival(
             nxt &= near
         cx, cy = gx[y0:y1, x0:x1], gy[y0:y1, x0:x1]
         if heading is not None:  # a cell stays if some point of it is within every bound
+            # The bounds only grow with time, so a cell once inside stays inside: only
+            # the candidates not yet known to be are tested.
+            inside = turned[y0:y1, x0:x1]  # a view: marking it marks `turned`
+            iy, ix = np.nonzero(nxt & ~inside)
             # a point of a cell projects at most half a diagonal beyond its centre
             far = heading_reach(_DIRECTIONS, k * dt, max_v, max_w) + half
-            ux, uy = np.cos(heading + _DIRECTIONS), np.sin(heading + _DIRECTIONS)
-            along = (cx - start[0])[..., None] * ux + (cy - start[1])[..., None] * uy
-            nxt &= np.all(along <= far, axis=-1)
+            along = np.outer(cx[iy, ix] - start[0], ux) + np.outer(cy[iy, ix] - start[1], uy)
+            ok = np.all(along <= far, axis=-1)
+            inside[iy[ok], ix[ok]] = True
+            nxt[iy[~ok], ix[~ok]] = False
         for (px, py), r in zip(peds[k], reach_r):
             nxt &= np.hypot(cx - px, cy - py) + half >= r
         reach = np.zeros_like(reach)
