@@ -145,7 +145,8 @@ def _pictures(out: Path, suite: str, controller: str, traj, ceiling, args) -> No
             what = f"{controller} collides; some way arrives from step {ceiling.arrival[e, 0]}"
         path = out / f"reachable_{suite}_{kind}_{e}.png"
         title = f"{suite}, episode {e}: {what} (step {end})"
-        print(f"wrote {plot_reachable(traj, e, sets, steps, path, title)}")
+        zoom = 1.0 if kind == "trapped" else None  # a trapped robot barely moves
+        print(f"wrote {plot_reachable(traj, e, sets, steps, path, title, zoom)}")
 
 
 if __name__ == "__main__":

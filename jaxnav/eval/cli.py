@@ -40,7 +40,7 @@ continuous actions turns in place to a carrot more than ROTATE degrees off its h
 (default inf: never)
 (:mod:`jaxnav.deploy.route`: a global planner in front of a local one).
 ``ceiling=true`` bounds, on each suite whose pedestrians ignore the robot (``stage4``,
-``replay``), the success any controller at the robot's top speed could reach
+``replay``), the success any controller within the robot's limits could reach
 (:mod:`jaxnav.eval.feasibility`; about 0.1 s per stage4 episode, 1 s per replay one),
 beside each controller's.
 """
@@ -328,8 +328,9 @@ def run(controllers, suites, groups, out, episodes, seed, overrides, gif, opts, 
             if "ceiling" in extra:
                 c = extra["ceiling"]
                 print(
-                    f"  {name}: success ceiling {c['success']:.3f} for any controller at this "
-                    f"top speed (trapped {c['trapped']:.3f}, too far {c['too_far']:.3f})",
+                    f"  {name}: success ceiling {c['success']:.3f} for any controller within "
+                    f"this robot's limits (trapped {c['trapped']:.3f}, too far "
+                    f"{c['too_far']:.3f})",
                     flush=True,
                 )
     if len(rows) > 0:

@@ -208,11 +208,18 @@ def _draw_episode(
 
 
 def plot_reachable(
-    traj: Trajectories, e: int, sets: list, steps: list[int], path: str | Path, title: str = ""
+    traj: Trajectories,
+    e: int,
+    sets: list,
+    steps: list[int],
+    path: str | Path,
+    title: str = "",
+    zoom: float | None = None,
 ) -> Path:
     """Panels of episode ``e`` at each of ``steps``: the cells any controller could occupy
     then (``sets`` from :func:`jaxnav.eval.feasibility.reachable_arrival`, its robot 0),
-    the pedestrians there and where the recorded robot was (a cross once it collided)."""
+    the pedestrians there and where the recorded robot was (a cross once it collided).
+    ``zoom``: show only that many m round the start."""
     import matplotlib.patches as mpatches
 
     plt = _pyplot()
@@ -244,6 +251,9 @@ def plot_reachable(
         ax.plot(*traj.start[e, 0], "o", color=col, ms=7, mec="black", mew=0.8)
         ax.plot(*traj.goal[e, 0], "*", color=col, ms=13, mec="black", mew=0.8)
         ax.set_title(f"t = {k * traj.dt:.1f} s", fontsize=11)
+        if zoom is not None:
+            ax.set_xlim(traj.start[e, 0, 0] - zoom, traj.start[e, 0, 0] + zoom)
+            ax.set_ylim(traj.start[e, 0, 1] - zoom, traj.start[e, 0, 1] + zoom)
     handles = [
         mpatches.Patch(color=plt.get_cmap("Blues")(0.6), label="reachable by any controller"),
         mpatches.Patch(fc=_PED_MAP, ec="dimgray", label="pedestrian"),

@@ -188,8 +188,9 @@ def write_markdown(path: Path, records: list[dict], meta: dict, pictures: dict) 
         out += [
             "## Success ceiling",
             "",
-            "The most any controller at the robot's top speed could reach on these worlds, "
-            "knowing the pedestrians' future (a sound upper bound, "
+            "The most any controller within the robot's limits (its top speed; a "
+            "forward-only diff drive's turn rate) could reach on these worlds, knowing "
+            "the pedestrians' future (a sound upper bound, "
             "`jaxnav.eval.feasibility`): *trapped*, every way collides; *too far*, the "
             "time limit runs out first.",
             "",
