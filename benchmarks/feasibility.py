@@ -107,7 +107,7 @@ def _pictures(out: Path, suite: str, controller: str, traj, ceiling, args) -> No
     """A trapped episode and one ``controller`` lost although the bound leaves it open."""
     import numpy as np
 
-    from jaxnav.eval.feasibility import reachable_arrival
+    from jaxnav.eval.feasibility import episode_arrival
     from jaxnav.eval.pictures import plot_reachable
 
     out.mkdir(parents=True, exist_ok=True)
@@ -118,23 +118,7 @@ def _pictures(out: Path, suite: str, controller: str, traj, ceiling, args) -> No
             continue
         e = int(found[0])
         sets: list = []
-        reachable_arrival(
-            {k: v[e] for k, v in traj.world.items()},
-            traj.start[e, 0],
-            traj.goal[e, 0],
-            float(traj.radius[e, 0]),
-            float(traj.max_v[e, 0]),
-            traj.dt,
-            traj.goal_tolerance,
-            traj.ped_pos[e],
-            traj.ped_radius[e],
-            traj.ped_mask[e],
-            args.resolution,
-            args.window,
-            sets=sets,
-            heading=None if ceiling.max_w is None else float(traj.theta[e, 0, 0]),
-            max_w=np.inf if ceiling.max_w is None else ceiling.max_w,
-        )
+        episode_arrival(traj, e, 0, args.resolution, args.window, max_w=ceiling.max_w, sets=sets)
         hit = int(traj.steps[e, 0])
         if kind == "trapped":
             end = int(ceiling.trapped[e, 0])

@@ -139,7 +139,7 @@ def stage4_straight():
 def test_the_simulators_robots_stay_inside_the_reachable_sets(stage4_straight, tmp_path):
     """Soundness: a real diff-drive robot's every position before it collided lies in a
     cell of that step's set, and a real arrival is never earlier than the bound's."""
-    from jaxnav.eval.feasibility import success_ceiling, turn_limit
+    from jaxnav.eval.feasibility import episode_arrival, success_ceiling, turn_limit
 
     t, cfg = stage4_straight
     max_w = turn_limit(cfg)  # a burger: forward-only diff drive
@@ -151,22 +151,7 @@ def test_the_simulators_robots_stay_inside_the_reachable_sets(stage4_straight, t
     assert np.all(~t.success | (ceiling.feasible & (ceiling.arrival <= t.steps)))
     for e in range(t.num_episodes):
         sets: list = []
-        world = {k: v[e] for k, v in t.world.items()}
-        reachable_arrival(
-            world,
-            t.start[e, 0],
-            t.goal[e, 0],
-            float(t.radius[e, 0]),
-            float(t.max_v[e, 0]),
-            t.dt,
-            t.goal_tolerance,
-            t.ped_pos[e],
-            t.ped_radius[e],
-            t.ped_mask[e],
-            sets=sets,
-            heading=float(t.theta[e, 0, 0]),
-            max_w=max_w,
-        )
+        episode_arrival(t, e, max_w=max_w, sets=sets)
         (origin, h), reach = sets[0], sets[1:]
         # positions after steps 0..k-1 of a robot that collided at step k (it stays put
         # then) or arrived; the sets stop where the bound stops looking

@@ -247,6 +247,38 @@ def turn_limit(cfg) -> float | None:
     return float(limits.max_w) if forward_only else None
 
 
+def episode_arrival(
+    traj: Trajectories,
+    e: int,
+    n: int = 0,
+    resolution: float = 0.02,
+    window: int = 8,
+    max_v: float | None = None,
+    max_w: float | None = None,
+    sets: list | None = None,
+) -> tuple[int, int]:
+    """:func:`reachable_arrival` for agent ``n`` of recorded episode ``e`` (``max_v``:
+    instead of its own top speed; ``max_w``: a forward-only diff drive's turn rate from
+    its recorded starting heading, None: holonomic)."""
+    return reachable_arrival(
+        {k: v[e] for k, v in traj.world.items()},
+        traj.start[e, n],
+        traj.goal[e, n],
+        float(traj.radius[e, n]),
+        float(traj.max_v[e, n] if max_v is None else max_v),
+        traj.dt,
+        traj.goal_tolerance,
+        traj.ped_pos[e],
+        traj.ped_radius[e],
+        traj.ped_mask[e],
+        resolution,
+        window,
+        sets=sets,
+        heading=None if max_w is None else float(traj.theta[e, 0, n]),
+        max_w=np.inf if max_w is None else max_w,
+    )
+
+
 def success_ceiling(
     traj: Trajectories,
     resolution: float = 0.02,
@@ -267,32 +299,19 @@ def success_ceiling(
     e_count, _, n_count, _ = traj.pos.shape
     arrival = np.full((e_count, n_count), -1, int)
     trapped = np.full((e_count, n_count), -1, int)
-    speeds = np.asarray(traj.max_v, float) if max_v is None else np.full((e_count, n_count), max_v)
     for e in range(e_count):
-        world = {k: v[e] for k, v in traj.world.items()}
         for n in range(n_count):
-            arrival[e, n], trapped[e, n] = reachable_arrival(
-                world,
-                traj.start[e, n],
-                traj.goal[e, n],
-                float(traj.radius[e, n]),
-                float(speeds[e, n]),
-                traj.dt,
-                traj.goal_tolerance,
-                traj.ped_pos[e],
-                traj.ped_radius[e],
-                traj.ped_mask[e],
-                resolution,
-                window,
-                heading=None if max_w is None else float(traj.theta[e, 0, n]),
-                max_w=np.inf if max_w is None else max_w,
+            arrival[e, n], trapped[e, n] = episode_arrival(
+                traj, e, n, resolution, window, max_v, max_w
             )
+    speeds = np.asarray(traj.max_v, float) if max_v is None else np.full((e_count, n_count), max_v)
     return Ceiling(arrival, trapped, speeds, max_w)
 
 
 __all__ = [
     "NON_REACTIVE",
     "Ceiling",
+    "episode_arrival",
     "heading_reach",
     "reachable_arrival",
     "success_ceiling",
