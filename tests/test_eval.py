@@ -321,6 +321,10 @@ def test_cli_errors_are_one_line_exit_2(tmp_path):
             "error: episodes: expected an integer",
         ),
         (["baseline=straight", "suite=stage1", "colour=red"], "error: colour: unknown option"),
+        (
+            ["baseline=straight", "suite=stage4", "ceiling=yes"],
+            "error: ceiling: expected true or false",
+        ),
     ):
         from jaxnav.eval.cli import main
 
