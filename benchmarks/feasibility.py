@@ -1,6 +1,5 @@
 """How much success can any controller reach on a suite with moving obstacles? A sound
-upper bound beside what real controllers reach on the same worlds (RESULTS "Success
-ceilings").
+upper bound beside what real controllers reach on the same worlds (RESULTS round 20).
 
     python benchmarks/feasibility.py                                # stage4 and replay
     python benchmarks/feasibility.py --suites stage4 --episodes 50 --controllers stand
@@ -12,10 +11,11 @@ For each suite (its pedestrians must ignore the robot: ``constant``, ``waypoints
 tracks, the success of every controller whose speed never exceeds the robot's top
 speed (and, for a forward-only diff drive such as the burger, whose turns never exceed
 its top turn rate; the ``holonomic`` column drops that), knowing the future. The table
-gives the bound, how the infeasible episodes are lost (every way collides / out of time) and each
-controller's success with a 95% Wilson interval / collisions (``stand``'s collisions:
-how often the pedestrians walk into a robot that does nothing). ``--speeds`` repeats the bound for
-other top speeds on the same tracks (the suite's time limit stays the burger's).
+gives the bound, how the infeasible episodes are lost (every way collides / out of
+time) and each controller's success with a 95% Wilson interval / collisions
+(``stand``'s collisions: how often the pedestrians walk into a robot that does
+nothing). ``--speeds`` repeats the bound for other top speeds on the same tracks (the
+suite's time limit stays the burger's).
 The seconds the bound took are printed apart from the rollouts'. ``--pictures DIR``
 draws, with the last controller's robot, one episode every controller loses (trapped)
 and one the last controller lost that the bound leaves open.
@@ -74,8 +74,9 @@ def main() -> None:
             cfg = dataclasses.replace(cfg, sensors=SensorConfig())
             traj, _, wall, _ = rollout_suite(loaded, cfg, suite.keys(args.episodes, args.seed))
             walls += wall
-            traj0 = traj if traj0 is None else traj0
-            last, max_w = (c, traj), turn_limit(cfg)
+            if traj0 is None:  # the bound reads the first controller's episodes
+                traj0, max_w = traj, turn_limit(cfg)
+            last = (c, traj)
             if not np.allclose(traj.ped_pos, traj0.ped_pos, atol=1e-5):
                 raise SystemExit(f"{name}: the pedestrian tracks differ between controllers")
             rate = float(np.mean(traj.success))

@@ -95,13 +95,6 @@ class Ceiling:
         return float(np.mean(self.feasible))
 
 
-def _cell_centres(bounds: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
-    xmin, ymin, xmax, ymax = (float(v) for v in bounds)
-    nx = max(int(np.ceil((xmax - xmin) / h - 1e-9)), 1)
-    ny = max(int(np.ceil((ymax - ymin) / h - 1e-9)), 1)
-    return xmin + (np.arange(nx) + 0.5) * h, ymin + (np.arange(ny) + 0.5) * h
-
-
 def heading_reach(angle: np.ndarray, t: float, max_v: float, max_w: float) -> np.ndarray:
     """The farthest (m) a forward-only diff-drive robot (speed <= ``max_v``, turn rate <=
     ``max_w``) can be from its start after ``t`` s along directions ``angle`` (rad, off
@@ -159,15 +152,14 @@ def reachable_arrival(
     """
     from scipy.ndimage import distance_transform_edt
 
-    from jaxnav.eval.shortest_path import clearance_field
+    from jaxnav.eval.shortest_path import _cell_centres, clearance_field
 
     h = float(resolution)
     half = h / np.sqrt(2.0)
     field, origin = clearance_field(world, h, inflate=radius)
     static_free = field >= -half  # the cell may hold a collision-free centre
-    xs, ys = _cell_centres(np.asarray(world["bounds"]), h)
-    gx, gy = np.meshgrid(xs, ys)  # (ny, nx)
     ny, nx = static_free.shape
+    gx, gy = np.meshgrid(_cell_centres(nx, origin[0], h), _cell_centres(ny, origin[1], h))
     ix = int(np.clip(np.floor((start[0] - origin[0]) / h), 0, nx - 1))
     iy = int(np.clip(np.floor((start[1] - origin[1]) / h), 0, ny - 1))
     reach = np.zeros((ny, nx), bool)
