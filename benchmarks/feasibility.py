@@ -14,7 +14,10 @@ its top turn rate; the ``holonomic`` column drops that), knowing the future. The
 gives the bound, how the infeasible episodes are lost (every way collides / out of
 time) and each controller's success with a 95% Wilson interval / collisions
 (``stand``'s collisions: how often the pedestrians walk into a robot that does
-nothing). ``--speeds`` repeats the bound for other top speeds on the same tracks (the
+nothing; ``mpc`` / ``mpc-cv``: the privileged planner of :mod:`jaxnav.baselines.mpc`
+that knows the discs' future / their current velocities). A controller that wins an
+episode the bound calls infeasible is flagged (the bound would be unsound).
+``--speeds`` repeats the bound for other top speeds on the same tracks (the
 suite's time limit stays the burger's).
 The seconds the bound took are printed apart from the rollouts'. ``--pictures DIR``
 draws, with the last controller's robot, one episode every controller loses (trapped)
@@ -27,7 +30,7 @@ import argparse
 import time
 from pathlib import Path
 
-CONTROLLERS = "stand,straight,orca,dwa,turtlebot3-generalist"
+CONTROLLERS = "stand,straight,orca,dwa,mpc-cv,mpc,turtlebot3-generalist"
 
 
 def main() -> None:
@@ -36,7 +39,7 @@ def main() -> None:
     import numpy as np
 
     from jaxnav.config import SensorConfig
-    from jaxnav.eval.controller import load_controller
+    from jaxnav.eval.controller import BASELINES, load_controller
     from jaxnav.eval.evaluate import rollout_suite
     from jaxnav.eval.feasibility import NON_REACTIVE, success_ceiling, turn_limit
     from jaxnav.eval.metrics import wilson_interval
@@ -61,10 +64,9 @@ def main() -> None:
     print("|" + " --- |" * len(head))
     for name in args.suites.split(","):
         suite = get_suite(name)
-        cells, traj0, walls = [], None, 0.0
+        cells, trajs, traj0, walls = [], [], None, 0.0
         for c in names:
-            baseline = c in ("stand", "straight", "orca", "dwa")
-            loaded = load_controller(**({"baseline": c} if baseline else {"policy": c}))
+            loaded = load_controller(**({"baseline": c} if c in BASELINES else {"policy": c}))
             cfg = suite_env(suite, loaded.env)
             if cfg.scenario.pedestrian_motion not in NON_REACTIVE:
                 raise SystemExit(
@@ -77,6 +79,7 @@ def main() -> None:
             if traj0 is None:  # the bound reads the first controller's episodes
                 traj0, max_w = traj, turn_limit(cfg)
             last = (c, traj)
+            trajs.append((c, traj))
             if not np.allclose(traj.ped_pos, traj0.ped_pos, atol=1e-5):
                 raise SystemExit(f"{name}: the pedestrian tracks differ between controllers")
             rate = float(np.mean(traj.success))
@@ -99,6 +102,15 @@ def main() -> None:
             bound = success_ceiling(traj0, args.resolution, args.window, v, max_w)
             row.append(f"{bound.rate:.3f}")
         print("| " + " | ".join(row + cells) + " |", flush=True)
+        # the bound is sound only if no controller wins an episode it calls infeasible
+        for c, traj in trajs:
+            beyond = int(np.sum(traj.success & ~ceiling.feasible))
+            early = int(np.sum(traj.success & ceiling.feasible & (traj.steps < ceiling.arrival)))
+            if beyond or early:
+                print(
+                    f"<!-- UNSOUND: {c} won {beyond} episodes the bound calls infeasible "
+                    f"and arrived before the bound's step in {early} -->"
+                )
         print(f"<!-- {name}: rollouts {walls:.0f} s, compile included -->", flush=True)
         if args.pictures:
             _pictures(Path(args.pictures), name, *last, ceiling, args)

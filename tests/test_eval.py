@@ -325,6 +325,10 @@ def test_cli_errors_are_one_line_exit_2(tmp_path):
             ["baseline=straight", "suite=stage4", "ceiling=yes"],
             "error: ceiling: expected true or false",
         ),
+        (
+            ["baseline=straight", "suite=stage4", "dodge=fast"],
+            "error: dodge: expected on, off or HORIZON",
+        ),
     ):
         from jaxnav.eval.cli import main
 

@@ -12,6 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from jaxnav.deploy.dodge import DodgeSpec, dodge
 from jaxnav.deploy.observation import ObservationBuilder
 from jaxnav.deploy.policy import Policy
 from jaxnav.deploy.route import RouteSpec, carrot, densify, rotate_in_place, turns_in_place
@@ -80,6 +81,12 @@ class PolicyRunner:
     the carrot on it (:mod:`jaxnav.deploy.route`) instead of the goal itself, as
     ``python -m jaxnav.eval ... route=astar`` evaluates it. The default, ``"policy"``, is
     policy.json's ``route`` section (no route without one); None: no route.
+
+    ``dodge`` (a :class:`~jaxnav.deploy.dodge.DodgeSpec`; diff drive with continuous
+    actions) passes each command through the predictive dodge
+    (:mod:`jaxnav.deploy.dodge`) whenever :meth:`step` is given tracked ``others``: a
+    command that, held, would meet one of them is replaced, as ``python -m jaxnav.eval
+    ... dodge=on`` evaluates it with perfect tracks. None (the default): no dodge.
     """
 
     def __init__(
@@ -92,6 +99,7 @@ class PolicyRunner:
         radius: float | None = None,
         max_v: float | None = None,
         route: RouteSpec | str | None = "policy",
+        dodge: DodgeSpec | None = None,
     ) -> None:
         if limit_from not in LIMIT_FROM:
             raise ValueError(
@@ -129,6 +137,12 @@ class PolicyRunner:
         min_v = float(r["min_v"])
         self._stop = 2.0 * (0.0 - min_v) / max(self.builder.max_v - min_v, 1e-9) - 1.0
         self._plan: np.ndarray | None = None  # (P, 2) odometry frame, steps <= spacing
+        if dodge is not None and (self.kinematics != "diff" or self.policy.discrete):
+            raise ValueError(
+                "dodge: plans (v, omega) sequences, for a diff-drive policy with continuous "
+                "actions; run this one without it"
+            )
+        self.dodge = dodge
 
     def set_plan(self, path_xy: np.ndarray | None) -> None:
         """Follow the plan ``path_xy`` (K, 2) m, start to goal, in the odometry frame
@@ -184,6 +198,9 @@ class PolicyRunner:
             action = rotate_in_place(action[None], bearing, self.route.rotate, self._stop)[0]
         v, w = (float(x) for x in self.policy.command_of(action, self.builder.max_v))
         self.builder.record_action(action)
+        dodged = False
+        if self.dodge is not None and others is not None and len(others):
+            (v, w), dodged = self._dodge((v, w), scan_m, pose_xy_yaw, velocity, goal, others)
         if self.acc is not None:
             start = velocity
             if self.limit_from == "command" and self._sent is not None:
@@ -201,7 +218,37 @@ class PolicyRunner:
             stop_distance=self.stop_distance,
         )
         self._sent = (res.v, res.w)
-        return Command(res.v, res.w, False, res.reason, res.stopped)
+        reason = res.reason or ("dodge: a tracked disc ahead" if dodged else "")
+        return Command(res.v, res.w, False, reason, res.stopped)
+
+    def _dodge(self, vw, scan_m, pose_xy_yaw, velocity, goal, others) -> tuple:
+        """``vw`` through the dodge, with ``others`` (M, 5+) odometry-frame tracks turned
+        into the robot frame: ((v, omega), replaced)."""
+        x, y, yaw = (float(p) for p in pose_xy_yaw)
+        c, s = math.cos(yaw), math.sin(yaw)
+        rot = np.array([[c, s], [-s, c]])  # odometry frame -> robot frame
+        tr = np.asarray(others, np.float64)[:, :5]
+        discs = np.concatenate([(tr[:, :2] - (x, y)) @ rot.T, tr[:, 2:4] @ rot.T, tr[:, 4:5]], 1)
+        b, r = self.builder, self.policy.meta["robot"]
+        scan = np.asarray(scan_m, np.float64)
+        points = scan[:, None] * np.stack([np.cos(b.beam_angles), np.sin(b.beam_angles)], -1)
+        acc = self.acc or (math.inf, math.inf)
+        limits = (float(r["min_v"]), float(r["max_w"]), *acc, self.dt)
+        out, replaced = dodge(
+            np.asarray([vw]),
+            np.asarray([velocity[:2]], np.float64),
+            np.asarray([goal], np.float64),
+            points[None],
+            (scan < b.max_range)[None],
+            discs[None],
+            np.ones((1, len(discs)), bool),
+            np.asarray([b.radius]),
+            np.asarray([b.max_v]),
+            limits,
+            self.goal_tolerance,
+            self.dodge,
+        )
+        return (float(out[0, 0]), float(out[0, 1])), bool(replaced[0])
 
     def _target(self, scan_m, pose_xy_yaw, goal_xy, goal: np.ndarray) -> np.ndarray:
         """The goal (robot frame, m) the policy is shown: ``goal`` itself, or with a plan

@@ -7,6 +7,7 @@
         [replay=failures.npz] [sensors=policy|perfect] [velocity_filter=policy|on|off|H:M:W] \\
         [goal_frame=policy|off|DEGREES] [open_space=policy|off|on|H[:M[:DETOUR[:NEAR]]]] \\
         [route=off|policy|astar[:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE[:DEVIATION]]]]]] \\
+        [dodge=off|on|HORIZON[:SWITCH[:WALL_HORIZON]]] \\
         [env.section.key=value ...]
 
 ``policy`` and ``baseline`` may both be given (comma-separated lists): every controller
@@ -39,6 +40,11 @@ within DEVIATION m of the plan (default inf: unchecked); a diff-drive robot with
 continuous actions turns in place to a carrot more than ROTATE degrees off its heading
 (default inf: never)
 (:mod:`jaxnav.deploy.route`: a global planner in front of a local one).
+``dodge``: ``off`` (the default) or ``on`` / ``HORIZON[:SWITCH[:WALL_HORIZON]]`` (s)
+puts the predictive dodge (:mod:`jaxnav.deploy.dodge`) behind every diff-drive
+controller with continuous actions: where its command, held, would meet a moving disc
+(tracked perfectly from the world's state) within HORIZON, or a lidar return within
+WALL_HORIZON, a sampled two-part sequence replaces it.
 ``ceiling=true`` bounds, on each suite whose pedestrians ignore the robot (``stage4``,
 ``replay``), the success any controller within the robot's limits could reach
 (:mod:`jaxnav.eval.feasibility`; about 0.1 s per stage4 episode, 1 s per replay one),
@@ -76,6 +82,7 @@ OPTIONS = {
     "goal_frame": "policy",
     "open_space": "policy",
     "route": "off",
+    "dodge": "off",
 }
 
 
@@ -193,6 +200,23 @@ def with_route(loaded, choice: str):
     return dataclasses.replace(loaded, name=loaded.name + ("" if spec is None else tag), route=spec)
 
 
+def with_dodge(loaded, choice: str):
+    """``loaded`` behind the dodge of ``dodge=choice`` (off|on|HORIZON[:SWITCH[:
+    WALL_HORIZON]]); it shows in the table label (``+dodge``, ``+dodge2:0.6``)."""
+    import dataclasses
+
+    from jaxnav.deploy.dodge import parse_choice
+
+    try:
+        spec = parse_choice(choice)
+    except ValueError as e:
+        raise ConfigError("dodge", str(e)) from None
+    if spec is None:
+        return loaded
+    tag = "+dodge" if choice == "on" else f"+dodge{choice}"
+    return dataclasses.replace(loaded, name=loaded.name + tag, dodge=spec)
+
+
 def main(argv: list[str]) -> int:
     opts, rest = split_args(argv, OPTIONS)
     overrides = _env_overrides(rest)
@@ -235,12 +259,15 @@ def main(argv: list[str]) -> int:
         load_controller(**{kind: name}, checkpoint=opts["checkpoint"]) for kind, name in names
     ]
     controllers = [
-        with_route(
-            with_open_space(
-                with_goal_frame(with_filter(c, opts["velocity_filter"]), opts["goal_frame"]),
-                opts["open_space"],
+        with_dodge(
+            with_route(
+                with_open_space(
+                    with_goal_frame(with_filter(c, opts["velocity_filter"]), opts["goal_frame"]),
+                    opts["open_space"],
+                ),
+                opts["route"],
             ),
-            opts["route"],
+            opts["dodge"],
         )
         for c in controllers
     ]

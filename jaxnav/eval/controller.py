@@ -31,6 +31,7 @@ import jax.numpy as jnp
 
 from jaxnav.config import ConfigError, EnvConfig, NetworkConfig, from_dict
 from jaxnav.deploy import goal_frame
+from jaxnav.deploy.dodge import DodgeSpec, dodge
 from jaxnav.deploy.open_space import OpenSpaceSpec, open_space
 from jaxnav.deploy.route import RouteSpec, carrot, rotate_in_place, turns_in_place
 from jaxnav.deploy.velocity_filter import FilterSpec, filter_velocity, supports
@@ -66,6 +67,9 @@ class Loaded:
             steers to its goal itself.
         policy_route: policy.json's ``route`` setting (``route=policy`` selects it),
             None without one.
+        dodge: the predictive dodge its commands pass through
+            (:mod:`jaxnav.deploy.dodge`; the CLI's ``dodge=``), fed the true discs as a
+            perfect tracker would; None for none.
     """
 
     name: str
@@ -79,12 +83,14 @@ class Loaded:
     open_space: OpenSpaceSpec | None = None
     route: RouteSpec | None = None
     policy_route: RouteSpec | None = None
+    dodge: DodgeSpec | None = None
 
     def controller(self, env, plan: tuple | None = None) -> Controller:
         """Its controller for the bare ``env``: steering to the carrot on ``plan`` (one
         episode's ``(points (N, P, 2), valid (N, P))``, needed when it has a route), its
         network in the goal frame if it has one, straight to the goal where the way is
-        clear if it has that rule, behind its velocity filter if it has one."""
+        clear if it has that rule, behind its velocity filter and its dodge if it has
+        them."""
         act = self.make(env)
         if self.route is not None:
             if plan is None:
@@ -94,7 +100,9 @@ class Loaded:
             act = goal_framed(act, env, self.goal_frame)
         if self.open_space is not None:
             act = open_spaced(act, env, self.open_space)
-        return act if self.velocity_filter is None else filtered(act, env, self.velocity_filter)
+        if self.velocity_filter is not None:
+            act = filtered(act, env, self.velocity_filter)
+        return act if self.dodge is None else dodged(act, env, self.dodge)
 
     def expected_size(self, env) -> int | None:
         """The observation size it takes in ``env`` (a bare or wrapped NavEnv)."""
@@ -114,6 +122,71 @@ def filtered(controller: Controller, env, spec: FilterSpec) -> Controller:
             continuous actions (the filter picks among body velocities).
     """
     return _after(controller, env, "velocity_filter", lambda *a: filter_velocity(*a, spec, jnp))
+
+
+def dodged(controller: Controller, env, spec: DodgeSpec) -> Controller:
+    """``controller`` with its commands passed through the predictive dodge
+    (:mod:`jaxnav.deploy.dodge`, the robot side's code run with jax.numpy) for the bare
+    ``env``. Its tracks are the world's pedestrians and the other robots, true positions
+    and velocities in each robot's frame (a perfect tracker); its scan is the latest
+    one, at the nominal beam angles (the robot does not know its mounting offset).
+
+    Raises:
+        ConfigError: ``dodge`` for a robot that is not a diff drive with continuous
+            actions (it plans (v, omega) sequences).
+    """
+    from jaxnav.sim.dynamics import command_from_action, speed_to_action, world_velocity
+    from jaxnav.sim.geometry import to_frame
+    from jaxnav.sim.raycast import beam_offsets
+
+    if env.kind != "diff" or env.actions != "continuous":
+        raise ConfigError(
+            "dodge",
+            f"needs a differential-drive robot with continuous actions (this env: "
+            f"{env.kind}, {env.actions}): set dodge=off",
+        )
+    n = env.num_agents
+
+    def act(key, obs, state, params):
+        a, rp, peds = state.agents, params.robot, state.peds
+        norm_act = controller(key, obs, state, params)
+        cmd = command_from_action(norm_act, env.kind, env.actions, a.max_v, rp.min_v, rp.max_w)
+        angles = beam_offsets(env.num_beams, params.lidar.fov)
+        ranges = state.scans[:, -1]  # (N, B) m
+        points = ranges[..., None] * jnp.stack([jnp.cos(angles), jnp.sin(angles)], -1)
+        # every disc (pedestrians, then robots) in every robot's frame
+        pos = jnp.concatenate([peds.pos, a.pos])
+        vel = jnp.concatenate([peds.vel, world_velocity(a.vel, a.theta, env.kind)])
+        rad = jnp.concatenate([peds.radius, a.radius])
+        rel = jax.vmap(lambda p, th: to_frame(pos - p, th))(a.pos, a.theta)
+        rel_v = jax.vmap(lambda th: to_frame(vel, th))(a.theta)
+        discs = jnp.concatenate([rel, rel_v, jnp.broadcast_to(rad, rel.shape[:2])[..., None]], -1)
+        m = peds.pos.shape[0]
+        others = jnp.concatenate(
+            [jnp.broadcast_to(peds.mask, (n, m)), a.present[None] & ~jnp.eye(n, dtype=bool)], 1
+        )
+        # dt static: it sets the number of steps
+        limits = (rp.min_v, rp.max_w, rp.max_acc_v, rp.max_acc_w, float(env.cfg.dt))
+        goal = to_frame(a.goal - a.pos, a.theta)
+        out, _ = dodge(
+            cmd,
+            a.vel,
+            goal,
+            points,
+            ranges < params.lidar.max_range,
+            discs,
+            others,
+            a.radius,
+            a.max_v,
+            limits,
+            params.goal_tolerance,
+            spec,
+            jnp,
+        )
+        a0 = speed_to_action(out[:, 0], rp.min_v, a.max_v)
+        return jnp.clip(jnp.stack([a0, out[:, 1] / rp.max_w], -1), -1.0, 1.0)
+
+    return act
 
 
 def open_spaced(controller: Controller, env, spec: OpenSpaceSpec) -> Controller:
@@ -262,6 +335,18 @@ def _dwa(env) -> Controller:
     return dwa_controller(env)
 
 
+def _mpc(env) -> Controller:
+    from jaxnav.baselines.mpc import mpc_controller
+
+    return mpc_controller(env)
+
+
+def _mpc_cv(env) -> Controller:
+    from jaxnav.baselines.mpc import mpc_controller
+
+    return mpc_controller(env, predict="constant")
+
+
 def _stand(env) -> Controller:
     """Every robot commands zero speed (a diff-drive robot whose ``min_v`` > 0: its
     slowest), never turning: what a world does to a robot that does nothing, e.g. how
@@ -285,6 +370,8 @@ BASELINES: dict[str, ControllerFactory] = {
     "orca": _orca,
     "dwa": _dwa,
     "stand": _stand,
+    "mpc": _mpc,
+    "mpc-cv": _mpc_cv,
 }
 
 

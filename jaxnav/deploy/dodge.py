@@ -1,0 +1,213 @@
+"""A predictive dodge between a differential-drive policy and its robot.
+
+The policy proposes a command ``(v, omega)``. Moving discs a tracker reports (position,
+velocity, radius, in the robot frame) are assumed to keep their velocity. The proposal
+is kept when, held for ``horizon`` s, it touches no disc, and, held for
+``wall_horizon`` s, no lidar return. Otherwise the layer sends the first command of the
+cheapest two-part sequence (the sampling MPC of :mod:`jaxnav.baselines.mpc`, here on
+what a robot can know: tracks instead of the discs' future, the latest scan instead of
+the map):
+
+* candidates: the proposal held, then every pair of grid commands
+  (:data:`SPEEDS` x :data:`TURNS`), the
+  first held ``switch`` s, the second for the rest of the horizon (442 in all);
+* each rolled out through the robot's acceleration limits and arc integrator, its chords
+  tested against each disc's straight track (swept, relative motion) and each lidar
+  return (a return within :data:`POINT_IN_DISC` m of a tracked disc's edge is that
+  disc, whose track describes it);
+* cost (s): the arrival time if it reaches the goal before any contact; else, if free
+  for the horizon, the horizon plus distance over ``max_v`` plus the turn towards the
+  goal over ``max_w``, plus ``margin_weight`` s per m nearer than ``margin`` to a disc;
+  a sequence that touches something costs 1000 s less its contact time.
+
+Where no disc is tracked the proposal always stands unless a return lies within
+``wall_horizon`` of it, so in a static world the layer only acts where the policy
+itself is about to collide. The same function serves the robot (NumPy) and the
+evaluation (jax.numpy): ``xp`` is either.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+SPEEDS = (0.0, 0.5, 1.0)  # candidate speeds, fractions of max_v
+TURNS = (-1.0, -0.5, -0.2, 0.0, 0.2, 0.5, 1.0)  # candidate turn rates, fractions of max_w
+COLLIDED = 1000.0  # s: the cost of a sequence that touches something, less its contact time
+POINT_IN_DISC = 0.15  # m: a lidar return this close to a tracked disc's edge is that disc
+
+
+@dataclasses.dataclass(frozen=True)
+class DodgeSpec:
+    """What the dodge checks (``dodge`` in policy.json; the eval's ``dodge=``)."""
+
+    horizon: float = 3.0  # s looked ahead for discs
+    switch: float = 1.0  # s the first command of a sequence is held
+    wall_horizon: float = 0.5  # s the proposal must stay clear of lidar returns
+    margin: float = 0.05  # m from discs below which a sequence pays margin_weight
+    margin_weight: float = 20.0  # s per m inside the margin
+
+    def __post_init__(self) -> None:
+        for name in ("horizon", "switch", "wall_horizon"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"dodge.{name} must be > 0 s, got {getattr(self, name)}")
+        if self.switch >= self.horizon:
+            raise ValueError(f"dodge.switch must be < horizon, got {self.switch}")
+        for name in ("margin", "margin_weight"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"dodge.{name} must be >= 0, got {getattr(self, name)}")
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> DodgeSpec:
+        """A spec from policy.json's ``dodge`` mapping (ValueError naming a bad key)."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(f"dodge.{unknown[0]} is not a key (known: {sorted(known)})")
+        return cls(**{k: float(v) for k, v in data.items()})
+
+
+def parse_choice(text: str) -> DodgeSpec | None:
+    """``off`` -> None, ``on`` -> the default spec, ``HORIZON[:SWITCH[:WALL_HORIZON]]``
+    (s) -> that spec (ValueError otherwise)."""
+    if text == "off":
+        return None
+    if text == "on":
+        return DodgeSpec()
+    parts = text.split(":")
+    try:
+        values = [float(x) for x in parts]
+    except ValueError:
+        values = []
+    if not 1 <= len(values) <= 3:
+        raise ValueError(f"expected on, off or HORIZON[:SWITCH[:WALL_HORIZON]], got {text!r}")
+    names = ("horizon", "switch", "wall_horizon")
+    return DodgeSpec(**dict(zip(names, values)))
+
+
+def sequences(steps: int, switch: int, xp=np):
+    """(C, steps, 2) candidate commands as fractions ``(v / max_v, omega / max_w)``:
+    every pair of grid commands, the first held ``switch`` steps, the second after."""
+    grid = list(itertools.product(SPEEDS, TURNS))
+    seqs = [[a] * switch + [b] * (steps - switch) for a, b in itertools.product(grid, grid)]
+    return xp.asarray(np.asarray(seqs, np.float32))
+
+
+def _segment_distance(p, a, b, xp):
+    """Distance (...) from points ``p`` to segments ``a``-``b`` (..., 2)."""
+    ab = b - a
+    t = xp.sum((p - a) * ab, axis=-1) / xp.maximum(xp.sum(ab * ab, axis=-1), 1e-12)
+    q = a + xp.clip(t, 0.0, 1.0)[..., None] * ab
+    return xp.sqrt(xp.sum((p - q) ** 2, axis=-1))
+
+
+def dodge(
+    proposal,
+    vel,
+    goal,
+    points,
+    point_valid,
+    discs,
+    disc_valid,
+    radius,
+    max_v,
+    limits: tuple[float, float, float, float, float],
+    tolerance: float,
+    spec: DodgeSpec,
+    xp=np,
+):
+    """The command to send, and whether the layer replaced the proposal.
+
+    Args:
+        proposal: (N, 2) the policy's command ``(v, omega)`` (m/s, rad/s).
+        vel: (N, 2) the current command (what the acceleration limit starts from).
+        goal: (N, 2) the goal in the robot frame (m).
+        points: (N, B, 2) lidar returns in the robot frame (m); point_valid (N, B) bool.
+        discs: (N, K, 5) tracked discs in the robot frame: x, y (m), vx, vy (m/s, their
+            own velocity, not relative), radius (m); disc_valid (N, K) bool.
+        radius, max_v: (N,) the robot's radius (m) and top speed (m/s).
+        limits: ``(min_v, max_w, max_acc_v, max_acc_w, dt)`` (m/s, rad/s, m/s^2,
+            rad/s^2, s); ``dt`` a Python float (it sets the number of steps).
+        tolerance: goal tolerance (m).
+        spec: what to check.
+
+    Returns:
+        command (N, 2) and replaced (N,) bool.
+    """
+    min_v, max_w, acc_v, acc_w, dt = limits
+    # whole steps covering each time (a horizon of 0.5 s at dt 0.2 s checks 3 steps)
+    steps = max(math.ceil(spec.horizon / dt - 1e-6), 2)
+    switch = min(max(math.ceil(spec.switch / dt - 1e-6), 1), steps - 1)
+    wall_steps = max(math.ceil(spec.wall_horizon / dt - 1e-6), 1)
+    n = proposal.shape[0]
+    grid = (
+        sequences(steps, switch, xp)[None]
+        * xp.stack([max_v, xp.full(max_v.shape, max_w, max_v.dtype)], -1)[:, None, None]
+    )
+    grid = xp.stack([xp.clip(grid[..., 0], min_v, max_v[:, None, None]), grid[..., 1]], -1)
+    held = xp.broadcast_to(proposal[:, None, None], (n, 1, steps, 2))
+    cmd = xp.concatenate([held, grid], axis=1)  # (N, C, H, 2)
+
+    # returns that belong to a tracked disc are that disc
+    d = xp.sqrt(xp.sum((points[:, :, None] - discs[:, None, :, :2]) ** 2, -1))
+    near = (d < discs[:, None, :, 4] + POINT_IN_DISC) & disc_valid[:, None]
+    static = point_valid & ~xp.any(near, axis=-1)  # (N, B)
+
+    c = cmd.shape[1]
+    step_limit = xp.stack([xp.asarray(acc_v * dt), xp.asarray(acc_w * dt)]).astype(proposal.dtype)
+    pos = xp.zeros((n, c, 2), proposal.dtype)
+    theta = xp.zeros((n, c), proposal.dtype)
+    v = xp.broadcast_to(vel[:, None], (n, c, 2))
+    inf = xp.full((n, c), xp.inf, proposal.dtype)
+    first_disc, first_wall, first_arr, closest = inf, inf, inf, inf
+    r = radius[:, None, None]
+    for k in range(steps):
+        v = v + xp.clip(cmd[:, :, k] - v, -step_limit, step_limit)
+        half = 0.5 * v[..., 1] * dt
+        chord = v[..., 0] * dt * xp.sinc(half / np.pi)
+        mid = theta + half
+        p1 = pos + chord[..., None] * xp.stack([xp.cos(mid), xp.sin(mid)], -1)
+        theta = theta + v[..., 1] * dt
+        t = (k + 1) * 1.0
+        # discs: the chord against each disc's straight track over the same step
+        q0 = discs[:, None, :, :2] + k * dt * discs[:, None, :, 2:4]
+        q1 = q0 + dt * discs[:, None, :, 2:4]
+        rel0, rel1 = pos[:, :, None] - q0, p1[:, :, None] - q1  # (N, C, K, 2)
+        gap = _segment_distance(xp.zeros_like(rel0), rel0, rel1, xp) - discs[:, None, :, 4] - r
+        gap = xp.min(xp.where(disc_valid[:, None], gap, xp.inf), axis=-1)  # (N, C)
+        wall = _segment_distance(points[:, None], pos[:, :, None], p1[:, :, None], xp) - r
+        wall = xp.min(xp.where(static[:, None], wall, xp.inf), axis=-1)
+        arrive = _segment_distance(goal[:, None], pos, p1, xp) <= tolerance
+        first_disc = xp.where((gap < 0) & ~xp.isfinite(first_disc), t, first_disc)
+        first_wall = xp.where((wall < 0) & ~xp.isfinite(first_wall), t, first_wall)
+        hit = xp.minimum(first_disc, first_wall)
+        first_arr = xp.where(arrive & ~xp.isfinite(first_arr) & (hit > t), t, first_arr)
+        before_arrival = ~xp.isfinite(first_arr) | (first_arr >= t)
+        closest = xp.where(before_arrival, xp.minimum(closest, gap), closest)
+        pos = p1
+
+    first_hit = xp.minimum(first_disc, first_wall)
+    to_goal = goal[:, None] - pos
+    bearing = xp.arctan2(to_goal[..., 1], to_goal[..., 0]) - theta
+    turn = xp.abs(xp.mod(bearing + np.pi, 2 * np.pi) - np.pi)
+    dist = xp.sqrt(xp.sum(to_goal**2, -1))
+    penalty = spec.margin_weight * xp.maximum(spec.margin - closest, 0.0)
+    free = steps * dt + dist / xp.maximum(max_v[:, None], 1e-6) + turn / xp.maximum(max_w, 1e-6)
+    cost = xp.where(
+        xp.isfinite(first_arr),
+        first_arr * dt + penalty,
+        xp.where(xp.isfinite(first_hit), COLLIDED - first_hit * dt, free + penalty),
+    )
+    best = xp.argmin(cost, axis=1)  # (N,)
+    chosen = xp.take_along_axis(cmd[:, :, 0], best[:, None, None], axis=1)[:, 0]
+    # the proposal stands if it arrives first, or meets no disc and no return soon
+    keep = xp.isfinite(first_arr[:, 0]) | (
+        ~xp.isfinite(first_disc[:, 0]) & (first_wall[:, 0] > wall_steps)
+    )
+    out = xp.where(keep[:, None], proposal, chosen)
+    return out, ~keep
