@@ -8,7 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxnav.deploy.dodge import POINT_IN_DISC, DodgeSpec, dodge, parse_choice
+from jaxnav.deploy.dodge import POINT_IN_DISC, DodgeSpec, dodge, parse_choice, static_points
 
 RADIUS, MAX_V, MAX_W = 0.105, 0.22, 2.84  # TurtleBot3 burger
 LIMITS = (0.0, MAX_W, 2.5, 3.2, 0.2)  # min_v, max_w, acc_v, acc_w, dt
@@ -43,8 +43,7 @@ def _run(discs=(), points=(), goal=(3.0, 0.0), proposal=AHEAD, xp=np):
 def test_settings():
     assert parse_choice("off") is None and parse_choice("on") == DodgeSpec()
     assert parse_choice("2:0.6") == DodgeSpec(horizon=2.0, switch=0.6)
-    assert parse_choice("2:0.6:0.3").wall_horizon == 0.3
-    for bad in ("fast", "1:2:3:4", ""):
+    for bad in ("fast", "1:2:3", ""):
         with pytest.raises(ValueError, match="HORIZON"):
             parse_choice(bad)
     with pytest.raises(ValueError, match="switch must be < horizon"):
@@ -69,23 +68,40 @@ def test_a_disc_head_on_replaces_it():
     assert not _run(discs=[(-1.5, 1.0, 0.0, -0.8, 0.25)])[1]
 
 
-def test_returns_count_within_the_wall_horizon_only():
-    wall = [(x, y) for x in (0.2, 0.5) for y in np.linspace(-0.3, 0.3, 7)]
-    # a wall 0.2 m ahead is touched after (0.2 - 0.105) / 0.22 = 0.43 s < 0.5 s
-    assert _run(points=[p for p in wall if p[0] == 0.2])[1]
-    # 0.5 m ahead: 1.8 s, beyond the wall horizon, and the policy may still turn
-    assert not _run(points=[p for p in wall if p[0] == 0.5])[1]
+def test_returns_alone_never_replace_it():
+    # a wall 0.2 m ahead is the policy's business: the dodge acts on tracked discs only
+    wall = [(0.2, y) for y in np.linspace(-0.3, 0.3, 7)]
+    cmd, replaced = _run(points=wall)
+    assert not replaced and np.array_equal(cmd, AHEAD[0])
+
+
+@pytest.mark.parametrize("side", [1.0, -1.0], ids=["wall-left", "wall-right"])
+def test_the_replacement_keeps_out_of_returns(side):
+    """A disc head-on, a wall 0.25 m to one side: the dodge turns the other way (or
+    waits), never into the wall."""
+    wall = [(x, side * 0.25) for x in np.linspace(-0.3, 1.2, 16)]
+    cmd, replaced = _run(discs=[(1.5, 0.0, -0.8, 0.0, 0.25)], points=wall)
+    assert replaced and (cmd[0] == 0.0 or side * cmd[1] <= 0.0)
 
 
 def test_returns_on_a_tracked_disc_are_that_disc():
-    # a disc 0.15 m ahead of the robot's edge, running away at 1 m/s; its surface
-    # returns would be touched in 0.2 s if they were a wall
-    surface = [(0.4 - 0.25 * np.cos(a), 0.25 * np.sin(a)) for a in np.linspace(-0.5, 0.5, 5)]
-    assert _run(points=surface)[1]
-    assert not _run(discs=[(0.4, 0.0, 1.0, 0.0, 0.25)], points=surface)[1]
-    # a return beyond POINT_IN_DISC of the disc's edge stays a wall
-    far = [(0.4 - 0.25 - POINT_IN_DISC - 0.02, 0.0)]
-    assert _run(discs=[(0.4, 0.0, 1.0, 0.0, 0.25)], points=far)[1]
+    disc = np.array([[[0.4, 0.0, 1.0, 0.0, 0.25]]], np.float32)
+    edge = 0.4 - 0.25  # the disc's near edge on the x axis
+    pts = np.array(
+        [
+            [
+                [edge, 0.0],
+                [edge - POINT_IN_DISC + 0.01, 0.0],
+                [edge - POINT_IN_DISC - 0.01, 0.0],
+                [0.4, 1.0],
+            ]
+        ]
+    )
+    valid = np.array([[True, True, True, False]])
+    got = static_points(pts, valid, disc, np.array([[True]]))
+    np.testing.assert_array_equal(got, [[False, False, True, False]])
+    untracked = static_points(pts, valid, disc, np.array([[False]]))
+    np.testing.assert_array_equal(untracked, valid)
 
 
 def test_arriving_first_keeps_it():

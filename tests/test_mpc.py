@@ -156,3 +156,14 @@ def test_mpc_steps_aside_and_arrives(head_on, flag):
     success, kind, gap = head_on(flag)
     assert success and kind == 0
     assert gap > 0.0  # it never touched the disc, on the way or after its bounce
+
+
+def test_dodge_leaves_a_world_without_discs_alone():
+    env, params = _env_params([])  # random obstacles, no pedestrians
+    obs, state = env.reset(jax.random.PRNGKey(3), params)
+    straight = lambda key, obs, st, params: greedy_action(env, obs)
+    key = jax.random.PRNGKey(0)
+    np.testing.assert_array_equal(
+        dodged(straight, env, DodgeSpec())(key, obs, state, params),
+        straight(key, obs, state, params),
+    )

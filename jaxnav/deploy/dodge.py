@@ -2,15 +2,14 @@
 
 The policy proposes a command ``(v, omega)``. Moving discs a tracker reports (position,
 velocity, radius, in the robot frame) are assumed to keep their velocity. The proposal
-is kept when, held for ``horizon`` s, it touches no disc, and, held for
-``wall_horizon`` s, no lidar return. Otherwise the layer sends the first command of the
-cheapest two-part sequence (the sampling MPC of :mod:`jaxnav.baselines.mpc`, here on
-what a robot can know: tracks instead of the discs' future, the latest scan instead of
-the map):
+is kept when, held for ``horizon`` s, it touches no disc (or reaches the goal first).
+Otherwise the layer sends the first command of the cheapest two-part sequence (the
+sampling MPC of :mod:`jaxnav.baselines.mpc`, here on what a robot can know: tracks
+instead of the discs' future, the latest scan instead of the map):
 
-* candidates: the proposal held, then every pair of grid commands
-  (:data:`SPEEDS` x :data:`TURNS`), the
-  first held ``switch`` s, the second for the rest of the horizon (442 in all);
+* candidates: the proposal held, then every pair of grid commands (:data:`SPEEDS` x
+  :data:`TURNS`), the first held ``switch`` s, the second for the rest of the horizon
+  (442 in all);
 * each rolled out through the robot's acceleration limits and arc integrator, its chords
   tested against each disc's straight track (swept, relative motion) and each lidar
   return (a return within :data:`POINT_IN_DISC` m of a tracked disc's edge is that
@@ -20,10 +19,10 @@ the map):
   goal over ``max_w``, plus ``margin_weight`` s per m nearer than ``margin`` to a disc;
   a sequence that touches something costs 1000 s less its contact time.
 
-Where no disc is tracked the proposal always stands unless a return lies within
-``wall_horizon`` of it, so in a static world the layer only acts where the policy
-itself is about to collide. The same function serves the robot (NumPy) and the
-evaluation (jax.numpy): ``xp`` is either.
+Where no disc is tracked the proposal always stands: walls stay the policy's business
+(the lidar returns only keep the replacements out of them), so in a static world the
+layer changes nothing. The same function serves the robot (NumPy) and the evaluation
+(jax.numpy): ``xp`` is either.
 """
 
 from __future__ import annotations
@@ -48,12 +47,11 @@ class DodgeSpec:
 
     horizon: float = 3.0  # s looked ahead for discs
     switch: float = 1.0  # s the first command of a sequence is held
-    wall_horizon: float = 0.5  # s the proposal must stay clear of lidar returns
     margin: float = 0.05  # m from discs below which a sequence pays margin_weight
     margin_weight: float = 20.0  # s per m inside the margin
 
     def __post_init__(self) -> None:
-        for name in ("horizon", "switch", "wall_horizon"):
+        for name in ("horizon", "switch"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"dodge.{name} must be > 0 s, got {getattr(self, name)}")
         if self.switch >= self.horizon:
@@ -73,8 +71,8 @@ class DodgeSpec:
 
 
 def parse_choice(text: str) -> DodgeSpec | None:
-    """``off`` -> None, ``on`` -> the default spec, ``HORIZON[:SWITCH[:WALL_HORIZON]]``
-    (s) -> that spec (ValueError otherwise)."""
+    """``off`` -> None, ``on`` -> the default spec, ``HORIZON[:SWITCH]`` (s) -> that
+    spec (ValueError otherwise)."""
     if text == "off":
         return None
     if text == "on":
@@ -84,10 +82,9 @@ def parse_choice(text: str) -> DodgeSpec | None:
         values = [float(x) for x in parts]
     except ValueError:
         values = []
-    if not 1 <= len(values) <= 3:
-        raise ValueError(f"expected on, off or HORIZON[:SWITCH[:WALL_HORIZON]], got {text!r}")
-    names = ("horizon", "switch", "wall_horizon")
-    return DodgeSpec(**dict(zip(names, values)))
+    if not 1 <= len(values) <= 2:
+        raise ValueError(f"expected on, off or HORIZON[:SWITCH], got {text!r}")
+    return DodgeSpec(**dict(zip(("horizon", "switch"), values)))
 
 
 def sequences(steps: int, switch: int, xp=np):
@@ -96,6 +93,14 @@ def sequences(steps: int, switch: int, xp=np):
     grid = list(itertools.product(SPEEDS, TURNS))
     seqs = [[a] * switch + [b] * (steps - switch) for a, b in itertools.product(grid, grid)]
     return xp.asarray(np.asarray(seqs, np.float32))
+
+
+def static_points(points, point_valid, discs, disc_valid, xp=np):
+    """(N, B) bool: the valid returns that are not on a tracked disc (within
+    :data:`POINT_IN_DISC` m of its edge: the disc's track already describes them)."""
+    d = xp.sqrt(xp.sum((points[:, :, None] - discs[:, None, :, :2]) ** 2, -1))
+    near = (d < discs[:, None, :, 4] + POINT_IN_DISC) & disc_valid[:, None]
+    return point_valid & ~xp.any(near, axis=-1)
 
 
 def _segment_distance(p, a, b, xp):
@@ -143,7 +148,6 @@ def dodge(
     # whole steps covering each time (a horizon of 0.5 s at dt 0.2 s checks 3 steps)
     steps = max(math.ceil(spec.horizon / dt - 1e-6), 2)
     switch = min(max(math.ceil(spec.switch / dt - 1e-6), 1), steps - 1)
-    wall_steps = max(math.ceil(spec.wall_horizon / dt - 1e-6), 1)
     n = proposal.shape[0]
     grid = (
         sequences(steps, switch, xp)[None]
@@ -153,10 +157,7 @@ def dodge(
     held = xp.broadcast_to(proposal[:, None, None], (n, 1, steps, 2))
     cmd = xp.concatenate([held, grid], axis=1)  # (N, C, H, 2)
 
-    # returns that belong to a tracked disc are that disc
-    d = xp.sqrt(xp.sum((points[:, :, None] - discs[:, None, :, :2]) ** 2, -1))
-    near = (d < discs[:, None, :, 4] + POINT_IN_DISC) & disc_valid[:, None]
-    static = point_valid & ~xp.any(near, axis=-1)  # (N, B)
+    static = static_points(points, point_valid, discs, disc_valid, xp)
 
     c = cmd.shape[1]
     step_limit = xp.stack([xp.asarray(acc_v * dt), xp.asarray(acc_w * dt)]).astype(proposal.dtype)
@@ -205,9 +206,7 @@ def dodge(
     )
     best = xp.argmin(cost, axis=1)  # (N,)
     chosen = xp.take_along_axis(cmd[:, :, 0], best[:, None, None], axis=1)[:, 0]
-    # the proposal stands if it arrives first, or meets no disc and no return soon
-    keep = xp.isfinite(first_arr[:, 0]) | (
-        ~xp.isfinite(first_disc[:, 0]) & (first_wall[:, 0] > wall_steps)
-    )
+    # the proposal stands if it arrives first or meets no disc
+    keep = xp.isfinite(first_arr[:, 0]) | ~xp.isfinite(first_disc[:, 0])
     out = xp.where(keep[:, None], proposal, chosen)
     return out, ~keep

@@ -7,7 +7,7 @@
         [replay=failures.npz] [sensors=policy|perfect] [velocity_filter=policy|on|off|H:M:W] \\
         [goal_frame=policy|off|DEGREES] [open_space=policy|off|on|H[:M[:DETOUR[:NEAR]]]] \\
         [route=off|policy|astar[:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE[:DEVIATION]]]]]] \\
-        [dodge=off|on|HORIZON[:SWITCH[:WALL_HORIZON]]] \\
+        [dodge=off|on|HORIZON[:SWITCH]] \\
         [env.section.key=value ...]
 
 ``policy`` and ``baseline`` may both be given (comma-separated lists): every controller
@@ -40,11 +40,11 @@ within DEVIATION m of the plan (default inf: unchecked); a diff-drive robot with
 continuous actions turns in place to a carrot more than ROTATE degrees off its heading
 (default inf: never)
 (:mod:`jaxnav.deploy.route`: a global planner in front of a local one).
-``dodge``: ``off`` (the default) or ``on`` / ``HORIZON[:SWITCH[:WALL_HORIZON]]`` (s)
-puts the predictive dodge (:mod:`jaxnav.deploy.dodge`) behind every diff-drive
-controller with continuous actions: where its command, held, would meet a moving disc
-(tracked perfectly from the world's state) within HORIZON, or a lidar return within
-WALL_HORIZON, a sampled two-part sequence replaces it.
+``dodge``: ``off`` (the default) or ``on`` / ``HORIZON[:SWITCH]`` (s) puts the
+predictive dodge (:mod:`jaxnav.deploy.dodge`) behind every diff-drive controller with
+continuous actions: where its command, held, would meet a moving disc (tracked
+perfectly from the world's state) within HORIZON, a sampled two-part sequence replaces
+it.
 ``ceiling=true`` bounds, on each suite whose pedestrians ignore the robot (``stage4``,
 ``replay``), the success any controller within the robot's limits could reach
 (:mod:`jaxnav.eval.feasibility`; about 0.1 s per stage4 episode, 1 s per replay one),
@@ -201,8 +201,8 @@ def with_route(loaded, choice: str):
 
 
 def with_dodge(loaded, choice: str):
-    """``loaded`` behind the dodge of ``dodge=choice`` (off|on|HORIZON[:SWITCH[:
-    WALL_HORIZON]]); it shows in the table label (``+dodge``, ``+dodge2:0.6``)."""
+    """``loaded`` behind the dodge of ``dodge=choice`` (off|on|HORIZON[:SWITCH]); it shows
+    in the table label (``+dodge``, ``+dodge2:0.6``)."""
     import dataclasses
 
     from jaxnav.deploy.dodge import parse_choice

@@ -150,6 +150,8 @@ def dodged(controller: Controller, env, spec: DodgeSpec) -> Controller:
     def act(key, obs, state, params):
         a, rp, peds = state.agents, params.robot, state.peds
         norm_act = controller(key, obs, state, params)
+        if n == 1 and peds.pos.shape[0] == 0:
+            return norm_act  # nothing can ever be tracked: the dodge never acts
         cmd = command_from_action(norm_act, env.kind, env.actions, a.max_v, rp.min_v, rp.max_w)
         angles = beam_offsets(env.num_beams, params.lidar.fov)
         ranges = state.scans[:, -1]  # (N, B) m
