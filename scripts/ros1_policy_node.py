@@ -26,7 +26,10 @@ this robot's), ``~track_timeout`` (s, 0.5: a quieter neighbour is dropped, with 
 warning), ``~plan_topic`` (nav_msgs/Path in the odometry frame, a global planner's
 plan such as move_base's ``~plan``; unset by default: the policy then steers to the goal
 itself; set, it steers to the carrot on the latest plan that ends at the goal,
-``jaxnav.deploy.route``), ``~lookahead`` and ``~plan_margin`` (m: how far ahead the
+``jaxnav.deploy.route``), ``~dodge`` (``false`` by default; ``true`` or
+``HORIZON:SWITCH`` in s: the predictive dodge of ``jaxnav.deploy.dodge`` behind a
+diff-drive policy, fed the ``~neighbors`` tracks, which a policy that observes no
+neighbours then takes too), ``~lookahead`` and ``~plan_margin`` (m: how far ahead the
 carrot may be and the margin kept beyond the robot's radius on the way to it, from the
 scan; keep it below your planner's inflation beyond the radius), ``~rotate``
 (degrees: a carrot farther off the heading is turned to in place; inf: never) and
@@ -82,6 +85,7 @@ def main() -> int:
         velocity_from_twist,
         yaw_of_quaternion,
     )
+    from jaxnav.deploy.dodge import parse_choice as parse_dodge
     from jaxnav.deploy.progress import PROGRESS_RADIUS, PROGRESS_TIMEOUT
 
     rospy.init_node("jaxnav_policy")
@@ -135,6 +139,12 @@ def main() -> int:
         name = {v: k for k, v in ROUTE_PARAMS.items()}.get(field, field)
         print(f"error: ~{name}: {name}{str(e)[len(field) :]}", file=sys.stderr)
         return 2
+    choice = str(rospy.get_param("~dodge", "off")).lower()
+    try:
+        dodge = parse_dodge({"false": "off", "true": "on"}.get(choice, choice))
+    except ValueError as e:
+        print(f"error: ~dodge: {e} (or true, false)", file=sys.stderr)
+        return 2
     try:
         runner = PolicyRunner(
             policy,
@@ -147,6 +157,7 @@ def main() -> int:
             radius=num["radius"],
             max_v=num["max_v"],
             route=route if plan_topic else None,
+            dodge=dodge,
         )
     except ValueError as e:  # "max_v: 2.0 m/s is outside the range the policy trained on..."
         print(f"error: ~{e}".splitlines()[0], file=sys.stderr)
@@ -157,9 +168,10 @@ def main() -> int:
     if not isinstance(topics, list) or not all(isinstance(t, str) and t for t in topics):
         print(f"error: ~neighbors: {topics!r} is not a list of Odometry topics", file=sys.stderr)
         return 2
-    if topics and not policy.meta["observation"].get("num_neighbors"):
+    if topics and not policy.meta["observation"].get("num_neighbors") and dodge is None:
         print(
-            f"error: ~neighbors: the policy {spec} observes no neighbours: leave it unset",
+            f"error: ~neighbors: the policy {spec} observes no neighbours: leave it unset "
+            "(or set ~dodge, which dodges them)",
             file=sys.stderr,
         )
         return 2

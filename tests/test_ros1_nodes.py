@@ -311,6 +311,30 @@ def test_policy_node_follows_the_plan_it_is_given(roscore, tmp_path):
     assert np.abs(want - expected(None)).max() > 1e-2  # the plan changes the commands
 
 
+def test_policy_node_dodges_the_tracks_it_is_given(roscore, tmp_path):
+    """turtlebot3-generalist with ``~dodge`` on a real master, another robot coming
+    head-on on /r2/odom: its commands are PolicyRunner's with the dodge and that track,
+    and differ from the policy's own."""
+    from jaxnav.deploy import DodgeSpec, PolicyRunner, track_from_odometry
+
+    yaw = POSE[2]
+    ahead = [POSE[0] + 1.5 * math.cos(yaw), POSE[1] + 1.5 * math.sin(yaw), yaw + math.pi]
+    other = {"topic": "/r2/odom", "pose": ahead, "twist": [0.8, 0.0, 0.0]}
+    cfg = _cfg(monitor=False, neighbors=[other])
+    node = ("ros1_policy_node.py", "__name:=jaxnav_dodge", "_scan_topic:=/scan_raw")
+    args = ("_dodge:=true", "_neighbors:=[/r2/odom]", "_neighbor_radius:=0.25")
+    ph, between = _drive(roscore, tmp_path, cfg, [(*node, *args)])
+    cmd = between("cmd", ph["goal"], ph["end"])
+    assert len(cmd) >= 10, cmd
+    policy = load_policy("turtlebot3-generalist")
+    track = np.asarray([track_from_odometry(*other["pose"], *other["twist"][:2], 0.25)])
+    runner = PolicyRunner(policy, route=None, dodge=DodgeSpec())
+    want = _runner_commands(runner, len(cmd), POSE, VEL, GOAL, track)
+    np.testing.assert_allclose(cmd[:, 2:], want, atol=1e-5)
+    plain = _runner_commands(PolicyRunner(policy, route=None), len(cmd), POSE, VEL, GOAL)
+    assert np.abs(want - plain).max() > 1e-2  # the dodge changes the commands
+
+
 @pytest.mark.parametrize(
     "arg, words",
     [
@@ -324,6 +348,7 @@ def test_policy_node_follows_the_plan_it_is_given(roscore, tmp_path):
         ("_plan_margin:=-0.1", ("~plan_margin: plan_margin must be >= 0 m", "-0.1")),
         ("_rotate:=0", ("~rotate: rotate must be > 0 degrees", "inf: never")),
         ("_plan_deviation:=-1", ("~plan_deviation: plan_deviation must be > 0 m", "-1.0")),
+        ("_dodge:=maybe", ("~dodge: expected on, off or HORIZON[:SWITCH]", "'maybe'")),
     ],
 )
 def test_bad_parameter_is_one_line_and_exit_2(roscore, arg, words):

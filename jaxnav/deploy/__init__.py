@@ -18,6 +18,7 @@ runner = PolicyRunner(load_policy(resolve_policy("policy.npz")))
 cmd = runner.step(runner.scan(msg.ranges, ...), (x, y, yaw), (v, omega), goal_xy)
 """
 
+from jaxnav.deploy.dodge import DodgeSpec
 from jaxnav.deploy.observation import ObservationBuilder, resample_scan, scan_readings
 from jaxnav.deploy.open_space import OpenSpaceSpec
 from jaxnav.deploy.policy import Policy, PolicyFileError, load_policy
@@ -41,6 +42,7 @@ from jaxnav.deploy.velocity_filter import FilterSpec, filter_velocity
 __all__ = [
     "LIMIT_FROM",
     "Command",
+    "DodgeSpec",
     "FilterSpec",
     "ObservationBuilder",
     "OpenSpaceSpec",
