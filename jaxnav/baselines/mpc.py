@@ -36,6 +36,8 @@ Cost: about ``C * horizon`` swept tests a robot a step (8820 by default).
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import jax
 import jax.numpy as jnp
 
@@ -48,6 +50,7 @@ from jaxnav.sim.types import EnvParams, EnvState
 
 
 def _wrap(angle: jax.Array) -> jax.Array:
+    """Angles mapped to [-pi, pi)."""
     return jnp.mod(angle + jnp.pi, 2 * jnp.pi) - jnp.pi
 
 
@@ -99,7 +102,7 @@ def mpc_controller(
     margin: float = 0.05,
     margin_weight: float = 20.0,
     predict: str = "model",
-) -> callable:
+) -> Callable[[jax.Array, jax.Array, EnvState, EnvParams], jax.Array]:
     """The privileged MPC for ``env`` (differential drive, continuous actions).
 
     Args:
