@@ -22,7 +22,8 @@ instead of the discs' future, the latest scan instead of the map):
 Where no disc is tracked the proposal always stands: walls stay the policy's business
 (the lidar returns only keep the replacements out of them), so in a static world the
 layer changes nothing. The same function serves the robot (NumPy) and the evaluation
-(jax.numpy): ``xp`` is either.
+(jax.numpy): ``xp`` is either. With NumPy the held proposal is rolled out first and the
+search runs only when it meets a disc (jax.numpy, vmapped, always searches).
 """
 
 from __future__ import annotations
@@ -111,6 +112,50 @@ def _segment_distance(p, a, b, xp):
     return xp.sqrt(xp.sum((p - q) ** 2, axis=-1))
 
 
+def _rollout(cmd, vel, goal, points, static, discs, disc_valid, radius, limits, tolerance, xp):
+    """Roll the command sequences ``cmd`` (N, C, H, 2) from the origin, heading +x at
+    the current command ``vel``. Returns, each (N, C): the first step (1-based, inf for
+    never) each touches a disc, touches a static return, and reaches the goal before
+    any contact; the closest approach to a disc up to the arrival (m); and the end
+    poses (N, C, 2) and (N, C)."""
+    _, _, acc_v, acc_w, dt = limits
+    n, c, steps = cmd.shape[:3]
+    dtype = cmd.dtype
+    step_limit = xp.stack([xp.asarray(acc_v * dt), xp.asarray(acc_w * dt)]).astype(dtype)
+    pos = xp.zeros((n, c, 2), dtype)
+    theta = xp.zeros((n, c), dtype)
+    v = xp.broadcast_to(vel[:, None], (n, c, 2))
+    inf = xp.full((n, c), xp.inf, dtype)
+    first_disc, first_wall, first_arr, closest = inf, inf, inf, inf
+    r = radius[:, None, None]
+    for k in range(steps):
+        v = v + xp.clip(cmd[:, :, k] - v, -step_limit, step_limit)
+        half = 0.5 * v[..., 1] * dt
+        chord = v[..., 0] * dt * xp.sinc(half / np.pi)
+        mid = theta + half
+        p1 = pos + chord[..., None] * xp.stack([xp.cos(mid), xp.sin(mid)], -1)
+        theta = theta + v[..., 1] * dt
+        t = (k + 1) * 1.0
+        # discs: the chord against each disc's straight track over the same step
+        q0 = discs[:, None, :, :2] + k * dt * discs[:, None, :, 2:4]
+        q1 = q0 + dt * discs[:, None, :, 2:4]
+        rel0, rel1 = pos[:, :, None] - q0, p1[:, :, None] - q1  # (N, C, K, 2)
+        gap = _segment_distance(xp.zeros_like(rel0), rel0, rel1, xp) - discs[:, None, :, 4] - r
+        gap = xp.min(xp.where(disc_valid[:, None], gap, xp.inf), axis=-1)  # (N, C)
+        wall = _segment_distance(points[:, None], pos[:, :, None], p1[:, :, None], xp) - r
+        wall = xp.min(xp.where(static[:, None], wall, xp.inf), axis=-1)
+        arrive = _segment_distance(goal[:, None], pos, p1, xp) <= tolerance
+        first_disc = xp.where((gap < 0) & ~xp.isfinite(first_disc), t, first_disc)
+        first_wall = xp.where((wall < 0) & ~xp.isfinite(first_wall), t, first_wall)
+        hit = xp.minimum(first_disc, first_wall)
+        first_arr = xp.where(arrive & ~xp.isfinite(first_arr) & (hit > t), t, first_arr)
+        before_arrival = ~xp.isfinite(first_arr) | (first_arr >= t)
+        closest = xp.where(before_arrival, xp.minimum(closest, gap), closest)
+        pos = p1
+
+    return first_disc, first_wall, first_arr, closest, pos, theta
+
+
 def dodge(
     proposal,
     vel,
@@ -144,7 +189,7 @@ def dodge(
     Returns:
         command (N, 2) and replaced (N,) bool.
     """
-    min_v, max_w, acc_v, acc_w, dt = limits
+    min_v, max_w, _, _, dt = limits
     # whole steps covering each time (a horizon of 0.5 s at dt 0.2 s checks 3 steps)
     steps = max(math.ceil(spec.horizon / dt - 1e-6), 2)
     switch = min(max(math.ceil(spec.switch / dt - 1e-6), 1), steps - 1)
@@ -155,43 +200,20 @@ def dodge(
     )
     grid = xp.stack([xp.clip(grid[..., 0], min_v, max_v[:, None, None]), grid[..., 1]], -1)
     held = xp.broadcast_to(proposal[:, None, None], (n, 1, steps, 2))
-    cmd = xp.concatenate([held, grid], axis=1)  # (N, C, H, 2)
 
     static = static_points(points, point_valid, discs, disc_valid, xp)
 
-    c = cmd.shape[1]
-    step_limit = xp.stack([xp.asarray(acc_v * dt), xp.asarray(acc_w * dt)]).astype(proposal.dtype)
-    pos = xp.zeros((n, c, 2), proposal.dtype)
-    theta = xp.zeros((n, c), proposal.dtype)
-    v = xp.broadcast_to(vel[:, None], (n, c, 2))
-    inf = xp.full((n, c), xp.inf, proposal.dtype)
-    first_disc, first_wall, first_arr, closest = inf, inf, inf, inf
-    r = radius[:, None, None]
-    for k in range(steps):
-        v = v + xp.clip(cmd[:, :, k] - v, -step_limit, step_limit)
-        half = 0.5 * v[..., 1] * dt
-        chord = v[..., 0] * dt * xp.sinc(half / np.pi)
-        mid = theta + half
-        p1 = pos + chord[..., None] * xp.stack([xp.cos(mid), xp.sin(mid)], -1)
-        theta = theta + v[..., 1] * dt
-        t = (k + 1) * 1.0
-        # discs: the chord against each disc's straight track over the same step
-        q0 = discs[:, None, :, :2] + k * dt * discs[:, None, :, 2:4]
-        q1 = q0 + dt * discs[:, None, :, 2:4]
-        rel0, rel1 = pos[:, :, None] - q0, p1[:, :, None] - q1  # (N, C, K, 2)
-        gap = _segment_distance(xp.zeros_like(rel0), rel0, rel1, xp) - discs[:, None, :, 4] - r
-        gap = xp.min(xp.where(disc_valid[:, None], gap, xp.inf), axis=-1)  # (N, C)
-        wall = _segment_distance(points[:, None], pos[:, :, None], p1[:, :, None], xp) - r
-        wall = xp.min(xp.where(static[:, None], wall, xp.inf), axis=-1)
-        arrive = _segment_distance(goal[:, None], pos, p1, xp) <= tolerance
-        first_disc = xp.where((gap < 0) & ~xp.isfinite(first_disc), t, first_disc)
-        first_wall = xp.where((wall < 0) & ~xp.isfinite(first_wall), t, first_wall)
-        hit = xp.minimum(first_disc, first_wall)
-        first_arr = xp.where(arrive & ~xp.isfinite(first_arr) & (hit > t), t, first_arr)
-        before_arrival = ~xp.isfinite(first_arr) | (first_arr >= t)
-        closest = xp.where(before_arrival, xp.minimum(closest, gap), closest)
-        pos = p1
+    def roll(cmd):
+        return _rollout(
+            cmd, vel, goal, points, static, discs, disc_valid, radius, limits, tolerance, xp
+        )
 
+    if xp is np:  # on the robot: search only when the held proposal meets a disc
+        first_disc, _, first_arr, _, _, _ = roll(held)
+        if np.all(np.isfinite(first_arr[:, 0]) | ~np.isfinite(first_disc[:, 0])):
+            return proposal, np.zeros(n, bool)
+    cmd = xp.concatenate([held, grid], axis=1)  # (N, C, H, 2)
+    first_disc, first_wall, first_arr, closest, pos, theta = roll(cmd)
     first_hit = xp.minimum(first_disc, first_wall)
     to_goal = goal[:, None] - pos
     bearing = xp.arctan2(to_goal[..., 1], to_goal[..., 0]) - theta
