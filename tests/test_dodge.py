@@ -8,7 +8,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxnav.deploy.dodge import POINT_IN_DISC, DodgeSpec, dodge, parse_choice, static_points
+from jaxnav.deploy.dodge import DodgeSpec, dodge, parse_choice
+from jaxnav.deploy.velocity_filter import POINT_IN_DISC, off_discs
 
 RADIUS, MAX_V, MAX_W = 0.105, 0.22, 2.84  # TurtleBot3 burger
 LIMITS = (0.0, MAX_W, 2.5, 3.2, 0.2)  # min_v, max_w, acc_v, acc_w, dt
@@ -98,9 +99,9 @@ def test_returns_on_a_tracked_disc_are_that_disc():
         ]
     )
     valid = np.array([[True, True, True, False]])
-    got = static_points(pts, valid, disc, np.array([[True]]))
+    got = off_discs(pts, valid, disc[..., :2], disc[..., 4], np.array([[True]]))
     np.testing.assert_array_equal(got, [[False, False, True, False]])
-    untracked = static_points(pts, valid, disc, np.array([[False]]))
+    untracked = off_discs(pts, valid, disc[..., :2], disc[..., 4], np.array([[False]]))
     np.testing.assert_array_equal(untracked, valid)
 
 

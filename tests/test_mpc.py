@@ -36,13 +36,13 @@ def test_command_sequences_pair_every_grid_command():
     assert ((0.0, 0.0), (1.0, 0.0)) in pairs  # wait, then go straight
 
 
-def _env(overrides: list[str]) -> NavEnv:
-    return jaxnav.make_env(jaxnav.load_config(None, overrides).env)[0].unwrapped
-
-
-def _env_params(overrides: list[str]):
+def _env_params(overrides: list[str]) -> tuple[NavEnv, object]:
     env, params = jaxnav.make_env(jaxnav.load_config(None, overrides).env)
     return env.unwrapped, params
+
+
+def _env(overrides: list[str]) -> NavEnv:
+    return _env_params(overrides)[0]
 
 
 def test_refuses_what_it_cannot_plan():

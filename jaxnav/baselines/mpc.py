@@ -41,7 +41,7 @@ from collections.abc import Callable
 import jax
 import jax.numpy as jnp
 
-from jaxnav.deploy.dodge import COLLIDED, sequences
+from jaxnav.deploy.dodge import sequence_cost, sequences
 from jaxnav.sim.collision import KIND_NONE, swept_collision
 from jaxnav.sim.dynamics import integrate, limit_acceleration, speed_to_action, world_velocity
 from jaxnav.sim.env import NavEnv
@@ -49,14 +49,23 @@ from jaxnav.sim.geometry import norm, point_segment_distance
 from jaxnav.sim.types import EnvParams, EnvState
 
 
-def _wrap(angle: jax.Array) -> jax.Array:
-    """Angles mapped to [-pi, pi)."""
-    return jnp.mod(angle + jnp.pi, 2 * jnp.pi) - jnp.pi
-
-
 def command_sequences(horizon: int, switch: int) -> jax.Array:
     """(C, horizon, 2) candidate commands (:func:`jaxnav.deploy.dodge.sequences`)."""
     return sequences(horizon, switch, jnp)
+
+
+def discs_now(env: NavEnv, state: EnvState) -> tuple[jax.Array, ...]:
+    """Every moving disc of one world now, the pedestrians then the robots: positions
+    (M + N, 2) m, world-frame velocities (M + N, 2) m/s (a finished robot's zero), radii
+    (M + N,) m and mask (M + N,) bool (pedestrians: ``peds.mask``; robots: present)."""
+    peds, a = state.peds, state.agents
+    vel_w = jnp.where(a.done[:, None], 0.0, world_velocity(a.vel, a.theta, env.kind))
+    return (
+        jnp.concatenate([peds.pos, a.pos]),
+        jnp.concatenate([peds.vel, vel_w]),
+        jnp.concatenate([peds.radius, a.radius]),
+        jnp.concatenate([peds.mask, a.present]),
+    )
 
 
 def predicted_tracks(
@@ -76,6 +85,8 @@ def predicted_tracks(
         (``"constant"``); robots keep their current world-frame velocity (a finished one
         stays put).
     """
+    pos, vel, radius, mask = discs_now(env, state)
+    m = state.peds.pos.shape[0]
     t = params.dt * jnp.arange(horizon + 1, dtype=jnp.float32)
     if predict == "model":
 
@@ -86,13 +97,9 @@ def predicted_tracks(
         _, ahead = jax.lax.scan(one, state, None, length=horizon)
         peds = jnp.concatenate([state.peds.pos[None], ahead])
     else:
-        peds = state.peds.pos[None] + t[:, None, None] * state.peds.vel[None]
-    a = state.agents
-    vel_w = jnp.where(a.done[:, None], 0.0, world_velocity(a.vel, a.theta, env.kind))
-    robots = a.pos[None] + t[:, None, None] * vel_w[None]
-    tracks = jnp.concatenate([peds, robots], axis=1)
-    radius = jnp.concatenate([state.peds.radius, a.radius])
-    return tracks, radius, jnp.concatenate([state.peds.mask, a.present])
+        peds = pos[None, :m] + t[:, None, None] * vel[None, :m]
+    robots = pos[None, m:] + t[:, None, None] * vel[None, m:]
+    return jnp.concatenate([peds, robots], axis=1), radius, mask
 
 
 def mpc_controller(
@@ -176,18 +183,19 @@ def mpc_controller(
         # the margin counts only up to the arrival (after it the robot is gone)
         before = steps <= jnp.minimum(first_arr, horizon)[None]
         closest = jnp.min(jnp.where(before, gap, jnp.inf), axis=0)
-        to_goal = goal[None] - pos
-        turn = jnp.abs(_wrap(jnp.arctan2(to_goal[:, 1], to_goal[:, 0]) - theta))
-        free = (
-            horizon * dt
-            + norm(to_goal) / jnp.maximum(a.max_v[i], 1e-6)
-            + turn / jnp.maximum(rp.max_w, 1e-6)
-        )
-        free = free + margin_weight * jnp.maximum(margin - closest, 0.0)
-        cost = jnp.where(
-            arrived,
-            first_arr * dt + margin_weight * jnp.maximum(margin - closest, 0.0),
-            jnp.where(jnp.isfinite(first_col), COLLIDED - first_col * dt, free),
+        cost = sequence_cost(
+            jnp.where(arrived, first_arr, jnp.inf),
+            first_col,
+            closest,
+            goal[None] - pos,
+            theta,
+            a.max_v[i],
+            rp.max_w,
+            horizon,
+            dt,
+            margin,
+            margin_weight,
+            jnp,
         )
         return cmd[jnp.argmin(cost), 0]
 

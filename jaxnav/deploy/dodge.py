@@ -12,12 +12,13 @@ instead of the discs' future, the latest scan instead of the map):
   (442 in all);
 * each rolled out through the robot's acceleration limits and arc integrator, its chords
   tested against each disc's straight track (swept, relative motion) and each lidar
-  return (a return within :data:`POINT_IN_DISC` m of a tracked disc's edge is that
-  disc, whose track describes it);
-* cost (s): the arrival time if it reaches the goal before any contact; else, if free
-  for the horizon, the horizon plus distance over ``max_v`` plus the turn towards the
-  goal over ``max_w``, plus ``margin_weight`` s per m nearer than ``margin`` to a disc;
-  a sequence that touches something costs 1000 s less its contact time.
+  return (a return within :data:`~jaxnav.deploy.velocity_filter.POINT_IN_DISC` m of a
+  tracked disc's edge is that disc, whose track describes it);
+* cost (s, :func:`sequence_cost`): the arrival time if it reaches the goal before any
+  contact; else, if free for the horizon, the horizon plus distance over ``max_v`` plus
+  the turn towards the goal over ``max_w``, plus ``margin_weight`` s per m nearer than
+  ``margin`` to a disc; a sequence that touches something costs 1000 s less its contact
+  time.
 
 Where no disc is tracked the proposal always stands: walls stay the policy's business
 (the lidar returns only keep the replacements out of them), so in a static world the
@@ -36,10 +37,12 @@ from typing import Any
 
 import numpy as np
 
+from jaxnav.deploy.observation import wrap_angle
+from jaxnav.deploy.velocity_filter import off_discs
+
 SPEEDS = (0.0, 0.5, 1.0)  # candidate speeds, fractions of max_v
 TURNS = (-1.0, -0.5, -0.2, 0.0, 0.2, 0.5, 1.0)  # candidate turn rates, fractions of max_w
 COLLIDED = 1000.0  # s: the cost of a sequence that touches something, less its contact time
-POINT_IN_DISC = 0.15  # m: a lidar return this close to a tracked disc's edge is that disc
 
 
 @dataclasses.dataclass(frozen=True)
@@ -96,12 +99,36 @@ def sequences(steps: int, switch: int, xp=np):
     return xp.asarray(np.asarray(seqs, np.float32))
 
 
-def static_points(points, point_valid, discs, disc_valid, xp=np):
-    """(N, B) bool: the valid returns that are not on a tracked disc (within
-    :data:`POINT_IN_DISC` m of its edge: the disc's track already describes them)."""
-    d = xp.sqrt(xp.sum((points[:, :, None] - discs[:, None, :, :2]) ** 2, -1))
-    near = (d < discs[:, None, :, 4] + POINT_IN_DISC) & disc_valid[:, None]
-    return point_valid & ~xp.any(near, axis=-1)
+def sequence_cost(
+    first_arr,
+    first_hit,
+    closest,
+    to_goal,
+    theta,
+    max_v,
+    max_w,
+    steps: int,
+    dt: float,
+    margin: float,
+    margin_weight: float,
+    xp=np,
+):
+    """The cost (s) of rolled-out sequences (...): ``first_arr`` the step of arrival before
+    any contact and ``first_hit`` the first contact (1-based, inf for never), ``closest``
+    the nearest approach to a disc (m), ``to_goal`` (..., 2) m and ``theta`` (...) rad the
+    goal from and the heading at the end pose. Arrival time; else, free for the horizon,
+    the horizon plus distance over ``max_v`` plus the turn to the goal over ``max_w``;
+    each plus ``margin_weight`` s per m inside ``margin``; else :data:`COLLIDED` less the
+    contact time."""
+    turn = xp.abs(wrap_angle(xp.arctan2(to_goal[..., 1], to_goal[..., 0]) - theta))
+    dist = xp.sqrt(xp.sum(to_goal**2, -1))
+    penalty = margin_weight * xp.maximum(margin - closest, 0.0)
+    free = steps * dt + dist / xp.maximum(max_v, 1e-6) + turn / xp.maximum(max_w, 1e-6)
+    return xp.where(
+        xp.isfinite(first_arr),
+        first_arr * dt + penalty,
+        xp.where(xp.isfinite(first_hit), COLLIDED - first_hit * dt, free + penalty),
+    )
 
 
 def _segment_distance(p, a, b, xp):
@@ -201,7 +228,7 @@ def dodge(
     grid = xp.stack([xp.clip(grid[..., 0], min_v, max_v[:, None, None]), grid[..., 1]], -1)
     held = xp.broadcast_to(proposal[:, None, None], (n, 1, steps, 2))
 
-    static = static_points(points, point_valid, discs, disc_valid, xp)
+    static = off_discs(points, point_valid, discs[..., :2], discs[..., 4], disc_valid, xp)
 
     def roll(cmd):
         return _rollout(
@@ -216,15 +243,19 @@ def dodge(
     first_disc, first_wall, first_arr, closest, pos, theta = roll(cmd)
     first_hit = xp.minimum(first_disc, first_wall)
     to_goal = goal[:, None] - pos
-    bearing = xp.arctan2(to_goal[..., 1], to_goal[..., 0]) - theta
-    turn = xp.abs(xp.mod(bearing + np.pi, 2 * np.pi) - np.pi)
-    dist = xp.sqrt(xp.sum(to_goal**2, -1))
-    penalty = spec.margin_weight * xp.maximum(spec.margin - closest, 0.0)
-    free = steps * dt + dist / xp.maximum(max_v[:, None], 1e-6) + turn / xp.maximum(max_w, 1e-6)
-    cost = xp.where(
-        xp.isfinite(first_arr),
-        first_arr * dt + penalty,
-        xp.where(xp.isfinite(first_hit), COLLIDED - first_hit * dt, free + penalty),
+    cost = sequence_cost(
+        first_arr,
+        first_hit,
+        closest,
+        to_goal,
+        theta,
+        max_v[:, None],
+        max_w,
+        steps,
+        dt,
+        spec.margin,
+        spec.margin_weight,
+        xp,
     )
     best = xp.argmin(cost, axis=1)  # (N,)
     chosen = xp.take_along_axis(cmd[:, :, 0], best[:, None, None], axis=1)[:, 0]

@@ -144,9 +144,15 @@ def static_returns(obs, slices, beam_angles, max_range, pos, rad, valid, xp=np):
     end = slices["lidar"][1]
     ranges = obs[:, end - b : end] * max_range  # metres (N, B)
     points = ranges[..., None] * xp.stack([xp.cos(beam_angles), xp.sin(beam_angles)], -1)
+    return points, off_discs(points, ranges < max_range * (1.0 - 1e-4), pos, rad, valid, xp)
+
+
+def off_discs(points, point_valid, pos, rad, valid, xp=np):
+    """(N, B) bool: the valid points (N, B, 2) not within :data:`POINT_IN_DISC` m of the
+    edge of any valid disc (``pos`` (N, K, 2), ``rad`` (N, K), ``valid`` (N, K), the same
+    frame): the returns a tracked disc's own motion already describes are left out."""
     edge = xp.linalg.norm(points[:, :, None] - pos[:, None], axis=-1) - rad[:, None]  # (N,B,K)
-    on_disc = xp.any(valid[:, None] & (edge < POINT_IN_DISC), axis=-1)
-    return points, (ranges < max_range * (1.0 - 1e-4)) & ~on_disc
+    return point_valid & ~xp.any(valid[:, None] & (edge < POINT_IN_DISC), axis=-1)
 
 
 def neighbor_discs(obs, slices: Mapping[str, Sequence[int]]):

@@ -135,7 +135,8 @@ def dodged(controller: Controller, env, spec: DodgeSpec) -> Controller:
         ConfigError: ``dodge`` for a robot that is not a diff drive with continuous
             actions (it plans (v, omega) sequences).
     """
-    from jaxnav.sim.dynamics import command_from_action, speed_to_action, world_velocity
+    from jaxnav.baselines.mpc import discs_now
+    from jaxnav.sim.dynamics import command_from_action, speed_to_action
     from jaxnav.sim.geometry import to_frame
     from jaxnav.sim.raycast import beam_offsets
 
@@ -156,17 +157,14 @@ def dodged(controller: Controller, env, spec: DodgeSpec) -> Controller:
         angles = beam_offsets(env.num_beams, params.lidar.fov)
         ranges = state.scans[:, -1]  # (N, B) m
         points = ranges[..., None] * jnp.stack([jnp.cos(angles), jnp.sin(angles)], -1)
-        # every disc (pedestrians, then robots) in every robot's frame
-        pos = jnp.concatenate([peds.pos, a.pos])
-        vel = jnp.concatenate([peds.vel, world_velocity(a.vel, a.theta, env.kind)])
-        rad = jnp.concatenate([peds.radius, a.radius])
+        # every disc (pedestrians, then robots) in every robot's frame, itself left out
+        pos, vel, rad, mask = discs_now(env, state)
         rel = jax.vmap(lambda p, th: to_frame(pos - p, th))(a.pos, a.theta)
         rel_v = jax.vmap(lambda th: to_frame(vel, th))(a.theta)
         discs = jnp.concatenate([rel, rel_v, jnp.broadcast_to(rad, rel.shape[:2])[..., None]], -1)
         m = peds.pos.shape[0]
-        others = jnp.concatenate(
-            [jnp.broadcast_to(peds.mask, (n, m)), a.present[None] & ~jnp.eye(n, dtype=bool)], 1
-        )
+        not_self = jnp.concatenate([jnp.ones((n, m), bool), ~jnp.eye(n, dtype=bool)], 1)
+        others = mask[None] & not_self
         # dt static: it sets the number of steps
         limits = (rp.min_v, rp.max_w, rp.max_acc_v, rp.max_acc_w, float(env.cfg.dt))
         goal = to_frame(a.goal - a.pos, a.theta)
