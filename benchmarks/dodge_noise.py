@@ -33,7 +33,13 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=200)
     ap.add_argument("--policy", default="turtlebot3-generalist")
     ap.add_argument("--noise", default="0.05:0.1,0.1:0.3", help="POS:VEL (m, m/s) levels")
+    ap.add_argument(
+        "--dodge", default="", help="DodgeSpec fields, KEY=VALUE,... (e.g. vel_error=0.1)"
+    )
     args = ap.parse_args()
+    fields = dict(kv.split("=", 1) for kv in args.dodge.split(",") if kv)
+    spec = DodgeSpec.from_dict(fields)
+    print(f"dodge: {spec}")
 
     suite = get_suite(args.suite)
     base = load_controller(policy=args.policy)
@@ -44,7 +50,7 @@ def main() -> None:
         pos_sd, vel_sd = (float(x) for x in level.split(":"))
 
         def make(env, pos_sd=pos_sd, vel_sd=vel_sd):
-            act = dodged(base.make(env), env, DodgeSpec())
+            act = dodged(base.make(env), env, spec)
 
             def noisy(key, obs, state, params):
                 k_pos, k_vel = jax.random.split(jax.random.fold_in(key, 7))

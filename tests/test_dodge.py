@@ -17,7 +17,7 @@ AHEAD = np.array([[MAX_V, 0.0]], np.float32)  # full speed straight on, from res
 SPEC = DodgeSpec()
 
 
-def _run(discs=(), points=(), goal=(3.0, 0.0), proposal=AHEAD, xp=np):
+def _run(discs=(), points=(), goal=(3.0, 0.0), proposal=AHEAD, xp=np, spec=SPEC):
     """One robot at the origin heading +x, at rest. discs: rows x, y, vx, vy, r;
     points: lidar returns (x, y)."""
     d = np.zeros((1, max(len(discs), 1), 5), np.float32)
@@ -37,7 +37,7 @@ def _run(discs=(), points=(), goal=(3.0, 0.0), proposal=AHEAD, xp=np):
         np.array([RADIUS], np.float32),
         np.array([MAX_V], np.float32),
     )
-    cmd, replaced = dodge(*(xp.asarray(a) for a in args), LIMITS, 0.1, SPEC, xp)
+    cmd, replaced = dodge(*(xp.asarray(a) for a in args), LIMITS, 0.1, spec, xp)
     return np.asarray(cmd)[0], bool(np.asarray(replaced)[0])
 
 
@@ -51,6 +51,8 @@ def test_settings():
         parse_choice("1:1")
     with pytest.raises(ValueError, match="dodge.margin must be >= 0"):
         DodgeSpec(margin=-0.1)
+    with pytest.raises(ValueError, match="dodge.vel_error must be >= 0"):
+        DodgeSpec.from_dict({"vel_error": "-0.1"})
     with pytest.raises(ValueError, match="dodge.speed is not a key"):
         DodgeSpec.from_dict({"speed": 1.0})
     assert DodgeSpec.from_dict({"horizon": 2}).horizon == 2.0
@@ -67,6 +69,19 @@ def test_a_disc_head_on_replaces_it():
     assert replaced and not np.array_equal(cmd, AHEAD[0])
     # the same disc crossing far behind the robot is no threat
     assert not _run(discs=[(-1.5, 1.0, 0.0, -0.8, 0.25)])[1]
+
+
+def test_the_tracker_errors_grow_the_discs():
+    """A still disc whose edge the straight path misses by 5 cm: kept as it is; replaced
+    once the disc is grown by 10 cm of position error, or by 0.1 m/s of velocity error
+    (0.1 m after 1 s, before the robot is beside it at 1.8 s)."""
+    gap = 0.05
+    disc = [(0.4, RADIUS + 0.25 + gap, 0.0, 0.0, 0.25)]
+    assert not _run(discs=disc)[1]
+    cmd, replaced = _run(discs=disc, spec=DodgeSpec(pos_error=2 * gap))
+    assert replaced and cmd[1] < 0.0  # away from the disc, on the left
+    assert _run(discs=disc, spec=DodgeSpec(vel_error=2 * gap))[1]
+    assert not _run(discs=disc, spec=DodgeSpec(pos_error=0.5 * gap))[1]
 
 
 def test_returns_alone_never_replace_it():

@@ -53,6 +53,9 @@ class DodgeSpec:
     switch: float = 1.0  # s the first command of a sequence is held
     margin: float = 0.05  # m from discs below which a sequence pays margin_weight
     margin_weight: float = 20.0  # s per m inside the margin
+    # the tracker's errors: each disc is grown by pos_error + vel_error * t at look-ahead t
+    pos_error: float = 0.0  # m
+    vel_error: float = 0.0  # m/s
 
     def __post_init__(self) -> None:
         for name in ("horizon", "switch"):
@@ -60,7 +63,7 @@ class DodgeSpec:
                 raise ValueError(f"dodge.{name} must be > 0 s, got {getattr(self, name)}")
         if self.switch >= self.horizon:
             raise ValueError(f"dodge.switch must be < horizon, got {self.switch}")
-        for name in ("margin", "margin_weight"):
+        for name in ("margin", "margin_weight", "pos_error", "vel_error"):
             if getattr(self, name) < 0:
                 raise ValueError(f"dodge.{name} must be >= 0, got {getattr(self, name)}")
 
@@ -139,12 +142,15 @@ def _segment_distance(p, a, b, xp):
     return xp.sqrt(xp.sum((p - q) ** 2, axis=-1))
 
 
-def _rollout(cmd, vel, goal, points, static, discs, disc_valid, radius, limits, tolerance, xp):
+def _rollout(
+    cmd, vel, goal, points, static, discs, disc_valid, radius, limits, tolerance, grow, xp
+):
     """Roll the command sequences ``cmd`` (N, C, H, 2) from the origin, heading +x at
-    the current command ``vel``. Returns, each (N, C): the first step (1-based, inf for
-    never) each touches a disc, touches a static return, and reaches the goal before
-    any contact; the closest approach to a disc up to the arrival (m); and the end
-    poses (N, C, 2) and (N, C)."""
+    the current command ``vel``, each disc grown by ``grow = (m, m/s)`` as
+    ``m + m/s * t`` at look-ahead t (the tracker's errors). Returns, each (N, C): the
+    first step (1-based, inf for never) each touches a disc, touches a static return,
+    and reaches the goal before any contact; the closest approach to a disc up to the
+    arrival (m); and the end poses (N, C, 2) and (N, C)."""
     _, _, acc_v, acc_w, dt = limits
     n, c, steps = cmd.shape[:3]
     dtype = cmd.dtype
@@ -167,7 +173,8 @@ def _rollout(cmd, vel, goal, points, static, discs, disc_valid, radius, limits, 
         q0 = discs[:, None, :, :2] + k * dt * discs[:, None, :, 2:4]
         q1 = q0 + dt * discs[:, None, :, 2:4]
         rel0, rel1 = pos[:, :, None] - q0, p1[:, :, None] - q1  # (N, C, K, 2)
-        gap = _segment_distance(xp.zeros_like(rel0), rel0, rel1, xp) - discs[:, None, :, 4] - r
+        grown = discs[:, None, :, 4] + grow[0] + grow[1] * (k + 1) * dt
+        gap = _segment_distance(xp.zeros_like(rel0), rel0, rel1, xp) - grown - r
         gap = xp.min(xp.where(disc_valid[:, None], gap, xp.inf), axis=-1)  # (N, C)
         wall = _segment_distance(points[:, None], pos[:, :, None], p1[:, :, None], xp) - r
         wall = xp.min(xp.where(static[:, None], wall, xp.inf), axis=-1)
@@ -232,7 +239,18 @@ def dodge(
 
     def roll(cmd):
         return _rollout(
-            cmd, vel, goal, points, static, discs, disc_valid, radius, limits, tolerance, xp
+            cmd,
+            vel,
+            goal,
+            points,
+            static,
+            discs,
+            disc_valid,
+            radius,
+            limits,
+            tolerance,
+            (spec.pos_error, spec.vel_error),
+            xp,
         )
 
     if xp is np:  # on the robot: search only when the held proposal meets a disc
