@@ -17,9 +17,9 @@ AHEAD = np.array([[MAX_V, 0.0]], np.float32)  # full speed straight on, from res
 SPEC = DodgeSpec()
 
 
-def _run(discs=(), points=(), goal=(3.0, 0.0), proposal=AHEAD, xp=np, spec=SPEC):
-    """One robot at the origin heading +x, at rest. discs: rows x, y, vx, vy, r;
-    points: lidar returns (x, y)."""
+def _run(discs=(), points=(), goal=(3.0, 0.0), proposal=AHEAD, xp=np, spec=SPEC, vel=(0, 0)):
+    """One robot at the origin heading +x, at the command ``vel`` (rest by default).
+    discs: rows x, y, vx, vy, r; points: lidar returns (x, y)."""
     d = np.zeros((1, max(len(discs), 1), 5), np.float32)
     d[0, : len(discs)] = np.reshape(discs, (-1, 5))
     dv = np.arange(d.shape[1])[None] < len(discs)
@@ -28,7 +28,7 @@ def _run(discs=(), points=(), goal=(3.0, 0.0), proposal=AHEAD, xp=np, spec=SPEC)
     pv = np.arange(p.shape[1])[None] < len(points)
     args = (
         proposal,
-        np.zeros((1, 2), np.float32),
+        np.asarray([vel], np.float32),
         np.asarray([goal], np.float32),
         p,
         pv,
@@ -44,9 +44,13 @@ def _run(discs=(), points=(), goal=(3.0, 0.0), proposal=AHEAD, xp=np, spec=SPEC)
 def test_settings():
     assert parse_choice("off") is None and parse_choice("on") == DodgeSpec()
     assert parse_choice("2:0.6") == DodgeSpec(horizon=2.0, switch=0.6)
-    for bad in ("fast", "1:2:3", ""):
+    assert parse_choice("on,vel_error=0.1,steady=0.5") == DodgeSpec(vel_error=0.1, steady=0.5)
+    assert parse_choice("2,pos_error=0.05") == DodgeSpec(horizon=2.0, pos_error=0.05)
+    for bad in ("fast", "1:2:3", "", "on,vel_error", "off,steady=1"):
         with pytest.raises(ValueError, match="HORIZON"):
             parse_choice(bad)
+    with pytest.raises(ValueError, match="dodge.steady must be a number, got 'x'"):
+        parse_choice("on,steady=x")
     with pytest.raises(ValueError, match="switch must be < horizon"):
         parse_choice("1:1")
     with pytest.raises(ValueError, match="dodge.margin must be >= 0"):
@@ -82,6 +86,17 @@ def test_the_tracker_errors_grow_the_discs():
     assert replaced and cmd[1] < 0.0  # away from the disc, on the left
     assert _run(discs=disc, spec=DodgeSpec(vel_error=2 * gap))[1]
     assert not _run(discs=disc, spec=DodgeSpec(pos_error=0.5 * gap))[1]
+
+
+def test_steady_keeps_the_turn_it_is_in():
+    """A disc head-on, dead centre: left and right are equally good, so ``steady`` picks
+    the side the robot already turns to."""
+    disc = [(1.5, 0.0, -0.8, 0.0, 0.25)]
+    for turn in (1.0, -1.0):
+        cmd, replaced = _run(discs=disc, spec=DodgeSpec(steady=0.5), vel=(MAX_V, turn))
+        assert replaced and np.sign(cmd[1]) == turn
+    with pytest.raises(ValueError, match="dodge.steady must be >= 0"):
+        DodgeSpec(steady=-1.0)
 
 
 def test_returns_alone_never_replace_it():
@@ -144,8 +159,9 @@ def test_jax_matches_numpy():
         np.full(n, RADIUS, np.float32),
         np.full(n, MAX_V, np.float32),
     )
-    want = dodge(*args, LIMITS, 0.1, SPEC, np)
-    fn = jax.jit(lambda *a: dodge(*a, LIMITS, 0.1, SPEC, jnp))
+    spec = DodgeSpec(pos_error=0.05, vel_error=0.05, steady=0.3)  # every term on
+    want = dodge(*args, LIMITS, 0.1, spec, np)
+    fn = jax.jit(lambda *a: dodge(*a, LIMITS, 0.1, spec, jnp))
     got = fn(*(jnp.asarray(a) for a in args))
     assert want[1].any() and not want[1].all()  # both outcomes occur
     np.testing.assert_array_equal(np.asarray(got[1]), want[1])

@@ -11,14 +11,15 @@ instead of the discs' future, the latest scan instead of the map):
   :data:`TURNS`), the first held ``switch`` s, the second for the rest of the horizon
   (442 in all);
 * each rolled out through the robot's acceleration limits and arc integrator, its chords
-  tested against each disc's straight track (swept, relative motion) and each lidar
+  tested against each disc's straight track (swept, relative motion; the disc grown by
+  ``pos_error + vel_error * t`` m at look-ahead t, the tracker's errors) and each lidar
   return (a return within :data:`~jaxnav.deploy.velocity_filter.POINT_IN_DISC` m of a
   tracked disc's edge is that disc, whose track describes it);
 * cost (s, :func:`sequence_cost`): the arrival time if it reaches the goal before any
   contact; else, if free for the horizon, the horizon plus distance over ``max_v`` plus
   the turn towards the goal over ``max_w``, plus ``margin_weight`` s per m nearer than
   ``margin`` to a disc; a sequence that touches something costs 1000 s less its contact
-  time.
+  time; plus ``steady`` s per unit change of its first command from the current one.
 
 Where no disc is tracked the proposal always stands: walls stay the policy's business
 (the lidar returns only keep the replacements out of them), so in a static world the
@@ -56,6 +57,9 @@ class DodgeSpec:
     # the tracker's errors: each disc is grown by pos_error + vel_error * t at look-ahead t
     pos_error: float = 0.0  # m
     vel_error: float = 0.0  # m/s
+    # s per unit change of the first command from the current one (|dv| / max_v +
+    # |d omega| / max_w): damps left/right flips between steps
+    steady: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("horizon", "switch"):
@@ -63,7 +67,7 @@ class DodgeSpec:
                 raise ValueError(f"dodge.{name} must be > 0 s, got {getattr(self, name)}")
         if self.switch >= self.horizon:
             raise ValueError(f"dodge.switch must be < horizon, got {self.switch}")
-        for name in ("margin", "margin_weight", "pos_error", "vel_error"):
+        for name in ("margin", "margin_weight", "pos_error", "vel_error", "steady"):
             if getattr(self, name) < 0:
                 raise ValueError(f"dodge.{name} must be >= 0, got {getattr(self, name)}")
 
@@ -74,24 +78,36 @@ class DodgeSpec:
         unknown = sorted(set(data) - known)
         if unknown:
             raise ValueError(f"dodge.{unknown[0]} is not a key (known: {sorted(known)})")
-        return cls(**{k: float(v) for k, v in data.items()})
+        values = {}
+        for key, value in data.items():
+            try:
+                values[key] = float(value)
+            except (TypeError, ValueError):
+                raise ValueError(f"dodge.{key} must be a number, got {value!r}") from None
+        return cls(**values)
 
 
 def parse_choice(text: str) -> DodgeSpec | None:
     """``off`` -> None, ``on`` -> the default spec, ``HORIZON[:SWITCH]`` (s) -> that
-    spec (ValueError otherwise)."""
-    if text == "off":
+    spec; either of the last two may go on with :class:`DodgeSpec` fields as ``,KEY=VALUE``
+    (``on,vel_error=0.1``). ValueError otherwise."""
+    head, *fields = text.split(",")
+    if head == "off" and not fields:
         return None
-    if text == "on":
-        return DodgeSpec()
-    parts = text.split(":")
-    try:
-        values = [float(x) for x in parts]
-    except ValueError:
-        values = []
-    if not 1 <= len(values) <= 2:
-        raise ValueError(f"expected on, off or HORIZON[:SWITCH], got {text!r}")
-    return DodgeSpec(**dict(zip(("horizon", "switch"), values)))
+    pairs = [f.split("=", 1) for f in fields]
+    if any(len(p) != 2 for p in pairs):
+        raise ValueError(f"expected on, off or HORIZON[:SWITCH], then ,KEY=VALUE; got {text!r}")
+    extra = dict(pairs)
+    if head != "on":
+        parts = head.split(":")
+        try:
+            values = [float(x) for x in parts]
+        except ValueError:
+            values = []
+        if not 1 <= len(values) <= 2:
+            raise ValueError(f"expected on, off or HORIZON[:SWITCH], got {text!r}")
+        extra = {**dict(zip(("horizon", "switch"), values)), **extra}
+    return DodgeSpec.from_dict(extra)
 
 
 def sequences(steps: int, switch: int, xp=np):
@@ -275,6 +291,9 @@ def dodge(
         spec.margin_weight,
         xp,
     )
+    if spec.steady:
+        change = xp.abs(cmd[:, :, 0] - vel[:, None])  # (N, C, 2)
+        cost = cost + spec.steady * (change[..., 0] / max_v[:, None] + change[..., 1] / max_w)
     best = xp.argmin(cost, axis=1)  # (N,)
     chosen = xp.take_along_axis(cmd[:, :, 0], best[:, None, None], axis=1)[:, 0]
     # the proposal stands if it arrives first or meets no disc
