@@ -142,6 +142,17 @@ def test_arriving_first_keeps_it():
     assert _run(discs=disc)[1]
 
 
+def test_overlap_weight_backs_out_of_a_disc_it_already_touches():
+    """A still disc overlapping the robot by 5.5 cm: every sequence touches it at step 1,
+    so the costs tie and the proposal (driving in) wins; ``overlap_weight`` stops instead
+    of going deeper."""
+    disc = [(0.3, 0.0, 0.0, 0.0, 0.25)]
+    cmd, replaced = _run(discs=disc)
+    assert replaced and np.array_equal(cmd, AHEAD[0])
+    cmd, replaced = _run(discs=disc, spec=DodgeSpec(overlap_weight=1.0))
+    assert replaced and cmd[0] == 0.0
+
+
 def test_jax_matches_numpy():
     rng = np.random.default_rng(0)
     n, b, k = 6, 12, 3
@@ -159,7 +170,7 @@ def test_jax_matches_numpy():
         np.full(n, RADIUS, np.float32),
         np.full(n, MAX_V, np.float32),
     )
-    spec = DodgeSpec(pos_error=0.05, vel_error=0.05, steady=0.3)  # every term on
+    spec = DodgeSpec(pos_error=0.05, vel_error=0.05, steady=0.3, overlap_weight=1.0)  # all on
     want = dodge(*args, LIMITS, 0.1, spec, np)
     fn = jax.jit(lambda *a: dodge(*a, LIMITS, 0.1, spec, jnp))
     got = fn(*(jnp.asarray(a) for a in args))

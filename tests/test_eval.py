@@ -329,6 +329,10 @@ def test_cli_errors_are_one_line_exit_2(tmp_path):
             ["baseline=straight", "suite=stage4", "dodge=fast"],
             "error: dodge: expected on, off or HORIZON",
         ),
+        (
+            ["baseline=straight", "suite=stage4", "dodge=on,speed=1"],
+            "error: dodge: dodge.speed is not a key",
+        ),
     ):
         from jaxnav.eval.cli import main
 

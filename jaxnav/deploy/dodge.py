@@ -19,7 +19,8 @@ instead of the discs' future, the latest scan instead of the map):
   contact; else, if free for the horizon, the horizon plus distance over ``max_v`` plus
   the turn towards the goal over ``max_w``, plus ``margin_weight`` s per m nearer than
   ``margin`` to a disc; a sequence that touches something costs 1000 s less its contact
-  time; plus ``steady`` s per unit change of its first command from the current one.
+  time; plus ``steady`` s per unit change of its first command from the current one and
+  ``overlap_weight`` s per m of its deepest overlap with a disc.
 
 Where no disc is tracked the proposal always stands: walls stay the policy's business
 (the lidar returns only keep the replacements out of them), so in a static world the
@@ -60,6 +61,10 @@ class DodgeSpec:
     # s per unit change of the first command from the current one (|dv| / max_v +
     # |d omega| / max_w): damps left/right flips between steps
     steady: float = 0.0
+    # s per m of a touching sequence's deepest overlap with a disc: among sequences that
+    # touch at the same step (all of them at step 1 once a disc is that near) it picks
+    # the one that escapes, not the proposal by default
+    overlap_weight: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("horizon", "switch"):
@@ -67,7 +72,14 @@ class DodgeSpec:
                 raise ValueError(f"dodge.{name} must be > 0 s, got {getattr(self, name)}")
         if self.switch >= self.horizon:
             raise ValueError(f"dodge.switch must be < horizon, got {self.switch}")
-        for name in ("margin", "margin_weight", "pos_error", "vel_error", "steady"):
+        for name in (
+            "margin",
+            "margin_weight",
+            "pos_error",
+            "vel_error",
+            "steady",
+            "overlap_weight",
+        ):
             if getattr(self, name) < 0:
                 raise ValueError(f"dodge.{name} must be >= 0, got {getattr(self, name)}")
 
@@ -294,6 +306,9 @@ def dodge(
     if spec.steady:
         change = xp.abs(cmd[:, :, 0] - vel[:, None])  # (N, C, 2)
         cost = cost + spec.steady * (change[..., 0] / max_v[:, None] + change[..., 1] / max_w)
+    if spec.overlap_weight:
+        touches = xp.isfinite(first_disc) & ~xp.isfinite(first_arr)
+        cost = cost + xp.where(touches, spec.overlap_weight * xp.maximum(-closest, 0.0), 0.0)
     best = xp.argmin(cost, axis=1)  # (N,)
     chosen = xp.take_along_axis(cmd[:, :, 0], best[:, None, None], axis=1)[:, 0]
     # the proposal stands if it arrives first or meets no disc

@@ -7,7 +7,7 @@
         [replay=failures.npz] [sensors=policy|perfect] [velocity_filter=policy|on|off|H:M:W] \\
         [goal_frame=policy|off|DEGREES] [open_space=policy|off|on|H[:M[:DETOUR[:NEAR]]]] \\
         [route=off|policy|astar[:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE[:DEVIATION]]]]]] \\
-        [dodge=off|on|HORIZON[:SWITCH]] \\
+        [dodge=off|on|HORIZON[:SWITCH][,KEY=VALUE...]] \\
         [env.section.key=value ...]
 
 ``policy`` and ``baseline`` may both be given (comma-separated lists): every controller
@@ -44,7 +44,8 @@ continuous actions turns in place to a carrot more than ROTATE degrees off its h
 predictive dodge (:mod:`jaxnav.deploy.dodge`) behind every diff-drive controller with
 continuous actions: where its command, held, would meet a moving disc (tracked
 perfectly from the world's state) within HORIZON, a sampled two-part sequence replaces
-it.
+it; ``,KEY=VALUE`` pairs after it set other :class:`~jaxnav.deploy.dodge.DodgeSpec`
+fields (``dodge=on,vel_error=0.1``).
 ``ceiling=true`` bounds, on each suite whose pedestrians ignore the robot (``stage4``,
 ``replay``), the success any controller within the robot's limits could reach
 (:mod:`jaxnav.eval.feasibility`; about 0.1 s per stage4 episode, 1 s per replay one),
@@ -201,8 +202,9 @@ def with_route(loaded, choice: str):
 
 
 def with_dodge(loaded, choice: str):
-    """``loaded`` behind the dodge of ``dodge=choice`` (off|on|HORIZON[:SWITCH]); it shows
-    in the table label (``+dodge``, ``+dodge2:0.6``)."""
+    """``loaded`` behind the dodge of ``dodge=choice`` (off|on|HORIZON[:SWITCH], then
+    ``,KEY=VALUE``); it shows in the table label (``+dodge``, ``+dodge2:0.6``,
+    ``+dodge,steady=0.5``)."""
     import dataclasses
 
     from jaxnav.deploy.dodge import parse_choice
@@ -213,7 +215,7 @@ def with_dodge(loaded, choice: str):
         raise ConfigError("dodge", str(e)) from None
     if spec is None:
         return loaded
-    tag = "+dodge" if choice == "on" else f"+dodge{choice}"
+    tag = "+dodge" + choice.removeprefix("on")
     return dataclasses.replace(loaded, name=loaded.name + tag, dodge=spec)
 
 
