@@ -1,8 +1,8 @@
-"""How much of the predictive dodge survives a tracker's errors (RESULTS round 21).
+"""How much of the predictive dodge survives a tracker's errors (RESULTS rounds 21, 22).
 
     python benchmarks/dodge_noise.py                       # stage4, 200 worlds
     python benchmarks/dodge_noise.py --noise 0:0,0.05:0.1 --episodes 50
-    python benchmarks/dodge_noise.py --noise 0.05:0.1 --hold 1 --dodge overlap_weight=1
+    python benchmarks/dodge_noise.py --noise 0.05:0.1 --hold 1 --dodge vel_error=0.05
     python benchmarks/dodge_noise.py --noise 0:0,0.05:0.1 --baseline mpc-cv  # no dodge
 
 The shipped generalist runs behind ``dodge=on`` (:mod:`jaxnav.deploy.dodge`) with the

@@ -28,7 +28,7 @@ plan such as move_base's ``~plan``; unset by default: the policy then steers to 
 itself; set, it steers to the carrot on the latest plan that ends at the goal,
 ``jaxnav.deploy.route``), ``~dodge`` (``false`` by default; ``true`` or
 ``HORIZON:SWITCH`` in s, either followed by ``,KEY=VALUE`` DodgeSpec fields such as
-``on,vel_error=0.1,overlap_weight=1`` for a tracker with 0.1 m/s errors (RESULTS
+``on,vel_error=0.05`` for a tracker with 0.1 m/s errors (RESULTS
 round 22): the predictive dodge of ``jaxnav.deploy.dodge`` behind a
 diff-drive policy, fed the ``~neighbors`` tracks, which a policy that observes no
 neighbours then takes too), ``~lookahead`` and ``~plan_margin`` (m: how far ahead the

@@ -144,12 +144,12 @@ def test_arriving_first_keeps_it():
 
 def test_overlap_weight_backs_out_of_a_disc_it_already_touches():
     """A still disc overlapping the robot by 5.5 cm: every sequence touches it at step 1,
-    so the costs tie and the proposal (driving in) wins; ``overlap_weight`` stops instead
-    of going deeper."""
+    so without ``overlap_weight`` the costs tie and the proposal (driving in) wins; with
+    it (the default) the dodge stops instead of going deeper."""
     disc = [(0.3, 0.0, 0.0, 0.0, 0.25)]
-    cmd, replaced = _run(discs=disc)
+    cmd, replaced = _run(discs=disc, spec=DodgeSpec(overlap_weight=0.0))
     assert replaced and np.array_equal(cmd, AHEAD[0])
-    cmd, replaced = _run(discs=disc, spec=DodgeSpec(overlap_weight=1.0))
+    cmd, replaced = _run(discs=disc)
     assert replaced and cmd[0] == 0.0
 
 

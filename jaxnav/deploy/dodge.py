@@ -62,9 +62,10 @@ class DodgeSpec:
     # |d omega| / max_w): damps left/right flips between steps
     steady: float = 0.0
     # s per m of a touching sequence's deepest overlap with a disc: among sequences that
-    # touch at the same step (all of them at step 1 once a disc is that near) it picks
-    # the one that escapes, not the proposal by default
-    overlap_weight: float = 0.0
+    # touch at the same step (all of them at step 1 once a noisy track puts a disc that
+    # near) it picks the one that backs out; at 0, argmin's first, the proposal driving
+    # in. 1 changes nothing with perfect tracks on stage4 (RESULTS round 22)
+    overlap_weight: float = 1.0
 
     def __post_init__(self) -> None:
         for name in ("horizon", "switch"):

@@ -45,7 +45,7 @@ predictive dodge (:mod:`jaxnav.deploy.dodge`) behind every diff-drive controller
 continuous actions: where its command, held, would meet a moving disc (tracked
 perfectly from the world's state) within HORIZON, a sampled two-part sequence replaces
 it; ``,KEY=VALUE`` pairs after it set other :class:`~jaxnav.deploy.dodge.DodgeSpec`
-fields (``dodge=on,vel_error=0.1``).
+fields (``dodge=on,vel_error=0.05``).
 ``ceiling=true`` bounds, on each suite whose pedestrians ignore the robot (``stage4``,
 ``replay``), the success any controller within the robot's limits could reach
 (:mod:`jaxnav.eval.feasibility`; about 0.1 s per stage4 episode, 1 s per replay one),
