@@ -2,7 +2,7 @@
 
     python -m jaxnav.export run_dir=RUN [checkpoint=best|latest|STEP] [out=DIR] [onnx=true]
         [hide_beyond_goal=DEGREES] [velocity_filter=off|on|H:M:W[:r]] [goal_frame=off|DEGREES]
-        [open_space=off|on|HORIZON[:MARGIN[:DETOUR[:NEAR]]]]
+        [open_space=off|on|HORIZON[:MARGIN[:DETOUR[:NEAR[:ROTATE]]]]]
         [route=off|astar[:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE[:DEVIATION]]]]]]
 
 (also run automatically at the end of training). ``velocity_filter=on`` (holonomic
@@ -15,10 +15,12 @@ graph stays the bare network).
 frame of :mod:`jaxnav.deploy.goal_frame`: the network then runs on observations turned
 so that the goal lies at that bearing (``python benchmarks/goal_frame.py`` measures
 which bearing suits a policy; the ONNX graph stays the bare network).
-``open_space=on`` (holonomic policies; or ``HORIZON[:MARGIN[:DETOUR[:NEAR]]]``, s, m,
-degrees, m) records the open-space rule of :mod:`jaxnav.deploy.open_space`: the robot then
-drives straight to its goal wherever the way there is clear, and runs the network
-elsewhere (``python benchmarks/open_space.py`` measures the settings).
+``open_space=on`` (continuous actions; or ``HORIZON[:MARGIN[:DETOUR[:NEAR[:ROTATE]]]]``,
+s, m, degrees, m, degrees) records the open-space rule of :mod:`jaxnav.deploy.open_space`:
+the robot then drives straight to its goal (a diff drive: turns towards it and follows
+the pursuit arc, ``10:0.1:0:0:60`` measured for the TurtleBot3 generalist, RESULTS round
+23) wherever the way there is clear, and runs the network elsewhere (``python
+benchmarks/open_space.py`` measures the settings for holonomic policies).
 ``route=astar[:...]`` records how the policy follows a global plan when it is given one
 (:mod:`jaxnav.deploy.route`; ``python benchmarks/route.py --policy ...`` picks the
 setting): :class:`jaxnav.deploy.PolicyRunner`, the ROS 1 node and the evaluation's
@@ -60,7 +62,7 @@ from flax import traverse_util
 import jaxnav
 from jaxnav.config import Config, to_dict
 from jaxnav.deploy import goal_frame
-from jaxnav.deploy.open_space import OpenSpaceSpec, parse_choice
+from jaxnav.deploy.open_space import OpenSpaceSpec, parse_choice, pursuit_unsupported
 from jaxnav.deploy.policy import HEAD_RULES, check_metadata, weights_sha256  # the loader's
 from jaxnav.deploy.route import RouteSpec
 from jaxnav.deploy.route import parse_choice as parse_route
@@ -291,8 +293,12 @@ def main(argv: list[str]) -> int:
         rule = parse_choice(opts["open_space"])
     except ValueError as e:
         raise ConfigError("open_space", str(e)) from None
+    if rule is not None and env.kind == "diff":
+        why = pursuit_unsupported(env.actions, rule)
+        if why:
+            raise ConfigError("open_space", f"{why}: leave it off")
     for key, section in (("velocity_filter", spec), ("open_space", rule)):
-        if section is not None and not supports(env.kind, env.actions):
+        if section is not None and env.kind != "diff" and not supports(env.kind, env.actions):
             raise ConfigError(
                 key,
                 f"needs a holonomic policy with continuous actions (this run: {env.kind}, "

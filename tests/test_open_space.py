@@ -8,6 +8,7 @@ from __future__ import annotations
 import functools
 import math
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -18,8 +19,9 @@ from jaxnav.deploy.open_space import (
     detour_turns,
     open_space,
     parse_choice,
+    pursue,
 )
-from tests.holonomic_obs import ANGLES, MAX_RANGE, SLICES, K, hand_obs, shipped_policy
+from tests.holonomic_obs import ANGLES, MAX_RANGE, SLICES, B, K, hand_obs, shipped_policy
 
 SPEC = OpenSpaceSpec(horizon=2.0, margin=0.1)
 NET = np.array([0.2, -0.5], np.float32)  # the network's proposal in every case
@@ -148,9 +150,9 @@ def test_numpy_and_jax_agree():
     net = np.tile(NET, (len(obs), 1))
     spec = OpenSpaceSpec(horizon=2.0, margin=0.1, detour=120.0, near=0.2)
     a_np, c_np = open_space(obs, net, SLICES, ANGLES, MAX_RANGE, spec)
-    a_jx, c_jx = open_space(
-        jnp.asarray(obs), jnp.asarray(net), SLICES, jnp.asarray(ANGLES), MAX_RANGE, spec, jnp
-    )
+    # jitted: eager jax.numpy spends seconds dispatching the rule's small ops one by one
+    run = jax.jit(lambda o, n: open_space(o, n, SLICES, jnp.asarray(ANGLES), MAX_RANGE, spec, jnp))
+    a_jx, c_jx = run(obs, net)
     np.testing.assert_array_equal(c_np, np.asarray(c_jx))
     np.testing.assert_allclose(a_np, np.asarray(a_jx), atol=1e-6)
 
@@ -176,7 +178,10 @@ def test_spec_and_choice_parsing():
     assert parse_choice("3") == OpenSpaceSpec(3.0) and parse_choice("3:0.2") == OpenSpaceSpec(
         3.0, 0.2
     )
-    for bad in ("far", "1:2:3:4:5", ""):
+    assert parse_choice("3:0.2:0:0:60") == OpenSpaceSpec(3.0, 0.2, 0.0, 0.0, 60.0)
+    with pytest.raises(ValueError, match=r"open_space.rotate must be degrees in \[0, 90\]"):
+        OpenSpaceSpec(rotate=120.0)
+    for bad in ("far", "1:2:3:4:5:6", ""):
         with pytest.raises(ValueError, match=r"expected off, on or HORIZON\[:MARGIN"):
             parse_choice(bad)
 
@@ -217,7 +222,127 @@ def test_deploy_policy_drives_straight_where_the_way_is_clear():
             _shipped(bad)
 
 
-def test_a_diff_drive_policy_cannot_take_the_rule(tiny_policy, tmp_path):
+# the diff-drive rule (pursue): a robot of radius 0.1 m, 0.2 m/s, 2 rad/s, 4 rad/s^2
+DIFF = {"min_v": 0.0, "max_w": 2.0, "max_acc_w": 4.0}
+DIFF_SPEC = OpenSpaceSpec(horizon=30.0, margin=0.1, rotate=30.0)
+
+
+def _diff_obs(goal, points=()):
+    """An observation of :data:`SLICES` for the diff-drive robot and beam angles (B,) with
+    a lidar return at each of ``points`` [(x, y)] (m, robot frame), the rest at range."""
+    angles = ANGLES.copy()
+    ranges = {}
+    for k, (x, y) in enumerate(points):
+        angles[k] = math.atan2(y, x)
+        ranges[k] = math.hypot(x, y)
+    return hand_obs(goal=goal, radius=0.1, max_v=0.2, returns=ranges), angles
+
+
+def _pursue(obs, angles, spec=DIFF_SPEC, xp=np):
+    return pursue(obs[None], NET[None], SLICES, angles, MAX_RANGE, spec, *DIFF.values(), xp=xp)
+
+
+def _arc_clear_by_stepping(obs, angles, spec=DIFF_SPEC) -> bool:
+    """Whether the unicycle driven at the arc's constant (v, omega), from the heading the
+    turn ends at, keeps ``spec.margin`` from every return until it reaches the goal, by
+    stepping it finely (independent of the closed form)."""
+    g = SLICES["goal"][0]
+    d, bearing = obs[g], math.atan2(obs[g + 2], obs[g + 1])
+    lim = math.radians(spec.rotate)
+    b = max(-lim, min(lim, bearing))
+    kappa = 2 * math.sin(b) / d
+    pos, theta, step = np.zeros(2), bearing - b, 1e-3  # m of arc a step
+    goal = d * np.array([math.cos(bearing), math.sin(bearing)])
+    ranges = obs[slice(*SLICES["lidar"])] * MAX_RANGE
+    pts = np.stack([ranges * np.cos(angles), ranges * np.sin(angles)], -1)[ranges < MAX_RANGE]
+    for _ in range(int(4 * d / step)):
+        if len(pts) and np.min(np.linalg.norm(pts - pos, axis=-1)) < 0.1 + spec.margin:
+            return False
+        if np.linalg.norm(goal - pos) < 2 * step:
+            return True
+        pos = pos + step * np.array([math.cos(theta), math.sin(theta)])
+        theta += kappa * step
+    raise AssertionError("the stepped arc missed the goal")
+
+
+# goal 3 m ahead, 1 m left: an arc of radius 5 m (curvature 0.2) bulging 0.257 m right of
+# the chord, through (1.581, 0.256) at its middle
+ARC_CASES = {
+    "open": ((3.0, 1.0), [], True),
+    "a return on the chord's middle, off the arc": ((3.0, 1.0), [(1.5, 0.5)], True),
+    "a return on the arc's middle": ((3.0, 1.0), [(1.581, 0.256)], False),
+    "a return 0.15 m right of the arc": ((3.0, 1.0), [(1.59, 0.106)], False),
+    "a return 0.25 m right of the arc": ((3.0, 1.0), [(1.596, 0.006)], True),
+    "a return past the goal": ((3.0, 1.0), [(3.5, 1.2)], True),
+    "a return by the goal": ((3.0, 1.0), [(3.1, 1.05)], False),
+    "a goal behind, a wall ahead": ((-2.0, 0.5), [(1.0, 0.0)], True),
+    # turned to 30 degrees off, the arc bulges 0.276 m from the chord to its right
+    "a goal behind, a return on the chord": ((-2.0, 0.5), [(-1.0, 0.25)], True),
+    "a goal behind, a return on the arc": ((-2.0, 0.5), [(-0.933, 0.518)], False),
+}
+
+
+@pytest.mark.parametrize("case", sorted(ARC_CASES))
+def test_pursuit_arc_clear_exactly_when_stepping_it_says_so(case):
+    goal, points, clear = ARC_CASES[case]
+    obs, angles = _diff_obs(goal, points)
+    assert _arc_clear_by_stepping(obs, angles) == clear
+    out, replaced = _pursue(obs, angles)
+    assert bool(replaced[0]) == clear
+    if not clear:
+        np.testing.assert_array_equal(out[0], NET)
+
+
+def test_pursuit_commands_by_hand():
+    """Ahead: full speed, no turn. 18.4 degrees left at 3.16 m: the arc's curvature 0.2,
+    omega 0.04 rad/s (a1 0.02). Behind (180 degrees) in open space: top speed and the top
+    turn rate (sqrt(2 * 4 * pi) > 2). 90 degrees left with a return 0.3 m to the right:
+    the turn's loop (0.2 m/s for pi/4 + 1/2 s to turn pi/2: 0.257 m, plus 0.2 m) would
+    reach it, so it turns in place, omega min(2, sqrt(2 * 4 * pi/2)) = 2."""
+    cases = [
+        ((2.0, 0.0), [], (1.0, 0.0)),
+        ((3.0, 1.0), [], (1.0, 0.02)),
+        ((-2.0, 1e-4), [], (1.0, 1.0)),
+        ((0.0, 1.5), [(0.0, -0.3)], (-1.0, 1.0)),
+        ((0.0, 1.5), [(0.0, -0.5)], (1.0, 1.0)),  # 0.5 m: beyond the loop's reach
+    ]
+    for goal, points, want in cases:
+        obs, angles = _diff_obs(goal, points)
+        out, replaced = _pursue(obs, angles)
+        assert replaced[0], goal
+        np.testing.assert_allclose(out[0], want, atol=1e-5, err_msg=str(goal))
+    # 0.3 rad off at 2 m with rotate=10 degrees, the turn slows as it comes round:
+    # omega sqrt(2 * 4 * 0.3) = 1.549 rad/s
+    obs, angles = _diff_obs((2 * math.cos(0.3), 2 * math.sin(0.3)))
+    out, _ = _pursue(obs, angles, OpenSpaceSpec(horizon=30.0, margin=0.1, rotate=10.0))
+    np.testing.assert_allclose(out[0], (1.0, math.sqrt(8 * 0.3) / 2), atol=1e-5)
+    # a short horizon checks only the first metres: the return on the arc's far end
+    # stops blocking
+    obs, angles = _diff_obs((3.0, 1.0), [(2.8, 0.85)])
+    assert not _pursue(obs, angles)[1][0]
+    assert _pursue(obs, angles, OpenSpaceSpec(horizon=5.0, margin=0.1))[1][0]
+
+
+def test_pursuit_numpy_and_jax_agree():
+    """One batch: row k holds case k's return on beam k (the beams' angles shared)."""
+    cases = [c for c in ARC_CASES.values() if len(c[1]) == 1][:B]
+    angles = ANGLES.copy()
+    rows = []
+    for k, (goal, ((x, y),), _) in enumerate(cases):
+        angles[k] = math.atan2(y, x)
+        rows.append(hand_obs(goal=goal, radius=0.1, max_v=0.2, returns={k: math.hypot(x, y)}))
+    obs = np.stack(rows)
+    net = np.tile(NET, (len(obs), 1))
+    a_np, r_np = pursue(obs, net, SLICES, angles, MAX_RANGE, DIFF_SPEC, *DIFF.values())
+    run = jax.jit(
+        lambda o, n, a: pursue(o, n, SLICES, a, MAX_RANGE, DIFF_SPEC, *DIFF.values(), jnp)
+    )
+    a_jx, r_jx = run(obs, net, angles)
+    assert r_np.tolist() == [c[2] for c in cases] == np.asarray(r_jx).tolist()
+    np.testing.assert_allclose(a_np, np.asarray(a_jx), atol=1e-5)
+
+
+def test_a_diff_drive_policy_takes_the_pursuit_rule(tiny_policy, tmp_path):
     import json
     import shutil
 
@@ -227,10 +352,24 @@ def test_a_diff_drive_policy_cannot_take_the_rule(tiny_policy, tmp_path):
     path = tmp_path / "policy.npz"
     shutil.copy(tiny_policy, path)
     meta = json.loads(tiny_policy.with_suffix(".json").read_text())
-    meta["open_space"] = {}
+    for section, match in (({"detour": 30}, "detour must be 0"), ([], "mapping")):
+        meta["open_space"] = section
+        path.with_suffix(".json").write_text(json.dumps(meta))
+        with pytest.raises(PolicyFileError, match=match):
+            load_policy(path)
+    meta["open_space"] = {"horizon": 10.0}
     path.with_suffix(".json").write_text(json.dumps(meta))
-    with pytest.raises(PolicyFileError, match="open_space needs a holonomic policy"):
-        load_policy(path)
+    pol = load_policy(path)
+    sl = pol.meta["observation"]["slices"]
+    obs = np.zeros(pol.obs_dim, np.float32)
+    obs[slice(*sl["lidar"])] = 1.0  # open scan
+    g = sl["goal"][0]
+    obs[g : g + 3] = (2.0, 1.0, 0.0)  # 2 m straight ahead
+    obs[slice(*sl["self"])] = (0.105, 0.22)
+    np.testing.assert_allclose(pol.act(obs), (1.0, 0.0), atol=1e-6)
+    np.testing.assert_allclose(pol.command(obs), (0.22, 0.0), atol=1e-6)  # m/s, rad/s
+    obs[slice(*sl["lidar"])] = 0.2  # walled in: the network's own action
+    np.testing.assert_allclose(pol.act(obs), pol.network_action(obs), atol=1e-6)
 
 
 def test_eval_cli_open_space_choices():

@@ -1,5 +1,6 @@
-"""Straight to the goal when the way there is clear: a hybrid controller for holonomic
-policies.
+"""Straight to the goal when the way there is clear: a hybrid controller for policies
+with continuous actions (holonomic: :func:`open_space`; diff drive: :func:`pursue`, a
+pursuit arc).
 
 A learned collision-avoidance policy is needed where others are close. Where nothing
 is, it is only a worse way of driving in a straight line: the shipped multi-robot
@@ -45,9 +46,10 @@ from typing import Any
 
 import numpy as np
 
-from jaxnav.deploy.velocity_filter import first_contacts, neighbor_discs
+from jaxnav.deploy.velocity_filter import first_contacts, neighbor_discs, static_returns
 
 DETOUR_STEP = 30.0  # degrees between the detour headings tried
+ARC_SAMPLES = 32  # points a diff-drive robot's arc is tested at (the robot's disc at each)
 # a network command with less than this much of the top speed toward the goal makes no
 # headway: only then may a detour replace it
 NO_HEADWAY = 0.25
@@ -66,6 +68,9 @@ class OpenSpaceSpec:
     # m: the rule stays off while any neighbour disc's edge is within this of the
     # robot's, on the way or not (others move unpredictably; walls do not); 0 for none
     near: float = 0.0
+    # degrees, diff drive only: with the goal farther than this off the heading the robot
+    # turns in place until it is this far off, then follows the arc through the goal
+    rotate: float = 30.0
 
     def __post_init__(self) -> None:
         if not self.horizon > 0:
@@ -76,6 +81,8 @@ class OpenSpaceSpec:
             raise ValueError(f"open_space.near must be >= 0 m, got {self.near}")
         if not 0 <= self.detour <= 180:
             raise ValueError(f"open_space.detour must be degrees in [0, 180], got {self.detour}")
+        if not 0 <= self.rotate <= 90:
+            raise ValueError(f"open_space.rotate must be degrees in [0, 90], got {self.rotate}")
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> OpenSpaceSpec:
@@ -110,17 +117,18 @@ def detour_turns(detour_deg: float) -> list[float]:
 
 def parse_choice(text: str) -> OpenSpaceSpec | None:
     """A command-line value: ``off`` (None), ``on`` (the default rule) or
-    ``HORIZON[:MARGIN[:DETOUR[:NEAR]]]`` (s, m, degrees, m). ValueError with a one-line
-    reason otherwise."""
+    ``HORIZON[:MARGIN[:DETOUR[:NEAR[:ROTATE]]]]`` (s, m, degrees, m, degrees).
+    ValueError with a one-line reason otherwise."""
     if text in ("off", "on"):
         return None if text == "off" else OpenSpaceSpec()
     try:
         values = [float(p) for p in text.split(":")]
     except ValueError:
         values = []
-    if not 1 <= len(values) <= 4:
+    if not 1 <= len(values) <= 5:
         raise ValueError(
-            f"expected off, on or HORIZON[:MARGIN[:DETOUR[:NEAR]]] (s, m, degrees, m), got {text!r}"
+            "expected off, on or HORIZON[:MARGIN[:DETOUR[:NEAR[:ROTATE]]]] (s, m, degrees, m, "
+            f"degrees), got {text!r}"
         )
     return OpenSpaceSpec(*values)
 
@@ -179,4 +187,117 @@ def open_space(
     pick = xp.argmax(ok, axis=-1)  # the smallest clear turn (turns are in that order)
     take = xp.take_along_axis(heads, pick[:, None, None], axis=1)[:, 0]
     replaced = xp.any(ok, axis=-1)
+    return xp.where(replaced[:, None], take, action), replaced
+
+
+def pursuit_unsupported(actions: str, spec: OpenSpaceSpec) -> str:
+    """Why a diff-drive robot with ``actions`` cannot take ``spec`` ("" when it can)."""
+    if actions != "continuous":
+        return f"needs continuous actions for a diff-drive robot (this one: {actions!r})"
+    if spec.detour > 0:
+        return f"detour must be 0 for a diff-drive robot (got {spec.detour:g})"
+    return ""
+
+
+def pursue(
+    obs,
+    action,
+    slices: Mapping[str, Sequence[int]],
+    beam_angles,
+    max_range: float,
+    spec: OpenSpaceSpec,
+    min_v,
+    max_w,
+    max_acc_w,
+    xp=np,
+):
+    """The open-space rule for continuous diff-drive actions: where the way to the goal
+    is clear, a pursuit command along it replaces the network's.
+
+    The command (regulated pure pursuit with the goal as its look-ahead point):
+
+    * the goal within ``spec.rotate`` degrees of the heading: the circular arc that
+      leaves along the heading and ends at the goal (curvature 2 sin(bearing) /
+      distance), at top speed or slower where that would turn faster than ``max_w``.
+      Re-aimed every tick it is the same circle: one turn of one sign, no weave, at
+      most rotate / sin(rotate) times the straight line (1.047 at 30 degrees);
+    * farther off: the turn towards it at the top turn rate, slowing so that the
+      acceleration limit ``max_acc_w`` lands it on the goal (omega = sqrt(2 max_acc_w
+      |bearing|)), while driving at top speed where everything within the path that
+      drives (top speed times the time to turn the bearing from rest: 0.31 m for a
+      TurtleBot3 burger turning 90 degrees) of the robot's disc, grown by the margin,
+      is clear, in place otherwise. Standing to turn is what the speed's variation
+      counts.
+
+    The way counts as clear when the robot's disc, grown by ``spec.margin``, at
+    :data:`ARC_SAMPLES` points along the arc (from the heading the turn ends at, up to
+    the goal or ``spec.horizon`` s of driving) touches no static lidar return of the
+    latest frame and no neighbour disc where that disc will be then (constant
+    velocity). ``spec.near`` works as for holonomic robots; ``spec.detour`` must be 0.
+
+    Args:
+        obs, slices, beam_angles, max_range: as :func:`open_space`.
+        action: (N, 2) the network's normalized actions (a0 -> v on [min_v, max_v],
+            a1 -> omega / max_w).
+        min_v, max_w, max_acc_w: the robot's slowest speed (m/s), top turn rate
+            (rad/s) and turn acceleration limit (rad/s^2).
+
+    Returns:
+        the actions (N, 2), and (N,) bool: whether each was replaced.
+    """
+    g = slices["goal"][0]
+    dist = obs[:, g]
+    bearing = xp.arctan2(obs[:, g + 2], obs[:, g + 1])
+    own = slices["self"][0]
+    radius, max_v = obs[:, own], obs[:, own + 1]
+    lim = math.radians(spec.rotate)
+    arc_b = xp.clip(bearing, -lim, lim)  # the goal's bearing once any turn is done
+    turn = arc_b != bearing  # (N,) turning towards the goal first
+    kappa = 2.0 * xp.sin(arc_b) / xp.maximum(dist, 1e-6)  # 1/m, signed
+    v = xp.minimum(max_v, max_w / xp.maximum(xp.abs(kappa), 1e-9))  # m/s along the arc
+    # arc length to the goal: distance * b / sin b (b -> 0: the distance)
+    small = xp.abs(arc_b) < 1e-6
+    b_safe = xp.where(small, 1.0, arc_b)
+    length = dist * xp.where(small, 1.0, b_safe / xp.sin(b_safe))
+    length = xp.minimum(length, spec.horizon * v)
+    u = length[:, None] * xp.linspace(0.0, 1.0, ARC_SAMPLES)[None]  # (N, S) m along it
+    head = (bearing - arc_b)[:, None] + 0.5 * kappa[:, None] * u  # chord headings
+    chord = u * xp.sinc(kappa[:, None] * u / (2.0 * math.pi))  # sinc(x) = sin(pi x) / (pi x)
+    path = xp.stack([chord * xp.cos(head), chord * xp.sin(head)], axis=-1)  # (N, S, 2)
+    when = u / xp.maximum(v, 1e-9)[:, None]  # (N, S) s
+
+    valid, pos, rad, rel_vel = neighbor_discs(obs, slices)  # (N, K)
+    vel = obs[:, slices["velocity"][0] : slices["velocity"][1]] * max_v[:, None]
+    moving = rel_vel + vel[:, None]  # (N, K, 2) each disc's own velocity, robot frame
+    there = pos[:, None] + moving[:, None] * when[..., None, None]  # (N, S, K, 2)
+    gap = xp.linalg.norm(there - path[:, :, None], axis=-1) - (radius[:, None] + rad)[:, None]
+    disc_ok = ~xp.any(valid[:, None] & (gap < spec.margin), axis=(1, 2))
+    points, is_point = static_returns(obs, slices, beam_angles, max_range, pos, rad, valid, xp)
+    near_wall = (
+        xp.linalg.norm(points[:, None] - path[:, :, None], axis=-1)
+        < (radius + spec.margin)[:, None, None]
+    )  # (N, S, B)
+    wall_ok = ~xp.any(is_point[:, None] & near_wall, axis=(1, 2))
+    edge = xp.linalg.norm(pos, axis=-1) - radius[:, None] - rad  # (N, K)
+    alone = ~xp.any(valid & (edge < spec.near), axis=-1)
+    replaced = disc_ok & wall_ok & alone & (dist > 0)
+
+    # a turn at top speed: no farther from here than the path it drives while turning
+    # the bearing from rest (triangular rate profile, or capped at max_w)
+    b_abs = xp.abs(bearing)
+    t_turn = xp.where(
+        b_abs * max_acc_w < max_w**2,
+        2.0 * xp.sqrt(b_abs / max_acc_w),
+        b_abs / max_w + max_w / max_acc_w,
+    )  # s
+    loop = max_v * t_turn  # (N,) m
+    reach = radius + spec.margin + loop
+    loop_ok = ~xp.any(is_point & (xp.linalg.norm(points, axis=-1) < reach[:, None]), axis=-1)
+    loop_ok = loop_ok & ~xp.any(valid & (edge < (spec.margin + loop)[:, None]), axis=-1)
+    span = xp.maximum(max_v - min_v, 1e-9)
+    w_turn = xp.minimum(max_w, xp.sqrt(2.0 * max_acc_w * xp.abs(bearing)))  # rad/s
+    v_turn = xp.where(loop_ok, max_v, 0.0)
+    a_turn = xp.stack([2.0 * (v_turn - min_v) / span - 1.0, xp.sign(bearing) * w_turn / max_w], -1)
+    a_arc = xp.stack([2.0 * (v - min_v) / span - 1.0, v * kappa / max_w], -1)
+    take = xp.clip(xp.where(turn[:, None], a_turn, a_arc), -1.0, 1.0).astype(action.dtype)
     return xp.where(replaced[:, None], take, action), replaced

@@ -29,7 +29,7 @@ from jaxnav.deploy.neighbors import (
     encode_neighbors,
     neighbor_layers,
 )
-from jaxnav.deploy.open_space import OpenSpaceSpec, open_space
+from jaxnav.deploy.open_space import OpenSpaceSpec, open_space, pursue, pursuit_unsupported
 from jaxnav.deploy.route import RouteSpec
 from jaxnav.deploy.velocity_filter import FilterSpec, filter_velocity, supports
 
@@ -165,8 +165,22 @@ def goal_frame_bearing(meta: dict, where: str = "policy.json") -> float | None:
 
 def open_space_spec(meta: dict, where: str = "policy.json") -> OpenSpaceSpec | None:
     """The ``open_space`` section of ``meta`` (None when absent or null); PolicyFileError
-    for bad values or a policy that is not holonomic and continuous."""
-    return _holonomic_section(meta, "open_space", OpenSpaceSpec.from_dict, where)
+    for bad values or a policy without continuous actions (a diff drive's: or with a
+    detour)."""
+    action = meta.get("action", {})
+    if action.get("kinematics") != "diff" or meta.get("open_space") is None:
+        return _holonomic_section(meta, "open_space", OpenSpaceSpec.from_dict, where)
+    data = meta["open_space"]
+    if not isinstance(data, dict):
+        raise PolicyFileError(f"{where}: open_space must be a mapping, got {data!r}")
+    try:
+        spec = OpenSpaceSpec.from_dict(data)
+    except (TypeError, ValueError) as e:
+        raise PolicyFileError(f"{where}: {e}") from None
+    why = pursuit_unsupported(action.get("type"), spec)
+    if why:
+        raise PolicyFileError(f"{where}: open_space {why}")
+    return spec
 
 
 def route_spec(meta: dict, where: str = "policy.json") -> RouteSpec | None:
@@ -252,7 +266,8 @@ class Policy:
     frame (:mod:`jaxnav.deploy.goal_frame`), ``raw_action`` in the observation's own.
     ``open_space`` is policy.json's open-space rule (None without one): ``act`` and
     ``command`` send the go-to-goal command where the way is clear
-    (:mod:`jaxnav.deploy.open_space`), before the velocity filter. ``route`` is
+    (:mod:`jaxnav.deploy.open_space`; a diff drive's: the pursuit arc), before the
+    velocity filter. ``route`` is
     policy.json's route setting (None without one): the one
     :class:`~jaxnav.deploy.PolicyRunner` follows a plan with unless told another."""
 
@@ -398,7 +413,12 @@ class Policy:
         x = np.asarray(obs, np.float32)
         x2, a = np.atleast_2d(x), np.atleast_2d(a)
         slices, max_range = o["slices"], float(o["lidar_max_range"])
-        if self.open_space is not None:
+        if self.open_space is not None and self.meta["action"]["kinematics"] == "diff":
+            r = self.meta["robot"]
+            acc = float(r.get("max_acc_w") or math.inf)  # no limit recorded: none
+            limits = (float(r["min_v"]), float(r["max_w"]), acc)
+            a, _ = pursue(x2, a, slices, self._beam_angles, max_range, self.open_space, *limits)
+        elif self.open_space is not None:
             a, _ = open_space(x2, a, slices, self._beam_angles, max_range, self.open_space)
         if self.velocity_filter is not None:
             a, _ = filter_velocity(

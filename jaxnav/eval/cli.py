@@ -5,7 +5,7 @@
         [embedding=pca|tsne|none] [probe=true] [astar=true] [ceiling=false] \\
         [checkpoint=latest|best|STEP] \\
         [replay=failures.npz] [sensors=policy|perfect] [velocity_filter=policy|on|off|H:M:W] \\
-        [goal_frame=policy|off|DEGREES] [open_space=policy|off|on|H[:M[:DETOUR[:NEAR]]]] \\
+        [goal_frame=policy|off|DEGREES] [open_space=policy|off|on|H[:M[:DETOUR[:NEAR[:ROT]]]]] \\
         [route=off|policy|astar[:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE[:DEVIATION]]]]]] \\
         [dodge=off|on|HORIZON[:SWITCH][,KEY=VALUE...]] \\
         [env.section.key=value ...]
@@ -27,8 +27,10 @@ policy.json names (:mod:`jaxnav.deploy.goal_frame`), ``off`` in the robot's own 
 ``DEGREES`` in the goal frame of that bearing; it applies to trained policies only (the
 baselines plan in the world frame). ``open_space``: ``policy`` (the default) applies the
 open-space rule its policy.json names (:mod:`jaxnav.deploy.open_space`: straight to the
-goal where the way is clear), ``off`` runs the network everywhere, ``on`` or
-``HORIZON[:MARGIN[:DETOUR[:NEAR]]]`` (s, m, degrees, m) that rule; trained policies only.
+goal where the way is clear; a diff drive turns towards it and follows the pursuit arc),
+``off`` runs the network everywhere, ``on`` or ``HORIZON[:MARGIN[:DETOUR[:NEAR[:ROTATE]]]]``
+(s, m, degrees, m, degrees) that rule; trained policies only. Inside a route it steers to
+the carrot.
 ``route``: ``off`` (the default) lets every controller steer to its goal itself;
 ``policy`` follows a plan with the setting a policy's policy.json names (``route``: the
 one its evaluation chose; off for baselines and policies without one);
@@ -159,7 +161,7 @@ def with_goal_frame(loaded, choice: str):
 
 def with_open_space(loaded, choice: str):
     """``loaded`` with the open-space rule of ``open_space=choice``
-    (policy|off|on|HORIZON[:MARGIN[:DETOUR[:NEAR]]]), for trained policies (a baseline is
+    (policy|off|on|HORIZON[:MARGIN[:DETOUR[:NEAR[:ROTATE]]]]), for trained policies (a baseline is
     returned as it is); a changed rule shows in its table label (``+open``,
     ``+open3:0.1``, ``-open``)."""
     import dataclasses

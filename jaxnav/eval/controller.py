@@ -32,7 +32,7 @@ import jax.numpy as jnp
 from jaxnav.config import ConfigError, EnvConfig, NetworkConfig, from_dict
 from jaxnav.deploy import goal_frame
 from jaxnav.deploy.dodge import DodgeSpec, dodge
-from jaxnav.deploy.open_space import OpenSpaceSpec, open_space
+from jaxnav.deploy.open_space import OpenSpaceSpec, open_space, pursue, pursuit_unsupported
 from jaxnav.deploy.route import RouteSpec, carrot, rotate_in_place, turns_in_place
 from jaxnav.deploy.velocity_filter import FilterSpec, filter_velocity, supports
 
@@ -92,14 +92,14 @@ class Loaded:
         clear if it has that rule, behind its velocity filter and its dodge if it has
         them."""
         act = self.make(env)
+        if self.goal_frame is not None:
+            act = goal_framed(act, env, self.goal_frame)
+        if self.open_space is not None:  # inside the route: the way to the carrot
+            act = open_spaced(act, env, self.open_space)
         if self.route is not None:
             if plan is None:
                 raise ValueError(f"{self.name} follows a route: give each episode's plan")
             act = routed(act, env, plan, self.route)
-        if self.goal_frame is not None:
-            act = goal_framed(act, env, self.goal_frame)
-        if self.open_space is not None:
-            act = open_spaced(act, env, self.open_space)
         if self.velocity_filter is not None:
             act = filtered(act, env, self.velocity_filter)
         return act if self.dodge is None else dodged(act, env, self.dodge)
@@ -192,13 +192,30 @@ def dodged(controller: Controller, env, spec: DodgeSpec) -> Controller:
 def open_spaced(controller: Controller, env, spec: OpenSpaceSpec) -> Controller:
     """``controller`` replaced by the go-to-goal command wherever the way to the goal is
     clear (:mod:`jaxnav.deploy.open_space`, the robot side's code run with jax.numpy),
-    for the bare ``env``.
+    for the bare ``env``: straight at it for a holonomic robot, the pursuit arc
+    (:func:`~jaxnav.deploy.open_space.pursue`) for a diff drive.
 
     Raises:
-        ConfigError: ``open_space`` for a robot that is not holonomic with continuous
-            actions (the command is a body velocity).
+        ConfigError: ``open_space`` for a robot without continuous actions, or a diff
+            drive with a detour.
     """
-    return _after(controller, env, "open_space", lambda *a: open_space(*a, spec, jnp))
+    if env.kind != "diff":
+        return _after(controller, env, "open_space", lambda *a: open_space(*a, spec, jnp))
+    why = pursuit_unsupported(env.actions, spec)
+    if why:
+        raise ConfigError("open_space", f"{why}: set open_space=off")
+    from jaxnav.sim.raycast import beam_offsets
+
+    slices = env.layout.slices
+
+    def act(key, obs, state, params):
+        a = controller(key, obs, state, params)
+        angles = beam_offsets(env.num_beams, params.lidar.fov)
+        rp = params.robot
+        limits = (rp.min_v, rp.max_w, rp.max_acc_w)
+        return pursue(obs, a, slices, angles, params.lidar.max_range, spec, *limits, jnp)[0]
+
+    return act
 
 
 def _after(controller: Controller, env, section: str, edit) -> Controller:
