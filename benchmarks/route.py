@@ -7,17 +7,18 @@ policies", rounds 18 and 19).
     python benchmarks/route.py --faults ""                     # round 18: clean only
 
 It evaluates one policy (default the shipped ``turtlebot3-generalist``) with each route
-setting (``off``, or ``astar:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE[:DEVIATION]]]]`` in m, m,
-m, degrees, m, as ``route=`` takes it: a shortest path on the static map INFLATE off the
-obstacles, the carrot LOOKAHEAD ahead on it given as the goal where the way is CLEAR of
-the scan and strays at most DEVIATION from the plan, a turn in place where it lies more
-than ROTATE off the heading; :mod:`jaxnav.deploy.route`) on each suite, perfect sensors,
-``--seed 1`` by default: other worlds than the frozen ones the model card reports, so
-that the setting is not chosen on the worlds it is judged on. It prints a Markdown table
-of success / collision / timeout per episode and the 90th-percentile extra time (s), and
-the seconds each row took. With ``--faults``, a second table: the change of success
-(points) under each sensor fault of the robustness sweep on each of ``--fault-suites``,
-on the same worlds.
+setting (``off``, or ``astar:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE[:DEVIATION[:PURSUE]]]]]``
+in m, m, m, degrees, m, degrees, as ``route=`` takes it: a shortest path on the static
+map INFLATE off the obstacles, the carrot LOOKAHEAD ahead on it given as the goal where
+the way is CLEAR of the scan and strays at most DEVIATION from the plan, a turn in place
+where it lies more than ROTATE off the heading, the pursuit arc to it where its way is
+clear (PURSUE); :mod:`jaxnav.deploy.route`) on each suite, perfect sensors, ``--seed 1``
+by default: other worlds than the frozen ones the model card reports, so that the
+setting is not chosen on the worlds it is judged on. It prints a Markdown table of
+success / collision / timeout per episode, the 90th-percentile extra time (s) and the
+mean sharp turns per 10 m (round 23), and the seconds each row took. With ``--faults``,
+a second table: the change of success (points) under each sensor fault of the
+robustness sweep on each of ``--fault-suites``, on the same worlds.
 
 The setting chosen: those whose every fault costs at most :data:`FAULT_LIMIT` points
 (issue 15's robustness target; added in round 19, after round 18's choice failed it),
@@ -65,7 +66,7 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--policy", default="turtlebot3-generalist")
     p.add_argument("--suites", default=SUITES)
-    p.add_argument("--specs", default=SPECS, help="off or astar:L[:I[:C[:R[:D]]]] (route=)")
+    p.add_argument("--specs", default=SPECS, help="off or astar:L[:I[:C[:R[:D[:P]]]]] (route=)")
     p.add_argument("--faults", default=FAULTS, help="robustness-sweep faults, or empty")
     p.add_argument("--fault-suites", default=FAULT_SUITES)
     p.add_argument("--episodes", type=int, default=100)
@@ -88,8 +89,11 @@ def main() -> None:
             t = res.traj
             success, collision = float(t.success.mean()), float((t.collision_kind > 0).mean())
             p90 = float(np.nanpercentile(res.metrics["extra_time"], 90))
+            turns = float(np.nanmean(res.metrics["sharp_turns_per_10m"]))
             timeout = max(1.0 - success - collision, 0.0)  # not -0.000 from rounding
-            cells.append(f"{success:.3f} / {collision:.3f} / {timeout:.3f} / {p90:.1f}")
+            cells.append(
+                f"{success:.3f} / {collision:.3f} / {timeout:.3f} / {p90:.1f} / {turns:.1f}"
+            )
             rows[text].append((success, p90, collision))
             clean.setdefault(text, {})[name] = t.success
         print(f"| {text} | {' | '.join(cells)} | {time.perf_counter() - t0:.0f} |", flush=True)

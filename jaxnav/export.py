@@ -3,7 +3,7 @@
     python -m jaxnav.export run_dir=RUN [checkpoint=best|latest|STEP] [out=DIR] [onnx=true]
         [hide_beyond_goal=DEGREES] [velocity_filter=off|on|H:M:W[:r]] [goal_frame=off|DEGREES]
         [open_space=off|on|HORIZON[:MARGIN[:DETOUR[:NEAR[:ROTATE]]]]]
-        [route=off|astar[:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE[:DEVIATION]]]]]]
+        [route=off|astar[:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE[:DEVIATION[:PURSUE]]]]]]]
 
 (also run automatically at the end of training). ``velocity_filter=on`` (holonomic
 policies) writes the default safety filter of :mod:`jaxnav.deploy.velocity_filter` into

@@ -36,8 +36,10 @@ carrot may be and the margin kept beyond the robot's radius on the way to it, fr
 scan; keep it below your planner's inflation beyond the radius), ``~rotate``
 (degrees: a carrot farther off the heading is turned to in place; inf: never) and
 ``~plan_deviation`` (m: how far the plan may stray from the way to the carrot; inf:
-unchecked); each left unset is the policy's own setting (policy.json's ``route``, what
-``route=policy`` evaluates), or without one ``RouteSpec``'s default (``route=astar``). Topic
+unchecked) and ``~pursue`` (degrees: the pursuit arc to a carrot whose way is clear,
+turning first beyond this; inf: never; RESULTS round 23); each left unset is the
+policy's own setting (policy.json's ``route``, what ``route=policy`` evaluates), or
+without one ``RouteSpec``'s default (``route=astar``). Topic
 names are relative, so
 namespaces and remapping (``scan:=/scan_raw``) work too. The control timer runs at the
 policy's own rate (``policy.json`` action.dt) on ROS time, so ``/use_sim_time`` (a bag
@@ -63,6 +65,7 @@ ROUTE_PARAMS = {
     "plan_margin": "clear",
     "rotate": "rotate",
     "plan_deviation": "deviation",
+    "pursue": "pursue",
 }
 
 

@@ -85,7 +85,11 @@ def test_parse_choice():
     assert parse_choice("astar:2:0.3:0:inf").rotate == math.inf
     assert parse_choice("astar:2:0.3:0:inf").scan_margin == 0.0
     assert parse_choice("astar:2:0.3:0.1:inf:0.05").deviation == 0.05
-    bad = ("on", "astar:x", "astar:1:2:3:4:5:6", "astar:-1", "astar:1:-0.1", "astar:nan")
+    assert parse_choice("astar:1.5:0.2:0.1:inf:inf:60").pursue == 60.0
+    assert RouteSpec.from_dict({"pursue": 60}).to_dict()["pursue"] == 60.0
+    assert "pursue" not in RouteSpec().to_dict()  # inf: off, left out of policy.json
+    bad = ("on", "astar:x", "astar:1:2:3:4:5:6:7", "astar:-1", "astar:1:-0.1", "astar:nan")
+    bad += ("astar:1:0.2:0.1:inf:inf:120", "astar:1:0.2:0.1:inf:inf:nan")
     bad += ("astar:1:0.2:-0.1", "astar:1:0.2:0.1:0", "astar:1:0.2:0.1:nan")
     for text in bad + ("astar:1:0.2:0.1:inf:0",):
         with pytest.raises(ValueError):
@@ -240,8 +244,9 @@ def test_plans_run_from_start_to_goal_clear_of_the_walls(corridor_episode):
 def test_routed_controller_shows_the_carrot_as_the_runner_does(corridor_episode):
     """The evaluation's routed goal (jax) equals PolicyRunner's (NumPy) on the same scan,
     pose and plan, and differs from the real goal where a wall hides it; both turn in
-    place where the carrot lies beyond ``rotate``."""
+    place where the carrot lies beyond ``rotate``, and pursue it alike (``pursue``)."""
     from jaxnav.deploy import PolicyRunner, load_policy
+    from jaxnav.deploy.route import pursuit_spec
     from jaxnav.eval.controller import routed
     from jaxnav.wrappers import innermost_state
 
@@ -254,7 +259,9 @@ def test_routed_controller_shows_the_carrot_as_the_runner_does(corridor_episode)
     turner = PolicyRunner(policy, route=turning, limit_acceleration=False)
     max_w = policy.meta["robot"]["max_w"]
     lo, hi = bare.layout.slices["lidar"]
-    moved = turned = 0
+    pursuing = dataclasses.replace(spec, pursue=60.0)
+    pursuer = PolicyRunner(policy, route=pursuing, limit_acceleration=False)
+    moved = turned = pursued = 0
     for e in range(4):
         obs, state = env.reset(jax.random.split(keys[e])[0], params)
         sim = innermost_state(state)
@@ -284,7 +291,22 @@ def test_routed_controller_shows_the_carrot_as_the_runner_does(corridor_episode)
         else:  # the policy's own command
             np.testing.assert_allclose(act[0], [0.5, 0.5])
             assert (cmd.v, cmd.w) == (plain.v, plain.w)
-    assert moved >= 1 and 1 <= turned < 4
+        # the pursuit arc to the carrot (route.pursue): the evaluation's (jax) is the
+        # NumPy rule's on the observation both show the network, and the runner sends it
+        rule = pursuit_spec(pursuing, "diff", True)
+        act = routed(fixed, bare, (points[e], valid[e]), pursuing)(None, obs, sim, params)
+        shown = np.asarray(obs).copy()
+        shown[0, g : g + 3] = feats
+        want = policy.pursued(shown, np.full((1, 2), 0.5, np.float32), rule)
+        np.testing.assert_allclose(act, want, atol=1e-4)
+        pursued += not np.allclose(want, 0.5)
+        o = PolicyRunner(policy, route=pursuing).builder.build(scan, target, (0.0, 0.0), None)
+        sent = policy.command_of(policy.pursued(o[None], policy.act(o)[None], rule)[0])
+        pursuer.reset()
+        pursuer.set_plan(points[e, 0][valid[e, 0]])
+        got = pursuer.step(scan, pose, (0.0, 0.0), goal)
+        np.testing.assert_allclose((got.v, got.w), sent, atol=1e-5)
+    assert moved >= 1 and 1 <= turned < 4 and pursued >= 1
 
 
 def test_runner_route_needs_a_plan_that_ends_at_the_goal():

@@ -414,10 +414,7 @@ class Policy:
         x2, a = np.atleast_2d(x), np.atleast_2d(a)
         slices, max_range = o["slices"], float(o["lidar_max_range"])
         if self.open_space is not None and self.meta["action"]["kinematics"] == "diff":
-            r = self.meta["robot"]
-            acc = float(r.get("max_acc_w") or math.inf)  # no limit recorded: none
-            limits = (float(r["min_v"]), float(r["max_w"]), acc)
-            a, _ = pursue(x2, a, slices, self._beam_angles, max_range, self.open_space, *limits)
+            a = self.pursued(x2, a, self.open_space)
         elif self.open_space is not None:
             a, _ = open_space(x2, a, slices, self._beam_angles, max_range, self.open_space)
         if self.velocity_filter is not None:
@@ -425,6 +422,17 @@ class Policy:
                 x2, a, slices, self._beam_angles, max_range, self.velocity_filter
             )
         return a[0] if x.ndim == 1 else a
+
+    def pursued(self, obs: np.ndarray, action: np.ndarray, spec: OpenSpaceSpec) -> np.ndarray:
+        """Continuous diff-drive actions (B, 2) for observations (B, D), replaced by the
+        pursuit arc's command where the way is clear
+        (:func:`jaxnav.deploy.open_space.pursue` with this robot's limits)."""
+        o, r = self.meta["observation"], self.meta["robot"]
+        acc = float(r.get("max_acc_w") or math.inf)  # no limit recorded: none
+        limits = (float(r["min_v"]), float(r["max_w"]), acc)
+        x = np.asarray(obs, np.float32)
+        max_range = float(o["lidar_max_range"])
+        return pursue(x, action, o["slices"], self._beam_angles, max_range, spec, *limits)[0]
 
     def command(self, obs: np.ndarray) -> np.ndarray:
         """Physical command(s) for observation(s): (v m/s, omega rad/s) for differential

@@ -49,6 +49,7 @@ from typing import Any
 import numpy as np
 
 from jaxnav.deploy.observation import wrap_angle
+from jaxnav.deploy.open_space import OpenSpaceSpec
 
 
 @dataclasses.dataclass(frozen=True)
@@ -75,6 +76,12 @@ class RouteSpec:
         deviation: the farthest (m) the plan's points between the robot and the carrot
             may stray from the straight way to it (:func:`carrot`), so that the way does
             not cut the corner a plan goes round at a wall's end; inf: unchecked.
+        pursue: a diff-drive robot with continuous actions whose way to the carrot is
+            clear (kept ``scan_margin`` from the scan) follows the pursuit arc there
+            instead of running its network, turning first where the carrot lies more
+            than this many degrees off its heading (:func:`pursuit_spec`,
+            :func:`jaxnav.deploy.open_space.pursue`); inf: never (RESULTS round 23: at
+            60 degrees the generalist's sharp turns per 10 m fall by a third to a half).
     """
 
     lookahead: float = 1.5
@@ -85,6 +92,7 @@ class RouteSpec:
     spacing: float = 0.1
     rotate: float = math.inf
     deviation: float = math.inf
+    pursue: float = math.inf
 
     @property
     def scan_margin(self) -> float:
@@ -108,13 +116,16 @@ class RouteSpec:
             v = getattr(self, name)
             if v is None or not v > 0:
                 raise ValueError(f"{name} must be > 0 {unit} (inf: {inf}), got {v!r}")
+        if self.pursue is None or not (0 <= self.pursue <= 90 or self.pursue == math.inf):
+            raise ValueError(f"pursue must be degrees in [0, 90] (inf: never), got {self.pursue!r}")
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> RouteSpec:
-        """A spec from policy.json's ``route`` mapping: the fields above (``rotate`` in
-        degrees), each optional; a key left out keeps its default (``rotate`` and
-        ``deviation`` off, ``clear`` half of ``inflate``). ValueError names an unknown
-        or non-numeric key (JSON has no inf: leave the key out)."""
+        """A spec from policy.json's ``route`` mapping: the fields above (``rotate`` and
+        ``pursue`` in degrees), each optional; a key left out keeps its default
+        (``rotate``, ``deviation`` and ``pursue`` off, ``clear`` half of ``inflate``).
+        ValueError names an unknown or non-numeric key (JSON has no inf: leave the key
+        out)."""
         known = [f.name for f in dataclasses.fields(cls)]
         unknown = sorted(set(data) - set(known))
         if unknown:
@@ -136,13 +147,18 @@ class RouteSpec:
         }
 
 
-_FORM = "astar:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE[:DEVIATION]]]]"
+# s of driving the pursuit arc is checked for (2.2 m at a burger's 0.22 m/s; RESULTS
+# round 23 measured 4 s and 10 s within half a turn per 10 m)
+PURSUIT_HORIZON = 10.0
+
+_FORM = "astar:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE[:DEVIATION[:PURSUE]]]]]"
 
 
 def parse_choice(text: str) -> RouteSpec | None:
     """``off`` -> None, ``astar`` -> the default spec,
-    ``astar:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE[:DEVIATION]]]]`` (m, m, m, degrees, m;
-    ROTATE and DEVIATION may be ``inf``) -> that spec (ValueError otherwise)."""
+    ``astar:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE[:DEVIATION[:PURSUE]]]]]`` (m, m, m,
+    degrees, m, degrees; ROTATE, DEVIATION and PURSUE may be ``inf``) -> that spec
+    (ValueError otherwise)."""
     if text == "off":
         return None
     head, _, rest = text.partition(":")
@@ -151,13 +167,13 @@ def parse_choice(text: str) -> RouteSpec | None:
     if not rest:
         return RouteSpec()
     parts = rest.split(":")
-    if len(parts) > 5:
+    if len(parts) > 6:
         raise ValueError(f"expected {_FORM}, got {text!r}")
     try:
         values = [float(p) for p in parts]
     except ValueError:
         raise ValueError(f"expected {_FORM}, got {text!r}") from None
-    names = ("lookahead", "inflate", "clear", "rotate", "deviation")
+    names = ("lookahead", "inflate", "clear", "rotate", "deviation", "pursue")
     return RouteSpec(**dict(zip(names, values, strict=False)))
 
 
@@ -262,6 +278,18 @@ def turns_in_place(spec: RouteSpec | None, kinematics: str, continuous: bool) ->
     a finite ``spec.rotate``, diff drive (a holonomic robot need not turn) and
     continuous actions (a discrete table may hold no pure turn)."""
     return spec is not None and math.isfinite(spec.rotate) and kinematics == "diff" and continuous
+
+
+def pursuit_spec(spec: RouteSpec | None, kinematics: str, continuous: bool):
+    """The open-space rule a robot following ``spec`` applies to its carrot (an
+    :class:`~jaxnav.deploy.open_space.OpenSpaceSpec`: :data:`PURSUIT_HORIZON`, the scan
+    margin, ``spec.pursue`` degrees), or None: no finite ``spec.pursue``, or not a
+    continuous diff drive (the arc is a diff drive's command). The carrot is shown at
+    the way left through it, so the arc aims along its bearing and is checked for
+    that far, up to the horizon."""
+    if spec is None or not math.isfinite(spec.pursue) or kinematics != "diff" or not continuous:
+        return None
+    return OpenSpaceSpec(horizon=PURSUIT_HORIZON, margin=spec.scan_margin, rotate=spec.pursue)
 
 
 def rotate_in_place(action, bearing, rotate: float, stop, xp=np):

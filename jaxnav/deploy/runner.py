@@ -15,7 +15,14 @@ import numpy as np
 from jaxnav.deploy.dodge import DodgeSpec, dodge
 from jaxnav.deploy.observation import ObservationBuilder
 from jaxnav.deploy.policy import Policy
-from jaxnav.deploy.route import RouteSpec, carrot, densify, rotate_in_place, turns_in_place
+from jaxnav.deploy.route import (
+    RouteSpec,
+    carrot,
+    densify,
+    pursuit_spec,
+    rotate_in_place,
+    turns_in_place,
+)
 from jaxnav.deploy.shield import shield
 
 # where PolicyRunner's acceleration limit starts each tick (nav2's velocity smoother
@@ -134,6 +141,8 @@ class PolicyRunner:
         # turning in place towards the carrot (route.rotate): continuous diff drive only,
         # at the a0 of 0 m/s (command_of's affine map inverted, as sim's speed_to_action)
         self._turns = turns_in_place(route, self.kinematics, not self.policy.discrete)
+        # the pursuit arc to a carrot whose way is clear (route.pursue)
+        self._pursuit = pursuit_spec(route, self.kinematics, not self.policy.discrete)
         min_v = float(r["min_v"])
         self._stop = 2.0 * (0.0 - min_v) / max(self.builder.max_v - min_v, 1e-9) - 1.0
         self._plan: np.ndarray | None = None  # (P, 2) odometry frame, steps <= spacing
@@ -193,6 +202,8 @@ class PolicyRunner:
         target = self._target(scan_m, pose_xy_yaw, goal_xy, goal)
         obs = self.builder.build(scan_m, target, velocity, slots)
         action = self.policy.act(obs)
+        if target is not goal and self._pursuit is not None:  # following a plan
+            action = self.policy.pursued(obs[None], action[None], self._pursuit)[0]
         if target is not goal and self._turns:  # following a plan: turn first, if far off
             bearing = np.asarray([math.atan2(target[1], target[0])])
             action = rotate_in_place(action[None], bearing, self.route.rotate, self._stop)[0]

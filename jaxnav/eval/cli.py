@@ -6,7 +6,7 @@
         [checkpoint=latest|best|STEP] \\
         [replay=failures.npz] [sensors=policy|perfect] [velocity_filter=policy|on|off|H:M:W] \\
         [goal_frame=policy|off|DEGREES] [open_space=policy|off|on|H[:M[:DETOUR[:NEAR[:ROT]]]]] \\
-        [route=off|policy|astar[:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE[:DEVIATION]]]]]] \\
+        [route=off|policy|astar[:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE[:DEVIATION[:PURSUE]]]]]]] \\
         [dodge=off|on|HORIZON[:SWITCH][,KEY=VALUE...]] \\
         [env.section.key=value ...]
 
@@ -34,13 +34,14 @@ the carrot.
 ``route``: ``off`` (the default) lets every controller steer to its goal itself;
 ``policy`` follows a plan with the setting a policy's policy.json names (``route``: the
 one its evaluation chose; off for baselines and policies without one);
-``astar[:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE[:DEVIATION]]]]]`` plans each robot's shortest
+``astar[:LOOKAHEAD[:INFLATE[:CLEAR[:ROTATE[:DEVIATION[:PURSUE]]]]]]`` plans each robot's shortest
 path on the static map before the episode (obstacles inflated by its radius plus INFLATE
 m) and gives every controller, baselines included, the carrot LOOKAHEAD m ahead on it as
 its goal, the way to it CLEAR m of the scan beyond the radius (default INFLATE / 2) and
 within DEVIATION m of the plan (default inf: unchecked); a diff-drive robot with
 continuous actions turns in place to a carrot more than ROTATE degrees off its heading
-(default inf: never)
+(default inf: never) and follows the pursuit arc to a carrot whose way is clear, turning
+first beyond PURSUE degrees (default inf: never)
 (:mod:`jaxnav.deploy.route`: a global planner in front of a local one).
 ``dodge``: ``off`` (the default) or ``on`` / ``HORIZON[:SWITCH]`` (s) puts the
 predictive dodge (:mod:`jaxnav.deploy.dodge`) behind every diff-drive controller with

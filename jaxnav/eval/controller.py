@@ -33,7 +33,7 @@ from jaxnav.config import ConfigError, EnvConfig, NetworkConfig, from_dict
 from jaxnav.deploy import goal_frame
 from jaxnav.deploy.dodge import DodgeSpec, dodge
 from jaxnav.deploy.open_space import OpenSpaceSpec, open_space, pursue, pursuit_unsupported
-from jaxnav.deploy.route import RouteSpec, carrot, rotate_in_place, turns_in_place
+from jaxnav.deploy.route import RouteSpec, carrot, pursuit_spec, rotate_in_place, turns_in_place
 from jaxnav.deploy.velocity_filter import FilterSpec, filter_velocity, supports
 
 Controller = Callable[[jax.Array, jax.Array, Any, Any], jax.Array]
@@ -286,6 +286,7 @@ def routed(controller: Controller, env, plan: tuple, spec: RouteSpec) -> Control
         )
     points, valid = plan
     turns = turns_in_place(spec, env.kind, env.actions == "continuous")
+    pursuit = pursuit_spec(spec, env.kind, env.actions == "continuous")
     g = env.layout.slices["goal"][0]
     lo, hi = env.layout.slices["lidar"]
     beams = env.num_beams
@@ -319,7 +320,14 @@ def routed(controller: Controller, env, plan: tuple, spec: RouteSpec) -> Control
         b_c = b_c + jnp.arctan2(obs[:, g + 2], obs[:, g + 1]) - b_true
         feats = jnp.stack([d_c, jnp.cos(b_c), jnp.sin(b_c)], axis=-1)
         state = state.replace(agents=a.replace(goal=c))
-        action = controller(key, obs.at[:, g : g + 3].set(feats), state, params)
+        seen = obs.at[:, g : g + 3].set(feats)
+        action = controller(key, seen, state, params)
+        if pursuit is not None:  # the arc to the carrot where its way is clear
+            rp = params.robot
+            limits = (rp.min_v, rp.max_w, rp.max_acc_w)
+            max_range = params.lidar.max_range
+            slices = env.layout.slices
+            action = pursue(seen, action, slices, angles, max_range, pursuit, *limits, jnp)[0]
         if not turns:
             return action
         stop = speed_to_action(0.0, params.robot.min_v, a.max_v)
