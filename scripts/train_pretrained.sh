@@ -40,6 +40,10 @@ card() {  # name checks [picture]: the model card from OUT/name-suites and OUT/n
 if [ "$WHICH" = all ] || [ "$WHICH" = turtlebot3-generalist ]; then
     n=turtlebot3-generalist
     train $n configs/turtlebot3_generalist.yaml
+    # the same weights with how they follow a global plan when given one (RESULTS rounds
+    # 19 and 23: the scan kept 0.1 m clear on the way to the carrot, the pursuit arc to
+    # it where that way is clear), as shipped
+    python -m jaxnav.export run_dir="$OUT/$n" route=astar:1.5:0.2:0.1:inf:inf:45
     $EVAL policy="$OUT/$n/policy.npz" episodes=200 out="$OUT/$n-suites" \
         suite=random-obstacles,stage1,stage2,stage3,stage4,stage5,turtlebot3-world,rooms,corridor
     $EVAL policy="$OUT/$n/policy.npz" episodes=200 out="$OUT/$n-robust" robustness=true \

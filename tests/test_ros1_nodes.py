@@ -4,6 +4,7 @@ jaxnav.deploy run here on the same inputs."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -289,7 +290,7 @@ def test_policy_node_follows_the_plan_it_is_given(roscore, tmp_path):
     """turtlebot3-generalist on a real master with a global plan on /plan
     (``~plan_topic``): its commands are PolicyRunner's with that route and plan, and
     differ from those steering to the goal itself."""
-    from jaxnav.deploy import PolicyRunner, RouteSpec
+    from jaxnav.deploy import PolicyRunner
 
     # the plan leaves to the left and comes back: the carrot lies off the goal's bearing
     plan = [POSE[:2], [0.5, 1.5], [2.5, 1.5], GOAL]
@@ -306,7 +307,8 @@ def test_policy_node_follows_the_plan_it_is_given(roscore, tmp_path):
             runner.set_plan(np.asarray(plan))
         return _runner_commands(runner, len(cmd), POSE, VEL, GOAL)
 
-    want = expected(RouteSpec(lookahead=1.2))
+    # the policy's own route setting (pursue included) with the node's lookahead
+    want = expected(dataclasses.replace(load_policy("turtlebot3-generalist").route, lookahead=1.2))
     np.testing.assert_allclose(cmd[:, 2:], want, atol=1e-5)
     assert np.abs(want - expected(None)).max() > 1e-2  # the plan changes the commands
 

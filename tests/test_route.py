@@ -319,7 +319,7 @@ def test_runner_route_needs_a_plan_that_ends_at_the_goal():
     with pytest.raises(ValueError, match="'policy' or None"):
         PolicyRunner(policy, route="astar")
     # by default the runner follows a plan as the policy's policy.json says (RESULTS round 19)
-    assert policy.route == RouteSpec(clear=0.1) == PolicyRunner(policy).route
+    assert policy.route == RouteSpec(clear=0.1, pursue=45.0) == PolicyRunner(policy).route
     runner = PolicyRunner(policy, route=RouteSpec())
     goal_robot = np.array([3.0, 0.0])
     runner.set_plan(np.array([[0.0, 0.0], [0.0, 2.0], [3.0, 2.0]]))  # ends elsewhere
@@ -358,7 +358,8 @@ def test_eval_cli_route_choices():
     assert with_route(dwa, "policy") is dwa  # a baseline has no route of its own
     gen = load_controller(policy="turtlebot3-generalist")
     own = with_route(gen, "policy")
-    assert own.route == gen.policy_route == RouteSpec(clear=0.1) and own.name.endswith("+route")
+    shipped = RouteSpec(clear=0.1, pursue=45.0)  # RESULTS round 23
+    assert own.route == gen.policy_route == shipped and own.name.endswith("+route")
 
 
 def test_evaluation_with_a_route_steers_through_the_plan(corridor_episode):
