@@ -297,8 +297,10 @@ def main(argv: list[str]) -> int:
         why = pursuit_unsupported(env.actions, rule)
         if why:
             raise ConfigError("open_space", f"{why}: leave it off")
-    for key, section in (("velocity_filter", spec), ("open_space", rule)):
-        if section is not None and env.kind != "diff" and not supports(env.kind, env.actions):
+    # a diff drive's open-space rule is the pursuit arc, checked above
+    checked = (("velocity_filter", spec),) + (() if env.kind == "diff" else (("open_space", rule),))
+    for key, section in checked:
+        if section is not None and not supports(env.kind, env.actions):
             raise ConfigError(
                 key,
                 f"needs a holonomic policy with continuous actions (this run: {env.kind}, "

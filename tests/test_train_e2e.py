@@ -115,6 +115,7 @@ def test_tampered_policy_rejected(full_run, tmp_path):
 
 def test_export_can_switch_hide_beyond_goal_on_for_the_same_weights(full_run, tmp_path):
     from jaxnav.config import ConfigError
+    from jaxnav.deploy.open_space import OpenSpaceSpec
     from jaxnav.export import main as export_main
 
     assert export_main([f"run_dir={full_run}", f"out={tmp_path}", "hide_beyond_goal=45"]) == 0
@@ -133,8 +134,11 @@ def test_export_can_switch_hide_beyond_goal_on_for_the_same_weights(full_run, tm
     assert e.value.key == "goal_frame"
     with pytest.raises(ConfigError, match="expected off or a bearing"):
         export_main([f"run_dir={full_run}", f"out={tmp_path}", "goal_frame=inf"])
-    with pytest.raises(ConfigError, match="holonomic") as e:
-        export_main([f"run_dir={full_run}", f"out={tmp_path}", "open_space=on"])
+    # a diff drive's open-space rule is the pursuit arc (RESULTS round 23), without detours
+    assert export_main([f"run_dir={full_run}", f"out={tmp_path}", "open_space=on"]) == 0
+    assert load_policy(tmp_path / "policy.npz").open_space == OpenSpaceSpec()
+    with pytest.raises(ConfigError, match="detour must be 0") as e:
+        export_main([f"run_dir={full_run}", f"out={tmp_path}", "open_space=3:0.2:30"])
     assert e.value.key == "open_space"
     with pytest.raises(ConfigError, match=r"expected off, on or HORIZON\[:MARGIN"):
         export_main([f"run_dir={full_run}", f"out={tmp_path}", "open_space=wide"])
@@ -145,7 +149,8 @@ def test_export_can_switch_hide_beyond_goal_on_for_the_same_weights(full_run, tm
     from jaxnav.deploy import RouteSpec
 
     assert (
-        export_main([f"run_dir={full_run}", f"out={tmp_path}", "route=astar:1.5:0.2:0.1:60"]) == 0
+        export_main([f"run_dir={full_run}", f"out={tmp_path}", "route=astar:1.5:0.2:0.1:60:inf:45"])
+        == 0
     )
     policy = load_policy(tmp_path / "policy.npz")
     assert policy.meta["route"] == {
@@ -154,8 +159,10 @@ def test_export_can_switch_hide_beyond_goal_on_for_the_same_weights(full_run, tm
         "clear": 0.1,
         "spacing": 0.1,
         "rotate": 60.0,
+        "pursue": 45.0,
     }
-    assert policy.route == RouteSpec(clear=0.1, rotate=60.0)
+    assert policy.route == RouteSpec(clear=0.1, rotate=60.0, pursue=45.0)
+    assert "open_space" not in policy.meta  # each export writes only the sections it is given
     with pytest.raises(ConfigError, match="astar:LOOKAHEAD") as e:
         export_main([f"run_dir={full_run}", f"out={tmp_path}", "route=nav2"])
     assert e.value.key == "route"
