@@ -18,8 +18,9 @@ which bearing suits a policy; the ONNX graph stays the bare network).
 ``open_space=on`` (continuous actions; or ``HORIZON[:MARGIN[:DETOUR[:NEAR[:ROTATE]]]]``,
 s, m, degrees, m, degrees) records the open-space rule of :mod:`jaxnav.deploy.open_space`:
 the robot then drives straight to its goal (a diff drive: turns towards it and follows
-the pursuit arc, ``10:0.1:0:0:60`` measured for the TurtleBot3 generalist, RESULTS round
-23) wherever the way there is clear, and runs the network elsewhere (``python
+the pursuit arc; ``on`` gives it the holonomic defaults, 4 s and 0.3 m: spell out a
+diff drive's setting, ``10:0.1:0:0:60`` measured for the TurtleBot3 generalist, RESULTS
+round 23) wherever the way there is clear, and runs the network elsewhere (``python
 benchmarks/open_space.py`` measures the settings for holonomic policies).
 ``route=astar[:...]`` records how the policy follows a global plan when it is given one
 (:mod:`jaxnav.deploy.route`; ``python benchmarks/route.py --policy ...`` picks the

@@ -179,8 +179,9 @@ def test_spec_and_choice_parsing():
         3.0, 0.2
     )
     assert parse_choice("3:0.2:0:0:60") == OpenSpaceSpec(3.0, 0.2, 0.0, 0.0, 60.0)
-    with pytest.raises(ValueError, match=r"open_space.rotate must be degrees in \[0, 90\]"):
-        OpenSpaceSpec(rotate=120.0)
+    for bad in (0.0, 120.0):
+        with pytest.raises(ValueError, match=r"open_space.rotate must be degrees in \(0, 90\]"):
+            OpenSpaceSpec(rotate=bad)
     for bad in ("far", "1:2:3:4:5:6", ""):
         with pytest.raises(ValueError, match=r"expected off, on or HORIZON\[:MARGIN"):
             parse_choice(bad)
@@ -321,6 +322,19 @@ def test_pursuit_commands_by_hand():
     obs, angles = _diff_obs((3.0, 1.0), [(2.8, 0.85)])
     assert not _pursue(obs, angles)[1][0]
     assert _pursue(obs, angles, OpenSpaceSpec(horizon=5.0, margin=0.1))[1][0]
+
+
+def test_pursuit_reads_a_diff_drive_velocity_slot_and_moving_discs():
+    """A diff drive's velocity slot is (v / max_v, omega / max_w): a disc standing
+    0.45 m right of the way (edges 0.15 m apart, over the 0.1 m margin) leaves it clear
+    whatever the robot's turn rate; the same disc walking into the way at 0.1 m/s
+    meets the robot (which reaches it after 5 s at 0.2 m/s) and blocks it."""
+    for disc, clear in (((1.0, -0.45, 0.0, 0.0, 0.2), True), ((1.0, -0.5, 0.0, 0.1, 0.2), False)):
+        for omega in (0.0, 1.0, -1.0):
+            obs = hand_obs(goal=(2.0, 0.0), radius=0.1, max_v=0.2, vel=(0.2, 0.0), discs=[disc])
+            obs[SLICES["velocity"][0] + 1] = omega  # turning at the top rate
+            _, replaced = _pursue(obs, ANGLES)
+            assert bool(replaced[0]) == clear, (disc, omega)
 
 
 def test_pursuit_numpy_and_jax_agree():

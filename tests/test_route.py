@@ -89,7 +89,11 @@ def test_parse_choice():
     assert RouteSpec.from_dict({"pursue": 60}).to_dict()["pursue"] == 60.0
     assert "pursue" not in RouteSpec().to_dict()  # inf: off, left out of policy.json
     bad = ("on", "astar:x", "astar:1:2:3:4:5:6:7", "astar:-1", "astar:1:-0.1", "astar:nan")
-    bad += ("astar:1:0.2:0.1:inf:inf:120", "astar:1:0.2:0.1:inf:inf:nan")
+    bad += (
+        "astar:1:0.2:0.1:inf:inf:120",
+        "astar:1:0.2:0.1:inf:inf:nan",
+        "astar:1:0.2:0.1:inf:inf:0",
+    )
     bad += ("astar:1:0.2:-0.1", "astar:1:0.2:0.1:0", "astar:1:0.2:0.1:nan")
     for text in bad + ("astar:1:0.2:0.1:inf:0",):
         with pytest.raises(ValueError):

@@ -81,8 +81,9 @@ class OpenSpaceSpec:
             raise ValueError(f"open_space.near must be >= 0 m, got {self.near}")
         if not 0 <= self.detour <= 180:
             raise ValueError(f"open_space.detour must be degrees in [0, 180], got {self.detour}")
-        if not 0 <= self.rotate <= 90:
-            raise ValueError(f"open_space.rotate must be degrees in [0, 90], got {self.rotate}")
+        # 0 would leave only the turn, whose rate law chatters about the goal's bearing
+        if not 0 < self.rotate <= 90:
+            raise ValueError(f"open_space.rotate must be degrees in (0, 90], got {self.rotate}")
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> OpenSpaceSpec:
@@ -231,9 +232,14 @@ def pursue(
 
     The way counts as clear when the robot's disc, grown by ``spec.margin``, at
     :data:`ARC_SAMPLES` points along the arc (from the heading the turn ends at, up to
-    the goal or ``spec.horizon`` s of driving) touches no static lidar return of the
-    latest frame and no neighbour disc where that disc will be then (constant
-    velocity). ``spec.near`` works as for holonomic robots; ``spec.detour`` must be 0.
+    the goal or ``spec.horizon`` s of driving; for a burger at most 7 cm apart, so a
+    return may sit 3 mm inside the margin between two of them) touches no static lidar
+    return of the latest frame and no neighbour disc where that disc will be then
+    (constant velocity, after any turn). ``spec.near`` works as for holonomic robots;
+    ``spec.detour`` must be 0. Given a plan's carrot (:mod:`jaxnav.deploy.route`), the
+    goal it reads is the carrot's bearing at the way left through it, so the arc aims
+    along that bearing, flatter than the arc through the carrot itself, and is checked
+    along its own course.
 
     Args:
         obs, slices, beam_angles, max_range: as :func:`open_space`.
@@ -267,8 +273,18 @@ def pursue(
     when = u / xp.maximum(v, 1e-9)[:, None]  # (N, S) s
 
     valid, pos, rad, rel_vel = neighbor_discs(obs, slices)  # (N, K)
-    vel = obs[:, slices["velocity"][0] : slices["velocity"][1]] * max_v[:, None]
+    # a diff drive's velocity slot is (v / max_v, omega / max_w): its body velocity is (v, 0)
+    v_now = obs[:, slices["velocity"][0]] * max_v
+    vel = xp.stack([v_now, 0.0 * v_now], axis=-1)
     moving = rel_vel + vel[:, None]  # (N, K, 2) each disc's own velocity, robot frame
+    b_abs = xp.abs(bearing)
+    t_turn = xp.where(
+        b_abs * max_acc_w < max_w**2,
+        2.0 * xp.sqrt(b_abs / max_acc_w),
+        b_abs / max_w + max_w / max_acc_w,
+    )  # s to turn the bearing from rest (triangular rate profile, or capped at max_w)
+    # the discs move on while the robot turns first
+    when = when + xp.where(turn, t_turn, 0.0)[:, None]
     there = pos[:, None] + moving[:, None] * when[..., None, None]  # (N, S, K, 2)
     gap = xp.linalg.norm(there - path[:, :, None], axis=-1) - (radius[:, None] + rad)[:, None]
     disc_ok = ~xp.any(valid[:, None] & (gap < spec.margin), axis=(1, 2))
@@ -283,13 +299,6 @@ def pursue(
     replaced = disc_ok & wall_ok & alone & (dist > 0)
 
     # a turn at top speed: no farther from here than the path it drives while turning
-    # the bearing from rest (triangular rate profile, or capped at max_w)
-    b_abs = xp.abs(bearing)
-    t_turn = xp.where(
-        b_abs * max_acc_w < max_w**2,
-        2.0 * xp.sqrt(b_abs / max_acc_w),
-        b_abs / max_w + max_w / max_acc_w,
-    )  # s
     loop = max_v * t_turn  # (N,) m
     reach = radius + spec.margin + loop
     loop_ok = ~xp.any(is_point & (xp.linalg.norm(points, axis=-1) < reach[:, None]), axis=-1)
@@ -298,6 +307,10 @@ def pursue(
     w_turn = xp.minimum(max_w, xp.sqrt(2.0 * max_acc_w * xp.abs(bearing)))  # rad/s
     v_turn = xp.where(loop_ok, max_v, 0.0)
     a_turn = xp.stack([2.0 * (v_turn - min_v) / span - 1.0, xp.sign(bearing) * w_turn / max_w], -1)
+    # a robot that cannot stop (min_v > 0) drives the arc at min_v at least, and turns
+    # only where the loop is clear
+    v = xp.maximum(v, min_v)
+    replaced = replaced & (~turn | loop_ok | (min_v <= 0))
     a_arc = xp.stack([2.0 * (v - min_v) / span - 1.0, v * kappa / max_w], -1)
     take = xp.clip(xp.where(turn[:, None], a_turn, a_arc), -1.0, 1.0).astype(action.dtype)
     return xp.where(replaced[:, None], take, action), replaced

@@ -428,7 +428,8 @@ class Policy:
         pursuit arc's command where the way is clear
         (:func:`jaxnav.deploy.open_space.pursue` with this robot's limits)."""
         o, r = self.meta["observation"], self.meta["robot"]
-        acc = float(r.get("max_acc_w") or math.inf)  # no limit recorded: none
+        # no limit recorded: none (a finite stand-in keeps inf * 0 out of the arithmetic)
+        acc = float(r.get("max_acc_w") or 1e9)
         limits = (float(r["min_v"]), float(r["max_w"]), acc)
         x = np.asarray(obs, np.float32)
         max_range = float(o["lidar_max_range"])

@@ -80,8 +80,9 @@ class RouteSpec:
             clear (kept ``scan_margin`` from the scan) follows the pursuit arc there
             instead of running its network, turning first where the carrot lies more
             than this many degrees off its heading (:func:`pursuit_spec`,
-            :func:`jaxnav.deploy.open_space.pursue`); inf: never (RESULTS round 23: at
-            60 degrees the generalist's sharp turns per 10 m fall by a third to a half).
+            :func:`jaxnav.deploy.open_space.pursue`); inf: never (RESULTS round 23: the
+            shipped generalist's 45 degrees cut its sharp turns per 10 m by a quarter to
+            a half).
     """
 
     lookahead: float = 1.5
@@ -116,8 +117,8 @@ class RouteSpec:
             v = getattr(self, name)
             if v is None or not v > 0:
                 raise ValueError(f"{name} must be > 0 {unit} (inf: {inf}), got {v!r}")
-        if self.pursue is None or not (0 <= self.pursue <= 90 or self.pursue == math.inf):
-            raise ValueError(f"pursue must be degrees in [0, 90] (inf: never), got {self.pursue!r}")
+        if self.pursue is None or not (0 < self.pursue <= 90 or self.pursue == math.inf):
+            raise ValueError(f"pursue must be degrees in (0, 90] (inf: never), got {self.pursue!r}")
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> RouteSpec:
