@@ -294,14 +294,13 @@ def main(argv: list[str]) -> int:
         rule = parse_choice(opts["open_space"])
     except ValueError as e:
         raise ConfigError("open_space", str(e)) from None
-    if rule is not None and env.kind == "diff":
+    if rule is not None and env.kind == "diff":  # a diff drive's rule is the pursuit arc
         why = pursuit_unsupported(env.actions, rule)
         if why:
             raise ConfigError("open_space", f"{why}: leave it off")
-    # a diff drive's open-space rule is the pursuit arc, checked above
-    checked = (("velocity_filter", spec),) + (() if env.kind == "diff" else (("open_space", rule),))
-    for key, section in checked:
-        if section is not None and not supports(env.kind, env.actions):
+    for key, section in (("velocity_filter", spec), ("open_space", rule)):
+        diff_rule = key == "open_space" and env.kind == "diff"
+        if section is not None and not diff_rule and not supports(env.kind, env.actions):
             raise ConfigError(
                 key,
                 f"needs a holonomic policy with continuous actions (this run: {env.kind}, "

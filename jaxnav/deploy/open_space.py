@@ -304,7 +304,7 @@ def pursue(
     loop_ok = ~xp.any(is_point & (xp.linalg.norm(points, axis=-1) < reach[:, None]), axis=-1)
     loop_ok = loop_ok & ~xp.any(valid & (edge < (spec.margin + loop)[:, None]), axis=-1)
     span = xp.maximum(max_v - min_v, 1e-9)
-    w_turn = xp.minimum(max_w, xp.sqrt(2.0 * max_acc_w * xp.abs(bearing)))  # rad/s
+    w_turn = xp.minimum(max_w, xp.sqrt(2.0 * max_acc_w * b_abs))  # rad/s
     v_turn = xp.where(loop_ok, max_v, 0.0)
     a_turn = xp.stack([2.0 * (v_turn - min_v) / span - 1.0, xp.sign(bearing) * w_turn / max_w], -1)
     # a robot that cannot stop (min_v > 0) drives the arc at min_v at least, and turns

@@ -170,13 +170,7 @@ def open_space_spec(meta: dict, where: str = "policy.json") -> OpenSpaceSpec | N
     action = meta.get("action", {})
     if action.get("kinematics") != "diff" or meta.get("open_space") is None:
         return _holonomic_section(meta, "open_space", OpenSpaceSpec.from_dict, where)
-    data = meta["open_space"]
-    if not isinstance(data, dict):
-        raise PolicyFileError(f"{where}: open_space must be a mapping, got {data!r}")
-    try:
-        spec = OpenSpaceSpec.from_dict(data)
-    except (TypeError, ValueError) as e:
-        raise PolicyFileError(f"{where}: {e}") from None
+    spec = _parse_section(meta, "open_space", OpenSpaceSpec.from_dict, where)
     why = pursuit_unsupported(action.get("type"), spec)
     if why:
         raise PolicyFileError(f"{where}: open_space {why}")
@@ -222,6 +216,12 @@ def _holonomic_section(meta: dict, key: str, parse, where: str):
             f"{where}: {key} needs a holonomic policy with continuous actions "
             f"(this one: {action.get('kinematics')!r}, {action.get('type')!r})"
         )
+    return _parse_section(meta, key, parse, where)
+
+
+def _parse_section(meta: dict, key: str, parse, where: str):
+    """``parse(meta[key])`` for a mapping, its errors as PolicyFileError."""
+    data = meta[key]
     if not isinstance(data, dict):
         raise PolicyFileError(f"{where}: {key} must be a mapping, got {data!r}")
     try:

@@ -204,18 +204,23 @@ def open_spaced(controller: Controller, env, spec: OpenSpaceSpec) -> Controller:
     why = pursuit_unsupported(env.actions, spec)
     if why:
         raise ConfigError("open_space", f"{why}: set open_space=off")
-    from jaxnav.sim.raycast import beam_offsets
-
-    slices = env.layout.slices
 
     def act(key, obs, state, params):
-        a = controller(key, obs, state, params)
-        angles = beam_offsets(env.num_beams, params.lidar.fov)
-        rp = params.robot
-        limits = (rp.min_v, rp.max_w, rp.max_acc_w)
-        return pursue(obs, a, slices, angles, params.lidar.max_range, spec, *limits, jnp)[0]
+        return pursued(obs, controller(key, obs, state, params), env, params, spec)
 
     return act
+
+
+def pursued(obs, action, env, params, spec: OpenSpaceSpec):
+    """Diff-drive ``action`` (N, 2) for ``obs`` (N, D) of the bare ``env``, replaced by the
+    pursuit arc's command where the way is clear (:func:`jaxnav.deploy.open_space.pursue`
+    with jax.numpy, the robot's limits and the lidar of ``params``)."""
+    from jaxnav.sim.raycast import beam_offsets
+
+    angles = beam_offsets(env.num_beams, params.lidar.fov)
+    rp, slices, max_range = params.robot, env.layout.slices, params.lidar.max_range
+    limits = (rp.min_v, rp.max_w, rp.max_acc_w)
+    return pursue(obs, action, slices, angles, max_range, spec, *limits, jnp)[0]
 
 
 def _after(controller: Controller, env, section: str, edit) -> Controller:
@@ -323,11 +328,7 @@ def routed(controller: Controller, env, plan: tuple, spec: RouteSpec) -> Control
         seen = obs.at[:, g : g + 3].set(feats)
         action = controller(key, seen, state, params)
         if pursuit is not None:  # the arc to the carrot where its way is clear
-            rp = params.robot
-            limits = (rp.min_v, rp.max_w, rp.max_acc_w)
-            max_range = params.lidar.max_range
-            slices = env.layout.slices
-            action = pursue(seen, action, slices, angles, max_range, pursuit, *limits, jnp)[0]
+            action = pursued(seen, action, env, params, pursuit)
         if not turns:
             return action
         stop = speed_to_action(0.0, params.robot.min_v, a.max_v)
